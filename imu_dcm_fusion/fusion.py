@@ -1,0 +1,399 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The PI-corrected quaternion filter: validated settings, state and update.
+
+The filter fuses gyro rates and the accelerometer's gravity direction as in
+Barraza-Madrigal et al. (2014):
+
+1. ``sigma_gyro = (omega - omega_off) dt`` with ``omega_off`` the mean gyro
+   over the first ``calibration_time`` seconds (Eq. 10);
+2. ``v = a / |a|`` (Eq. 11) and the predicted gravity ``v_hat`` from the
+   DCM (Eqs. 5, 12);
+3. the error ``e = v x v_hat`` (Eq. 13);
+4. ``sigma = sigma_gyro + (Kp e + Ki integral(e dt)) dt`` (Eqs. 14-15);
+5. ``q <- normalise(q + q ⊗ [0, sigma] / 2)`` (Eqs. 8-9), or the exact
+   z-y-x composition of ``sigma`` (Eq. 4);
+6. roll, pitch and yaw from the DCM (Eq. 16).
+
+Usage::
+
+    f = DcmFilter(FilterSettings(kp=0.1))
+    estimate = f.update(gyro_rad_s, accel_m_s2, dt_s)
+    estimate.quaternion_wxyz, estimate.euler_rad, estimate.status
+"""
+
+import dataclasses
+import enum
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from imu_dcm_fusion import kernel
+
+
+class Estimator(str, enum.Enum):
+    """The four estimators compared in the paper (Table 1, Fig. 2)."""
+
+    GYRO = 'gyro'
+    """Gyro integration only (sigma_gyro): low noise, drifts."""
+    ACCEL = 'accel'
+    """Accelerometer tilt only (sigma_accel): no drift, noisy, no yaw."""
+    FULL = 'full'
+    """Gyro plus the whole error each sample (sigma_gyro & sigma_accel)."""
+    PI = 'pi'
+    """Gyro plus the PI-controlled error ((sigma_gyro & sigma_accel) & PI)."""
+
+
+class DcmPath(str, enum.Enum):
+    """How the rotation increment updates the orientation (Fig. 1)."""
+
+    IMP = 'imp'
+    """Q_imp: first-order quaternion product (Eqs. 7-9)."""
+    COMP = 'comp'
+    """Q_comp: exact composition of three axis rotations (Eq. 4)."""
+
+
+_ESTIMATOR_CODES = {Estimator.GYRO: kernel.GYRO, Estimator.ACCEL: kernel.ACCEL,
+                    Estimator.FULL: kernel.FULL, Estimator.PI: kernel.PI}
+_PATH_CODES = {DcmPath.IMP: kernel.IMP, DcmPath.COMP: kernel.COMP}
+
+
+def _check_number(name, value, low, high, low_inclusive=True):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f'{name} must be a number, got {value!r}')
+    if not math.isfinite(value):
+        raise ValueError(f'{name} must be finite, got {value!r}')
+    too_low = value < low if low_inclusive else value <= low
+    if too_low or value > high:
+        bracket = '[' if low_inclusive else '('
+        raise ValueError(f'{name} must be in {bracket}{low}, {high}], got {value!r}')
+
+
+def _check_choice(name, value, kind):
+    try:
+        return kind(value)
+    except ValueError:
+        choices = ', '.join(repr(member.value) for member in kind)
+        raise ValueError(f'{name} must be one of {choices}, got {value!r}') from None
+
+
+@dataclasses.dataclass(frozen=True)
+class FilterSettings:
+    """Settings of :class:`DcmFilter`, validated on construction.
+
+    Attributes
+    ----------
+    kp : float
+        Proportional gain of the PI correction (Eq. 15), 1/s: the inverse
+        time constant with which roll and pitch follow the accelerometer.
+    ki : float
+        Integral gain (Eq. 15), 1/s^2.
+    calibration_time : float
+        Length of the gyro-offset window at start, s (Eq. 10); 0 disables it.
+    estimator : Estimator or str
+        One of the paper's four estimators.
+    dcm_path : DcmPath or str
+        ``'imp'`` (Eq. 8) or ``'comp'`` (Eq. 4).
+    calibration_gyro_tolerance_rad_s : float
+        A gyro sample further than this from the window's running mean
+        means the sensor moves: the window aborts and keeps the old offset.
+    calibration_accel_tolerance_m_s2 : float
+        The same test on the accelerometer.
+    min_accel_m_s2 : float
+        Below this accelerometer norm there is no gravity direction (free
+        fall, a dead sensor): the sample is integrated from the gyro only.
+
+    Raises
+    ------
+    ValueError
+        On construction, naming the field, if any value is out of range.
+
+    Notes
+    -----
+    The defaults come from the BROAD trials (see the README): ``kp = 0.1``
+    minimised the mean inclination error of the plain filter, and a nonzero
+    ``ki`` made it worse.
+
+    """
+
+    kp: float = 0.1
+    ki: float = 0.0
+    calibration_time: float = 1.0
+    estimator: Estimator = Estimator.PI
+    dcm_path: DcmPath = DcmPath.IMP
+    calibration_gyro_tolerance_rad_s: float = 0.05
+    calibration_accel_tolerance_m_s2: float = 0.5
+    min_accel_m_s2: float = 1.0
+
+    def __post_init__(self):
+        """Validate every field; normalise the enum fields given as strings."""
+        _check_number('kp', self.kp, 0.0, 1e4)
+        _check_number('ki', self.ki, 0.0, 1e4)
+        _check_number('calibration_time', self.calibration_time, 0.0, 3600.0)
+        object.__setattr__(self, 'estimator',
+                           _check_choice('estimator', self.estimator, Estimator))
+        object.__setattr__(self, 'dcm_path', _check_choice('dcm_path', self.dcm_path, DcmPath))
+        _check_number('calibration_gyro_tolerance_rad_s',
+                      self.calibration_gyro_tolerance_rad_s, 0.0, 100.0, low_inclusive=False)
+        _check_number('calibration_accel_tolerance_m_s2',
+                      self.calibration_accel_tolerance_m_s2, 0.0, 1000.0, low_inclusive=False)
+        _check_number('min_accel_m_s2', self.min_accel_m_s2, 0.0, 100.0)
+
+    def replace(self, **changes):
+        """Return a copy with some fields changed, validated again."""
+        return dataclasses.replace(self, **changes)
+
+    def to_params(self):
+        """Return the kernel's parameter vector (a list of floats)."""
+        params = [0.0] * kernel.N_PARAMS
+        params[kernel.P_KP] = float(self.kp)
+        params[kernel.P_KI] = float(self.ki)
+        params[kernel.P_CAL_TIME] = float(self.calibration_time)
+        params[kernel.P_ESTIMATOR] = float(_ESTIMATOR_CODES[self.estimator])
+        params[kernel.P_DCM_PATH] = float(_PATH_CODES[self.dcm_path])
+        params[kernel.P_CAL_GYRO_TOL] = float(self.calibration_gyro_tolerance_rad_s)
+        params[kernel.P_CAL_ACCEL_TOL] = float(self.calibration_accel_tolerance_m_s2)
+        params[kernel.P_MIN_ACCEL] = float(self.min_accel_m_s2)
+        return params
+
+
+class Calibration(str, enum.Enum):
+    """State of the gyro-offset calibration."""
+
+    PENDING = 'pending'
+    """Waiting for the first sample."""
+    RUNNING = 'running'
+    """Averaging the gyro over the window."""
+    DONE = 'done'
+    """The offset is the mean of a full window at rest."""
+    MOVING = 'moving'
+    """The sensor moved during the window: aborted, the old offset is kept."""
+    OFF = 'off'
+    """No calibration was asked for."""
+
+
+class FilterStatus(NamedTuple):
+    """What the filter is doing, for diagnostics."""
+
+    initialized: bool
+    """True once an accelerometer sample set roll and pitch."""
+    calibration: Calibration
+    """State of the gyro-offset calibration."""
+    gyro_offset_rad_s: tuple
+    """Offset subtracted from the gyro (Eq. 10), rad/s."""
+    integral: tuple
+    """Integral of the error (Eq. 15), s; times ``ki`` it is a rate correction."""
+    rejected: str
+    """Why this sample was not used, or '' when it was."""
+
+    @property
+    def calibrating(self):
+        """True while the offset window runs."""
+        return self.calibration in (Calibration.PENDING, Calibration.RUNNING)
+
+
+class Estimate(NamedTuple):
+    """The filter's output after one sample."""
+
+    quaternion_wxyz: tuple
+    """Orientation, body->ENU, ``(w, x, y, z)``."""
+    euler_rad: tuple
+    """``(roll, pitch, yaw)`` from the DCM (Eq. 16), rad."""
+    status: FilterStatus
+
+
+class DcmFilter:
+    """The paper's quaternion/DCM orientation filter.
+
+    Parameters
+    ----------
+    settings : FilterSettings, optional
+        Defaults to ``FilterSettings()``.
+
+    Notes
+    -----
+    Settings are kept apart from state: :meth:`set_settings` changes gains
+    without touching the orientation, :meth:`reset` clears the state and
+    keeps the settings.
+
+    """
+
+    def __init__(self, settings=None):
+        self._settings = FilterSettings() if settings is None else settings
+        if not isinstance(self._settings, FilterSettings):
+            raise TypeError('settings must be a FilterSettings')
+        self._params = self._settings.to_params()
+        self.reset()
+
+    @property
+    def settings(self):
+        """The current :class:`FilterSettings`."""
+        return self._settings
+
+    def set_settings(self, settings):
+        """Use new settings from the next sample on; the orientation does not jump.
+
+        Parameters
+        ----------
+        settings : FilterSettings
+
+        """
+        if not isinstance(settings, FilterSettings):
+            raise TypeError('settings must be a FilterSettings')
+        self._settings = settings
+        self._params = settings.to_params()
+
+    def reset(self):
+        """Forget the orientation, offset and integral; calibrate again from the next sample."""
+        self._state = kernel.initial_state()
+        if self._settings.calibration_time > 0.0:
+            kernel.start_calibration(self._state)
+
+    def start_calibration(self):
+        """Re-estimate the gyro offset over the next ``calibration_time`` seconds.
+
+        The sensor must be at rest; if it moves the window aborts, the
+        previous offset stays, and the status says ``moving``.
+        """
+        kernel.start_calibration(self._state)
+
+    def update(self, gyro_rad_s, accel_m_s2, dt_s):
+        """Advance the filter by one sample.
+
+        Parameters
+        ----------
+        gyro_rad_s : sequence of 3 float
+            Angular rate, body frame, rad/s (offset not removed).
+        accel_m_s2 : sequence of 3 float
+            Specific force, body frame, m/s^2.
+        dt_s : float
+            Time since the previous sample, s.  Ignored on the first sample.
+
+        Returns
+        -------
+        Estimate
+            A sample with a non-finite value or a non-positive ``dt_s``
+            leaves the state untouched and is reported in
+            ``status.rejected``.
+
+        """
+        gx, gy, gz = gyro_rad_s
+        ax, ay, az = accel_m_s2
+        values = (gx, gy, gz, ax, ay, az, dt_s)
+        if not all(math.isfinite(v) for v in values):
+            return self._estimate('non-finite input')
+        if dt_s <= 0.0 and self._state[kernel.S_INITIALIZED]:
+            return self._estimate('non-positive dt')
+        has_gravity = kernel.step(self._state, self._params, float(gx), float(gy), float(gz),
+                                  float(ax), float(ay), float(az), float(dt_s))
+        return self._estimate('' if has_gravity else 'no gravity direction')
+
+    def _estimate(self, rejected):
+        s = self._state
+        return Estimate(tuple(s[kernel.S_QW:kernel.S_QZ + 1]), kernel.euler(s),
+                        self._status(rejected))
+
+    def _status(self, rejected):
+        s = self._state
+        return FilterStatus(
+            initialized=bool(s[kernel.S_INITIALIZED]),
+            calibration=self._calibration(),
+            gyro_offset_rad_s=tuple(s[kernel.S_OFF:kernel.S_OFF + 3]),
+            integral=tuple(s[kernel.S_INT:kernel.S_INT + 3]),
+            rejected=rejected,
+        )
+
+    def _calibration(self):
+        s = self._state
+        if s[kernel.S_CALIBRATING]:
+            return Calibration.RUNNING if s[kernel.S_CAL_COUNT] > 0 else Calibration.PENDING
+        result = s[kernel.S_CAL_RESULT]
+        if result == kernel.CAL_DONE:
+            return Calibration.DONE
+        if result == kernel.CAL_ABORTED_MOVING:
+            return Calibration.MOVING
+        return Calibration.OFF
+
+    @property
+    def status(self):
+        """The current :class:`FilterStatus`."""
+        return self._status('')
+
+    @property
+    def quaternion_wxyz(self):
+        """The current orientation, body->ENU, ``(w, x, y, z)``."""
+        return tuple(self._state[kernel.S_QW:kernel.S_QZ + 1])
+
+    def update_batch(self, gyro_rad_s, accel_m_s2, dt_s, compiled=None):
+        """Advance the filter over arrays of samples, as :meth:`update` per sample would.
+
+        Parameters
+        ----------
+        gyro_rad_s, accel_m_s2 : array_like, shape (N, 3)
+        dt_s : array_like, shape (N,)
+        compiled : bool or None
+            Use the numba-compiled loop (True), the Python one (False), or
+            the compiled one when numba is installed (None).
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, 4)
+            The orientation after each sample.  Samples that :meth:`update`
+            rejects leave it unchanged, as there.
+
+        Raises
+        ------
+        RuntimeError
+            If ``compiled`` is True and numba is not installed.
+
+        """
+        gyro = np.ascontiguousarray(gyro_rad_s, dtype=float)
+        accel = np.ascontiguousarray(accel_m_s2, dtype=float)
+        dt = np.ascontiguousarray(dt_s, dtype=float)
+        out = np.empty((len(dt), 4))
+        run = _compiled_run() if compiled is None or compiled else None
+        if compiled and run is None:
+            raise RuntimeError('numba is not installed: no compiled batch path')
+        first_dt_ok = dt[:1] > 0.0 if self._state[kernel.S_INITIALIZED] else True
+        clean = (np.all(np.isfinite(gyro)) and np.all(np.isfinite(accel))
+                 and np.all(np.isfinite(dt)) and np.all(dt[1:] > 0.0) and np.all(first_dt_ok))
+        if not clean:
+            # Rare: let update() apply its rejection rules sample by sample.
+            for k in range(len(dt)):
+                out[k] = self.update(gyro[k], accel[k], dt[k]).quaternion_wxyz
+        elif run is None:
+            kernel.run(self._state, self._params, gyro.tolist(), accel.tolist(), dt.tolist(), out)
+        else:
+            state = np.array(self._state)
+            run(state, np.array(self._params), gyro, accel, dt, out)
+            self._state = state.tolist()
+        return out
+
+
+def _compiled_run():
+    """Return the numba-compiled :func:`kernel.run`, or None without numba."""
+    global _COMPILED_RUN
+    if _COMPILED_RUN is None:
+        try:
+            import numba
+        except ImportError:
+            _COMPILED_RUN = False
+        else:
+            _COMPILED_RUN = numba.njit(cache=True)(kernel.run)
+    return _COMPILED_RUN or None
+
+
+_COMPILED_RUN = None
