@@ -1,0 +1,410 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""A register-level MPU-6050 behind the smbus2 bus methods, fed by a known motion.
+
+Use it wherever an ``smbus2.SMBus`` goes::
+
+    emu = Mpu6050Emulator(SwingMotion(), gyro_bias_rad_s=(0.01, 0.0, 0.0))
+    imu = Mpu6050(emu, settings, clock_s=emu.time_s, sleep_s=emu.advance)
+    imu.configure(); imu.start_fifo()
+    emu.advance(0.005); batch = imu.read_fifo()
+    truth = emu.truth()      # every sample produced, with its true orientation
+
+Emulated time stands still until :meth:`Mpu6050Emulator.advance` moves it,
+so tests are deterministic and run faster than real time.
+:meth:`Mpu6050Emulator.realtime` makes emulated time follow
+``time.monotonic()`` instead, for a live node without hardware.
+
+What is modelled: power-on reset values (asleep, WHO_AM_I 0x68),
+DEVICE_RESET, SLEEP, SMPLRT_DIV with the 8 kHz / 1 kHz gyro output rate
+chosen by DLPF_CFG, FS_SEL / AFS_SEL ranges with saturation at full scale,
+sensor registers that a burst read sees from one sampling instant, the
+FIFO with its FIFO_EN flags, 1024-byte limit (the oldest bytes are dropped),
+FIFO_OFLOW_INT and DATA_RDY_INT (cleared by reading INT_STATUS), the
+latched FIFO count, and an empty FIFO returning its last byte.  White noise
+at the datasheet densities over the DLPF bandwidth, and a gyro bias.  Not
+modelled: the low-pass filter's delay and smoothing of the signal, self
+test, the auxiliary I2C master, interrupts pins, the DMP.
+
+Faults: transient ``OSError`` (errno 121 EREMOTEIO or 5 EIO) with
+``error_probability`` or :meth:`fail_next`; a FIFO read that fails may have
+consumed part of the data, as a transfer broken midway does;
+:meth:`disconnect` / :meth:`reconnect` (back at power-on reset: asleep);
+a wrong ``who_am_i``; :meth:`stick_fifo` (count frozen, no new frames,
+until a DEVICE_RESET).
+"""
+
+import dataclasses
+import errno
+import math
+import os
+import time
+
+import numpy as np
+
+from imu_dcm_fusion import mpu6050 as reg
+from imu_dcm_fusion.simulator import (MPU6050_ACCEL_NOISE_DENSITY_M_S2,
+                                      MPU6050_GYRO_NOISE_DENSITY_RAD_S, StaticMotion,
+                                      STANDARD_GRAVITY_M_S2, ideal_imu)
+
+# DLPF_CFG -> (accelerometer, gyroscope) bandwidth in Hz, RM-MPU-6000A
+# register 26; 7 (reserved) behaves as 0 here.
+DLPF_BANDWIDTH_HZ = {0: (260.0, 256.0), 1: (184.0, 188.0), 2: (94.0, 98.0), 3: (44.0, 42.0),
+                     4: (21.0, 20.0), 5: (10.0, 10.0), 6: (5.0, 5.0), 7: (260.0, 256.0)}
+POWER_ON_RESET = {reg.PWR_MGMT_1: 0x40}
+READ_ONLY = set(range(reg.INT_STATUS, reg.GYRO_XOUT_H + 6)) | {0x72, 0x73, reg.WHO_AM_I}
+CHUNK_SAMPLES = 1024
+
+
+@dataclasses.dataclass(frozen=True)
+class EmulatorTruth:
+    """Every sample the emulator produced, oldest first.
+
+    Attributes
+    ----------
+    time_s : numpy.ndarray, shape (N,)
+        Sampling instants in emulated time.
+    q_wxyz : numpy.ndarray, shape (N, 4)
+        True orientation, body->ENU.
+    gyro_rad_s, accel_m_s2 : numpy.ndarray, shape (N, 3)
+        Noise-free, bias-free readings (:func:`simulator.ideal_imu`).
+    gyro_counts, accel_counts : numpy.ndarray, shape (N, 3)
+        What the sensor registers held: with noise and bias, quantised
+        and saturated at the range then configured.
+    in_fifo : numpy.ndarray of bool, shape (N,)
+        Whether the sample was written into the FIFO.
+
+    """
+
+    time_s: np.ndarray
+    q_wxyz: np.ndarray
+    gyro_rad_s: np.ndarray
+    accel_m_s2: np.ndarray
+    gyro_counts: np.ndarray
+    accel_counts: np.ndarray
+    in_fifo: np.ndarray
+
+
+class Mpu6050Emulator:
+    """An emulated MPU-6050 on an emulated I2C bus.
+
+    Parameters
+    ----------
+    motion : object, optional
+        A motion of :mod:`imu_dcm_fusion.simulator` (default: at rest, flat).
+    address : int
+        The device's I2C address; other addresses fail with EREMOTEIO.
+    seed : int
+        Seed of the noise and of the random faults.
+    gyro_bias_rad_s : sequence of 3 float
+        Constant zero-rate offset.
+    noise : bool
+        Add white noise at the datasheet densities.
+    temperature_c : float
+        Die temperature reported.
+    who_am_i : int
+        What WHO_AM_I reads (0x68 for a genuine MPU-6050).
+    clock_s : callable or None
+        None: time moves only with :meth:`advance`.  Otherwise emulated
+        time is ``clock_s()`` minus its value at construction.
+    record_truth : bool
+        Keep every sample for :meth:`truth` (memory grows with time).
+    gravity_m_s2 : float
+
+    Attributes
+    ----------
+    error_probability : float
+        Chance that any bus call fails with one of ``error_errnos``.
+    calls : int
+        Bus calls made, failed ones included.
+
+    """
+
+    def __init__(self, motion=None, address=0x68, seed=0, gyro_bias_rad_s=(0.0, 0.0, 0.0),
+                 noise=True, temperature_c=25.0, who_am_i=reg.WHO_AM_I_MPU6050, clock_s=None,
+                 record_truth=True, gravity_m_s2=STANDARD_GRAVITY_M_S2):
+        self.motion = motion if motion is not None else StaticMotion()
+        self.address = address
+        self.gyro_bias_rad_s = np.asarray(gyro_bias_rad_s, dtype=float)
+        self.noise = noise
+        self.temperature_c = temperature_c
+        self.who_am_i = who_am_i
+        self.record_truth = record_truth
+        self.gravity_m_s2 = gravity_m_s2
+        self.error_probability = 0.0
+        self.error_errnos = (errno.EREMOTEIO, errno.EIO)
+        self.calls = 0
+        noise_seed, fault_seed = np.random.SeedSequence(seed).spawn(2)
+        self._rng = np.random.default_rng(noise_seed)
+        self._fault_rng = np.random.default_rng(fault_seed)
+        self._clock = clock_s
+        self._clock_origin_s = clock_s() if clock_s is not None else 0.0
+        self._now_s = 0.0
+        self._fail_next = []
+        self._gone_errno = None
+        self._truth = []
+        self._power_on_reset()
+
+    @classmethod
+    def realtime(cls, motion=None, **kwargs):
+        """Return an emulator whose time follows ``time.monotonic()`` (no truth kept)."""
+        kwargs.setdefault('record_truth', False)
+        return cls(motion, clock_s=time.monotonic, **kwargs)
+
+    # -- time ------------------------------------------------------------------------
+
+    def time_s(self):
+        """Return the current emulated time in seconds."""
+        if self._clock is not None:
+            return self._clock() - self._clock_origin_s
+        return self._now_s
+
+    def advance(self, dt_s):
+        """Move emulated time forward by ``dt_s`` (usable as the driver's ``sleep_s``)."""
+        if self._clock is not None:
+            raise RuntimeError('a real-time emulator follows its clock; it cannot advance')
+        if dt_s < 0:
+            raise ValueError('dt_s must be non-negative')
+        self._now_s += dt_s
+
+    # -- state -----------------------------------------------------------------------
+
+    def _power_on_reset(self):
+        self._regs = bytearray(128)
+        for register, value in POWER_ON_RESET.items():
+            self._regs[register] = value
+        self._fifo = bytearray()
+        self._fifo_count_latch = 0
+        self._fifo_last_byte = 0
+        self._fifo_stuck = False
+        self._grid = None
+        self._cache = None
+
+    def _awake(self):
+        return not self._regs[reg.PWR_MGMT_1] & reg.PWR_MGMT_1_SLEEP
+
+    def _start_grid(self, now_s):
+        """(Re)start the sample clock: first sample one period after ``now_s``."""
+        dlpf = self._regs[reg.CONFIG] & reg.CONFIG_DLPF_MASK
+        period = (1 + self._regs[reg.SMPLRT_DIV]) / reg.gyro_output_rate_hz(dlpf)
+        self._grid = {'origin_s': now_s, 'period_s': period, 'next_k': 1, 'dlpf': dlpf}
+        self._cache = None
+
+    def peek(self, register):
+        """Return a register's stored value without any read side effect."""
+        if register == reg.WHO_AM_I:
+            return self.who_am_i
+        return self._regs[register]
+
+    @property
+    def fifo_bytes(self):
+        """Bytes now in the FIFO."""
+        self._sync()
+        return len(self._fifo)
+
+    # -- sample production -----------------------------------------------------------
+
+    def _sync(self):
+        """Produce every sample due up to now."""
+        if self._grid is None or self._gone_errno is not None:
+            return
+        g = self._grid
+        k_last = math.floor((self.time_s() - g['origin_s']) / g['period_s'] + 1e-9)
+        while g['next_k'] <= k_last:
+            self._emit(g['next_k'], k_last)
+
+    def _chunk(self, k):
+        """Physical readings for the cache chunk holding sample ``k`` (vectorised)."""
+        g = self._grid
+        start = ((k - 1) // CHUNK_SAMPLES) * CHUNK_SAMPLES + 1
+        if self._cache is not None and self._cache['start'] == start:
+            return self._cache
+        t = g['origin_s'] + np.arange(start, start + CHUNK_SAMPLES) * g['period_s']
+        q, gyro, accel = ideal_imu(self.motion, t, g['period_s'], self.gravity_m_s2)
+        gyro_meas = gyro + self.gyro_bias_rad_s
+        accel_meas = accel.copy()
+        if self.noise:
+            accel_bw_hz, gyro_bw_hz = DLPF_BANDWIDTH_HZ[g['dlpf']]
+            gyro_meas += self._rng.normal(
+                0.0, MPU6050_GYRO_NOISE_DENSITY_RAD_S * math.sqrt(gyro_bw_hz), gyro.shape)
+            accel_meas += self._rng.normal(
+                0.0, MPU6050_ACCEL_NOISE_DENSITY_M_S2 * math.sqrt(accel_bw_hz), accel.shape)
+        self._cache = {'start': start, 't': t, 'q': q, 'gyro': gyro, 'accel': accel,
+                       'gyro_meas': gyro_meas, 'accel_meas': accel_meas}
+        return self._cache
+
+    def _emit(self, k_first, k_last):
+        """Emit samples ``k_first..k_last`` that lie in one cache chunk."""
+        c = self._chunk(k_first)
+        stop = min(k_last + 1, c['start'] + CHUNK_SAMPLES)
+        sl = slice(k_first - c['start'], stop - c['start'])
+        self._grid['next_k'] = stop
+        gyro_fs = reg.GYRO_RANGES_DPS[(self._regs[reg.GYRO_CONFIG] >> 3) & 3]
+        accel_fs = reg.ACCEL_RANGES_G[(self._regs[reg.ACCEL_CONFIG] >> 3) & 3]
+        gyro_lsb = reg.GYRO_LSB_PER_DPS[gyro_fs] * 180.0 / math.pi
+        accel_lsb = reg.ACCEL_LSB_PER_G[accel_fs] / self.gravity_m_s2
+        gyro_counts = np.clip(np.round(c['gyro_meas'][sl] * gyro_lsb), -32768, 32767)
+        accel_counts = np.clip(np.round(c['accel_meas'][sl] * accel_lsb), -32768, 32767)
+        temp_count = round((self.temperature_c - reg.TEMP_OFFSET_C) * reg.TEMP_LSB_PER_C)
+        n = len(gyro_counts)
+        temp_counts = np.full((n, 1), temp_count)
+        last = np.concatenate([accel_counts[-1], [temp_count], gyro_counts[-1]])
+        self._regs[reg.ACCEL_XOUT_H:reg.ACCEL_XOUT_H + 14] = last.astype('>i2').tobytes()
+        self._regs[reg.INT_STATUS] |= reg.INT_STATUS_DATA_RDY
+        in_fifo = self._push_fifo(accel_counts, temp_counts, gyro_counts)
+        if self.record_truth:
+            self._truth.append((c['t'][sl], c['q'][sl], c['gyro'][sl], c['accel'][sl],
+                                gyro_counts.astype(np.int16), accel_counts.astype(np.int16),
+                                np.full(n, in_fifo)))
+
+    def _push_fifo(self, accel_counts, temp_counts, gyro_counts):
+        """Write the enabled measurements into the FIFO, in register order."""
+        flags = self._regs[reg.FIFO_EN]
+        if not self._regs[reg.USER_CTRL] & reg.USER_CTRL_FIFO_EN or self._fifo_stuck:
+            return False
+        parts = [(reg.FIFO_EN_ACCEL, accel_counts), (reg.FIFO_EN_TEMP, temp_counts),
+                 (reg.FIFO_EN_XG, gyro_counts[:, 0:1]), (reg.FIFO_EN_YG, gyro_counts[:, 1:2]),
+                 (reg.FIFO_EN_ZG, gyro_counts[:, 2:3])]
+        columns = [values for bit, values in parts if flags & bit]
+        if not columns:
+            return False
+        data = np.hstack(columns).astype('>i2').tobytes()
+        self._fifo += data
+        excess = len(self._fifo) - reg.FIFO_SIZE_BYTES
+        if excess > 0:
+            del self._fifo[:excess]
+            self._regs[reg.INT_STATUS] |= reg.INT_STATUS_FIFO_OFLOW
+        return True
+
+    def truth(self):
+        """Return the :class:`EmulatorTruth` of every sample produced so far."""
+        self._sync()
+        if not self._truth:
+            empty3 = np.zeros((0, 3))
+            return EmulatorTruth(np.zeros(0), np.zeros((0, 4)), empty3, empty3,
+                                 empty3.astype(np.int16), empty3.astype(np.int16),
+                                 np.zeros(0, dtype=bool))
+        columns = [np.concatenate(parts) for parts in zip(*self._truth)]
+        return EmulatorTruth(*columns)
+
+    # -- faults ----------------------------------------------------------------------
+
+    def fail_next(self, count=1, errno_code=errno.EREMOTEIO):
+        """Make the next ``count`` bus calls fail with ``errno_code``."""
+        self._fail_next.extend([errno_code] * count)
+
+    def disconnect(self, errno_code=errno.EREMOTEIO):
+        """Take the device off the bus: every call fails until :meth:`reconnect`."""
+        self._sync()
+        self._gone_errno = errno_code
+
+    def reconnect(self):
+        """Put the device back, at power-on reset (asleep, FIFO empty)."""
+        self._gone_errno = None
+        self._power_on_reset()
+
+    def stick_fifo(self):
+        """Freeze the FIFO: its count never changes and no frames enter, until DEVICE_RESET."""
+        self._sync()
+        self._fifo_stuck = True
+        self._fifo_count_latch = len(self._fifo)
+
+    def _check_call(self, i2c_addr):
+        """Advance the device to now, then fail the call if a fault says so."""
+        self.calls += 1
+        self._sync()
+        code = None
+        if i2c_addr != self.address:
+            code = errno.EREMOTEIO
+        elif self._gone_errno is not None:
+            code = self._gone_errno
+        elif self._fail_next:
+            code = self._fail_next.pop(0)
+        elif self.error_probability and self._fault_rng.random() < self.error_probability:
+            code = self.error_errnos[self._fault_rng.integers(len(self.error_errnos))]
+        if code is not None:
+            raise OSError(code, os.strerror(code))
+
+    # -- the smbus2 bus methods ------------------------------------------------------
+
+    def _read_register(self, register):
+        if register == reg.WHO_AM_I:
+            return self.who_am_i
+        if register == reg.FIFO_COUNTH:
+            if not self._fifo_stuck:
+                self._fifo_count_latch = len(self._fifo)
+            return self._fifo_count_latch >> 8
+        if register == reg.FIFO_COUNTH + 1:
+            return self._fifo_count_latch & 0xFF
+        return self._regs[register]
+
+    def _read_fifo(self, length):
+        data = self._fifo[:length]
+        del self._fifo[:length]
+        if data:
+            self._fifo_last_byte = data[-1]
+        return list(data) + [self._fifo_last_byte] * (length - len(data))
+
+    def read_byte_data(self, i2c_addr, register, force=None):
+        """Read one register (smbus2 signature)."""
+        return self.read_i2c_block_data(i2c_addr, register, 1, force)[0]
+
+    def read_i2c_block_data(self, i2c_addr, register, length, force=None):
+        """Burst-read ``length`` bytes from ``register`` on (FIFO_R_W: from the FIFO)."""
+        if not 1 <= length <= 32:
+            raise ValueError('Desired block length over 32 bytes')
+        try:
+            self._check_call(i2c_addr)
+        except OSError:
+            if register == reg.FIFO_R_W:
+                # A transfer broken midway has already clocked out some bytes.
+                self._read_fifo(int(self._fault_rng.integers(0, length + 1)))
+            raise
+        if register == reg.FIFO_R_W:
+            return self._read_fifo(length)
+        values = [self._read_register((register + i) & 0x7F) for i in range(length)]
+        if register <= reg.INT_STATUS < register + length:
+            self._regs[reg.INT_STATUS] = 0
+        return values
+
+    def write_byte_data(self, i2c_addr, register, value, force=None):
+        """Write one register (smbus2 signature), with the chip's side effects."""
+        self._check_call(i2c_addr)
+        value &= 0xFF
+        if register in READ_ONLY:
+            return
+        if register == reg.PWR_MGMT_1:
+            if value & reg.PWR_MGMT_1_DEVICE_RESET:
+                self._power_on_reset()
+                return
+            was_awake = self._awake()
+            self._regs[register] = value
+            if self._awake() and not was_awake:
+                self._start_grid(self.time_s())
+            elif not self._awake():
+                self._grid = None
+            return
+        if register == reg.USER_CTRL:
+            if value & reg.USER_CTRL_FIFO_RESET:
+                self._fifo.clear()
+            # The reset bits clear themselves.
+            self._regs[register] = value & ~0x07
+            return
+        self._regs[register] = value
+        if register in (reg.SMPLRT_DIV, reg.CONFIG) and self._grid is not None:
+            self._start_grid(self.time_s())
+
+    def close(self):
+        """Close the bus (nothing to release)."""

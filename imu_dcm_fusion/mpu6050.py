@@ -1,0 +1,720 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Loss-free MPU-6050 driver over any smbus2-like bus, raw counts to SI units.
+
+Public API (stable; no ROS in here)::
+
+    settings = Mpu6050Settings(bus=1, address=0x68, gyro_range_dps=250,
+                               accel_range_g=2, dlpf_cfg=3, sample_rate_hz=200.0)
+    imu = Mpu6050(smbus2.SMBus(settings.bus), settings,
+                  clock_s=time.monotonic, sleep_s=time.sleep)
+    imu.configure()            # WHO_AM_I check, reset, wake (PLL), DLPF, divider, ranges
+    imu.start_fifo()           # accel + gyro into the FIFO, time base anchored on clock_s()
+    batch = imu.poll()         # every few ms: all new samples, errors handled (see below)
+    for t_s, gyro_rad_s, accel_m_s2 in batch: ...
+    imu.diagnostics()          # dict: state, counters, last error, settings
+    imu.close()
+
+``read_fifo()`` is ``poll()`` without the recovery policy: it raises
+:class:`Mpu6050Error`.  ``read_sample()`` reads one 14-byte burst (accel,
+temperature, gyro) without the FIFO.  ``reinitialise()`` redoes
+``configure()`` and, when streaming, ``start_fifo()``; :class:`Backoff`
+gives the delay before the next attempt.
+
+The bus is anything with the smbus2 ``SMBus`` methods ``read_byte_data``,
+``write_byte_data``, ``read_i2c_block_data`` and ``close``: a real
+``smbus2.SMBus(bus)`` or :class:`imu_dcm_fusion.emulator.Mpu6050Emulator`.
+
+Decisions
+---------
+* Register addresses and bit fields are those of InvenSense RM-MPU-6000A
+  rev. 4.2.  Only WHO_AM_I 0x68 (MPU-6000/MPU-6050) is accepted.  The
+  MPU-6500 family (0x70 MPU-6500, 0x71 MPU-9250, 0x73 MPU-9255) shares the
+  register addresses but not the temperature scale, the FIFO size or the
+  accelerometer DLPF register, so it is refused with a message naming it.
+* ``sample_rate_hz`` must be given exactly by a divider:
+  ``rate = gyro output rate / (1 + SMPLRT_DIV)``, gyro output rate 8 kHz
+  for DLPF_CFG 0 and 1 kHz otherwise.  A silently rounded rate would make
+  every time stamp wrong; the error names the nearest valid rates
+  (:func:`valid_sample_rates_hz`).  Rates above 1 kHz are refused: the
+  accelerometer updates at 1 kHz and the I2C bus cannot drain more.
+* FIFO frames are 12 bytes (accel x, y, z, gyro x, y, z; no temperature),
+  read in bursts of at most two frames (24 bytes) with
+  ``read_i2c_block_data``, which every SMBus adapter and the emulator
+  support; smbus2 limits that call to 32 bytes.
+* Time stamps come from the sample rate, not from when Python ran:
+  ``t = t0 + index * period``.  ``t0`` is anchored on ``clock_s()`` when the
+  FIFO is (re)started, so that the first sample after the anchor ``t_a`` is
+  stamped ``t_a + period / 2`` (the true instant lies in
+  ``(t_a, t_a + period]``).  The chip's clock tolerance is not corrected.
+* Overflow (INT_STATUS FIFO_OFLOW_INT, or a count above 85 frames) leaves
+  the FIFO misaligned, so it is reset, never read; so is the FIFO after
+  an I2C error in the middle of a read.  The samples lost are estimated
+  from the elapsed time, counted, and skipped in the sample index.
+* A stuck FIFO (more frames than the elapsed time allows, frames of one
+  repeated byte, the signature of reading an empty FIFO, or a long-run
+  frame rate far from the sample rate) is a fault that needs a device
+  reset.
+"""
+
+import dataclasses
+import errno as errno_codes
+import math
+import time
+
+import numpy as np
+
+STANDARD_GRAVITY_M_S2 = 9.80665
+
+# Register map, RM-MPU-6000A rev. 4.2, section 3.
+SMPLRT_DIV = 0x19
+CONFIG = 0x1A
+GYRO_CONFIG = 0x1B
+ACCEL_CONFIG = 0x1C
+FIFO_EN = 0x23
+INT_STATUS = 0x3A
+ACCEL_XOUT_H = 0x3B
+TEMP_OUT_H = 0x41
+GYRO_XOUT_H = 0x43
+USER_CTRL = 0x6A
+PWR_MGMT_1 = 0x6B
+PWR_MGMT_2 = 0x6C
+FIFO_COUNTH = 0x72
+FIFO_R_W = 0x74
+WHO_AM_I = 0x75
+
+REGISTER_NAMES = {
+    SMPLRT_DIV: 'SMPLRT_DIV', CONFIG: 'CONFIG', GYRO_CONFIG: 'GYRO_CONFIG',
+    ACCEL_CONFIG: 'ACCEL_CONFIG', FIFO_EN: 'FIFO_EN', INT_STATUS: 'INT_STATUS',
+    ACCEL_XOUT_H: 'ACCEL_XOUT_H', USER_CTRL: 'USER_CTRL', PWR_MGMT_1: 'PWR_MGMT_1',
+    FIFO_COUNTH: 'FIFO_COUNTH', FIFO_R_W: 'FIFO_R_W', WHO_AM_I: 'WHO_AM_I',
+}
+
+# Bit fields.
+PWR_MGMT_1_DEVICE_RESET = 0x80
+PWR_MGMT_1_SLEEP = 0x40
+PWR_MGMT_1_CLKSEL_PLL_GYRO_X = 0x01
+USER_CTRL_FIFO_EN = 0x40
+USER_CTRL_FIFO_RESET = 0x04
+FIFO_EN_TEMP = 0x80
+FIFO_EN_XG = 0x40
+FIFO_EN_YG = 0x20
+FIFO_EN_ZG = 0x10
+FIFO_EN_ACCEL = 0x08
+INT_STATUS_FIFO_OFLOW = 0x10
+INT_STATUS_DATA_RDY = 0x01
+CONFIG_DLPF_MASK = 0x07
+FS_SEL_SHIFT = 3
+
+WHO_AM_I_MPU6050 = 0x68
+OTHER_PARTS = {0x70: 'MPU-6500', 0x71: 'MPU-9250', 0x73: 'MPU-9255'}
+
+GYRO_RANGES_DPS = (250, 500, 1000, 2000)
+GYRO_LSB_PER_DPS = {250: 131.0, 500: 65.5, 1000: 32.8, 2000: 16.4}
+ACCEL_RANGES_G = (2, 4, 8, 16)
+ACCEL_LSB_PER_G = {2: 16384.0, 4: 8192.0, 8: 4096.0, 16: 2048.0}
+TEMP_LSB_PER_C = 340.0
+TEMP_OFFSET_C = 36.53
+ADDRESSES = (0x68, 0x69)
+
+FIFO_SIZE_BYTES = 1024
+FRAME_BYTES = 12
+FIFO_FRAMES_MAX = FIFO_SIZE_BYTES // FRAME_BYTES
+FRAMES_PER_READ = 32 // FRAME_BYTES
+BURST_BYTES = 14
+MAX_SAMPLE_RATE_HZ = 1000.0
+
+# RM-MPU-6000A: wait 100 ms after DEVICE_RESET; PS-MPU-6000A: gyro
+# start-up time 30 ms.
+RESET_WAIT_S = 0.1
+STARTUP_WAIT_S = 0.05
+
+
+def gyro_output_rate_hz(dlpf_cfg):
+    """Gyro output rate the sample-rate divider divides (Register 25)."""
+    return 8000.0 if dlpf_cfg in (0, 7) else 1000.0
+
+
+def valid_sample_rates_hz(dlpf_cfg):
+    """All sample rates up to 1 kHz a divider gives with this DLPF_CFG, fastest first."""
+    base = gyro_output_rate_hz(dlpf_cfg)
+    rates = [base / (1 + div) for div in range(256)]
+    return [r for r in rates if r <= MAX_SAMPLE_RATE_HZ]
+
+
+def _is_int(value):
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+@dataclasses.dataclass(frozen=True)
+class Mpu6050Settings:
+    """Validated MPU-6050 configuration.
+
+    Attributes
+    ----------
+    bus : int
+        I2C bus number (``/dev/i2c-<bus>``); the Raspberry Pi header is 1.
+    address : int
+        0x68 with AD0 low, 0x69 with AD0 high.
+    gyro_range_dps : int
+        Full scale +-250, 500, 1000 or 2000 deg/s (the paper: 250).
+    accel_range_g : int
+        Full scale +-2, 4, 8 or 16 g (the paper: 2).
+    dlpf_cfg : int
+        Digital low-pass filter DLPF_CFG 0-6 (3: 44 Hz accel, 42 Hz gyro).
+    sample_rate_hz : float
+        Output data rate; must be one of :func:`valid_sample_rates_hz`.
+
+    Raises
+    ------
+    ValueError
+        Naming the bad field.
+
+    """
+
+    bus: int = 1
+    address: int = 0x68
+    gyro_range_dps: int = 250
+    accel_range_g: int = 2
+    dlpf_cfg: int = 3
+    sample_rate_hz: float = 200.0
+
+    def __post_init__(self):
+        """Check every field."""
+        if not _is_int(self.bus) or self.bus < 0:
+            raise ValueError(f'bus must be a non-negative int, got {self.bus!r}')
+        if not _is_int(self.address) or self.address not in ADDRESSES:
+            raise ValueError(f'address must be 0x68 (AD0 low) or 0x69 (AD0 high), '
+                             f'got {self.address!r}')
+        if not _is_int(self.gyro_range_dps) or self.gyro_range_dps not in GYRO_RANGES_DPS:
+            raise ValueError(f'gyro_range_dps must be one of {GYRO_RANGES_DPS}, '
+                             f'got {self.gyro_range_dps!r}')
+        if not _is_int(self.accel_range_g) or self.accel_range_g not in ACCEL_RANGES_G:
+            raise ValueError(f'accel_range_g must be one of {ACCEL_RANGES_G}, '
+                             f'got {self.accel_range_g!r}')
+        if not _is_int(self.dlpf_cfg) or not 0 <= self.dlpf_cfg <= 6:
+            raise ValueError(f'dlpf_cfg must be an int 0-6, got {self.dlpf_cfg!r}')
+        rate = self.sample_rate_hz
+        if (isinstance(rate, bool) or not isinstance(rate, (int, float, np.number))
+                or not math.isfinite(rate) or rate <= 0):
+            raise ValueError(f'sample_rate_hz must be a positive number, got {rate!r}')
+        if rate > MAX_SAMPLE_RATE_HZ:
+            raise ValueError(f'sample_rate_hz must be at most {MAX_SAMPLE_RATE_HZ:g} '
+                             f'(the accelerometer output rate), got {rate!r}')
+        base = gyro_output_rate_hz(self.dlpf_cfg)
+        div = round(base / rate) - 1
+        if not 0 <= div <= 255 or not math.isclose(base / (1 + div), rate, rel_tol=1e-9):
+            near = sorted(valid_sample_rates_hz(self.dlpf_cfg), key=lambda r: abs(r - rate))
+            raise ValueError(
+                f'sample_rate_hz {rate!r} is not {base:g} Hz / (1 + SMPLRT_DIV) for '
+                f'dlpf_cfg {self.dlpf_cfg}; nearest: '
+                + ', '.join(f'{r:.6g}' for r in near[:3]))
+
+    @property
+    def smplrt_div(self):
+        """SMPLRT_DIV register value."""
+        return round(gyro_output_rate_hz(self.dlpf_cfg) / self.sample_rate_hz) - 1
+
+    @property
+    def sample_period_s(self):
+        """Exact sample period from the divider."""
+        return (1 + self.smplrt_div) / gyro_output_rate_hz(self.dlpf_cfg)
+
+    @property
+    def gyro_scale_rad_s(self):
+        """Rad/s per count at the configured range."""
+        return math.radians(1.0) / GYRO_LSB_PER_DPS[self.gyro_range_dps]
+
+    @property
+    def accel_scale_m_s2(self):
+        """M/s^2 per count at the configured range."""
+        return STANDARD_GRAVITY_M_S2 / ACCEL_LSB_PER_G[self.accel_range_g]
+
+    def register_values(self):
+        """Configuration registers and the values written to them, in write order."""
+        return {
+            SMPLRT_DIV: self.smplrt_div,
+            CONFIG: self.dlpf_cfg,
+            GYRO_CONFIG: GYRO_RANGES_DPS.index(self.gyro_range_dps) << FS_SEL_SHIFT,
+            ACCEL_CONFIG: ACCEL_RANGES_G.index(self.accel_range_g) << FS_SEL_SHIFT,
+        }
+
+
+class Mpu6050Error(Exception):
+    """An I2C transfer, the device identity or the FIFO failed.
+
+    Attributes
+    ----------
+    register : int or None
+        Register of the failed transfer.
+    errno : int or None
+        ``errno`` of the underlying ``OSError`` (121 remote I/O, 5 EIO, 6
+        ENXIO), None for faults seen in the data.
+
+    """
+
+    def __init__(self, message, register=None, errno=None):
+        super().__init__(message)
+        self.register = register
+        self.errno = errno
+
+
+class DeviceIdError(Mpu6050Error):
+    """WHO_AM_I did not read 0x68; ``found`` holds what it read."""
+
+    def __init__(self, message, found):
+        super().__init__(message, register=WHO_AM_I)
+        self.found = found
+
+
+@dataclasses.dataclass
+class Mpu6050Counters:
+    """Diagnostic counters, monotonic over the driver's life.
+
+    Attributes
+    ----------
+    samples : int
+        Samples returned.
+    i2c_errors : int
+        Failed bus transfers.
+    reconnects : int
+        Successful :meth:`Mpu6050.reinitialise` calls.
+    overflows : int
+        FIFO overflows detected.
+    fifo_resets : int
+        FIFO resets to recover alignment (overflows, errors mid-read).
+    fifo_faults : int
+        Stuck or implausible FIFO detected.
+    lost_samples : int
+        Samples estimated lost (from elapsed time).
+
+    """
+
+    samples: int = 0
+    i2c_errors: int = 0
+    reconnects: int = 0
+    overflows: int = 0
+    fifo_resets: int = 0
+    fifo_faults: int = 0
+    lost_samples: int = 0
+
+
+@dataclasses.dataclass(frozen=True)
+class Sample:
+    """One burst read: time, SI readings and die temperature."""
+
+    time_s: float
+    gyro_rad_s: np.ndarray
+    accel_m_s2: np.ndarray
+    temperature_c: float
+
+
+@dataclasses.dataclass(frozen=True)
+class SampleBatch:
+    """Samples from one FIFO read, oldest first.
+
+    Attributes
+    ----------
+    index : numpy.ndarray, shape (N,)
+        Running sample index since :meth:`Mpu6050.start_fifo`; gaps are
+        lost samples.
+    time_s : numpy.ndarray, shape (N,)
+        Sample times on the ``clock_s`` time base.
+    gyro_rad_s, accel_m_s2 : numpy.ndarray, shape (N, 3)
+    lost : int
+        Samples estimated lost just before this batch.
+
+    Iterating yields ``(time_s, gyro_rad_s, accel_m_s2)`` per sample.
+    """
+
+    index: np.ndarray
+    time_s: np.ndarray
+    gyro_rad_s: np.ndarray
+    accel_m_s2: np.ndarray
+    lost: int = 0
+
+    def __len__(self):
+        """Return the number of samples."""
+        return len(self.index)
+
+    def __iter__(self):
+        """Yield ``(time_s, gyro_rad_s, accel_m_s2)`` per sample."""
+        return zip(self.time_s.tolist(), self.gyro_rad_s, self.accel_m_s2)
+
+
+def _empty_batch(lost=0):
+    return SampleBatch(np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 3)),
+                       np.zeros((0, 3)), lost)
+
+
+class Backoff:
+    """Exponential retry delays: ``initial_s``, times ``factor`` each retry, up to ``max_s``.
+
+    No jitter: there is one device per bus, so no herd of clients to spread.
+    """
+
+    def __init__(self, initial_s=0.05, factor=2.0, max_s=5.0):
+        if not 0 < initial_s <= max_s or factor < 1:
+            raise ValueError('need 0 < initial_s <= max_s and factor >= 1')
+        self.initial_s = initial_s
+        self.factor = factor
+        self.max_s = max_s
+        self._next_s = initial_s
+
+    def next_delay_s(self):
+        """Return the delay before the next retry and lengthen the one after."""
+        delay = self._next_s
+        self._next_s = min(self._next_s * self.factor, self.max_s)
+        return delay
+
+    def reset(self):
+        """Start again from ``initial_s`` (call after a success)."""
+        self._next_s = self.initial_s
+
+
+class Mpu6050:
+    """MPU-6050 over an smbus2-like bus; see the module docstring for the API.
+
+    Parameters
+    ----------
+    bus : object
+        Has ``read_byte_data``, ``write_byte_data``, ``read_i2c_block_data``
+        and ``close`` with the smbus2 signatures.
+    settings : Mpu6050Settings
+    clock_s : callable
+        Monotonic clock in seconds; sample times are on its time base.
+    sleep_s : callable
+        Sleeps for the given seconds (waits after reset and wake-up).
+    errors_before_reinit : int
+        Consecutive bus errors :meth:`poll` absorbs with a FIFO reset
+        before it resets the whole device.
+    backoff : Backoff or None
+        Delays between :meth:`poll`'s re-initialisation attempts.
+
+    """
+
+    def __init__(self, bus, settings=None, clock_s=time.monotonic, sleep_s=time.sleep,
+                 errors_before_reinit=3, backoff=None):
+        self.bus = bus
+        self.settings = settings if settings is not None else Mpu6050Settings()
+        self.clock_s = clock_s
+        self.sleep_s = sleep_s
+        self.errors_before_reinit = errors_before_reinit
+        self.backoff = backoff if backoff is not None else Backoff()
+        self.counters = Mpu6050Counters()
+        self.last_error = None
+        self.streaming = False
+        self._state = 'idle'
+        self._retry_at_s = None
+        self._consecutive_errors = 0
+        self._needs_fifo_reset = False
+        self._next_index = 0
+        self._t0_s = 0.0
+        self._pending_lost = 0
+        self._last_count_s = 0.0
+        self._window_start_s = 0.0
+        self._window_index = 0
+
+    @classmethod
+    def open(cls, settings=None, **kwargs):
+        """Open ``smbus2.SMBus(settings.bus)`` and return a driver over it (not configured)."""
+        import smbus2
+        settings = settings if settings is not None else Mpu6050Settings()
+        return cls(smbus2.SMBus(settings.bus), settings, **kwargs)
+
+    # -- bus access: every OSError becomes an Mpu6050Error ---------------------------
+
+    def _fail(self, action, register, exc):
+        self.counters.i2c_errors += 1
+        name = REGISTER_NAMES.get(register, f'0x{register:02X}')
+        err = Mpu6050Error(
+            f'I2C {action} {name} (0x{register:02X}) of the MPU-6050 at '
+            f'0x{self.settings.address:02X} on bus {self.settings.bus} failed: '
+            f'[Errno {exc.errno}] {exc.strerror or errno_codes.errorcode.get(exc.errno, "")}',
+            register=register, errno=exc.errno)
+        self.last_error = str(err)
+        return err
+
+    def _read(self, register, length):
+        try:
+            return self.bus.read_i2c_block_data(self.settings.address, register, length)
+        except OSError as exc:
+            raise self._fail('read of', register, exc) from exc
+
+    def _read_byte(self, register):
+        try:
+            return self.bus.read_byte_data(self.settings.address, register)
+        except OSError as exc:
+            raise self._fail('read of', register, exc) from exc
+
+    def _write(self, register, value):
+        try:
+            self.bus.write_byte_data(self.settings.address, register, value)
+        except OSError as exc:
+            raise self._fail('write of', register, exc) from exc
+
+    # -- configuration ---------------------------------------------------------------
+
+    def check_who_am_i(self):
+        """Read WHO_AM_I; raise :class:`DeviceIdError` unless it is an MPU-6050."""
+        found = self._read_byte(WHO_AM_I)
+        if found == WHO_AM_I_MPU6050:
+            return found
+        where = f'at 0x{self.settings.address:02X} on bus {self.settings.bus}'
+        if found in OTHER_PARTS:
+            why = (f'an {OTHER_PARTS[found]} (MPU-6500 family), whose temperature scale, '
+                   f'FIFO and DLPF registers differ; this driver supports the MPU-6050/6000 only')
+        else:
+            why = 'not an MPU-6050 (check the address, AD0 and the wiring)'
+        err = DeviceIdError(f'WHO_AM_I {where} reads 0x{found:02X}, expected 0x68: {why}',
+                            found)
+        self.last_error = str(err)
+        raise err
+
+    def configure(self):
+        """Identify, reset and configure the chip; it then samples but the FIFO is off.
+
+        WHO_AM_I is read before anything is written, so that another device
+        at 0x68 (an RTC, say) is never written to.
+        """
+        self.check_who_am_i()
+        self._write(PWR_MGMT_1, PWR_MGMT_1_DEVICE_RESET)
+        self.sleep_s(RESET_WAIT_S)
+        self._write(PWR_MGMT_1, PWR_MGMT_1_CLKSEL_PLL_GYRO_X)
+        values = self.settings.register_values()
+        for register, value in values.items():
+            self._write(register, value)
+        # A device that acknowledges but drops writes would otherwise stream
+        # at the wrong scale; one 4-byte read checks all four registers.
+        readback = list(self._read(SMPLRT_DIV, 4))
+        if readback != list(values.values()):
+            raise Mpu6050Error(f'configuration read back as {readback}, wrote '
+                               f'{list(values.values())}', register=SMPLRT_DIV)
+        self.sleep_s(STARTUP_WAIT_S)
+        self._state = 'configured'
+
+    def start_fifo(self):
+        """Reset the FIFO, stream accel + gyro into it and anchor the time base."""
+        self._next_index = 0
+        self._pending_lost = 0
+        self._reset_fifo(count_lost=False)
+        self._needs_fifo_reset = False
+        self._consecutive_errors = 0
+        self.streaming = True
+        self._state = 'streaming'
+
+    def _reset_fifo(self, count_lost=True):
+        """Empty and re-enable the FIFO (sequence of InvenSense's reference driver)."""
+        self._write(FIFO_EN, 0)
+        self._write(USER_CTRL, 0)
+        self._write(USER_CTRL, USER_CTRL_FIFO_RESET)
+        self._read_byte(INT_STATUS)  # clears a stale FIFO_OFLOW_INT
+        self._write(USER_CTRL, USER_CTRL_FIFO_EN)
+        self._write(FIFO_EN, FIFO_EN_ACCEL | FIFO_EN_XG | FIFO_EN_YG | FIFO_EN_ZG)
+        self._anchor(self.clock_s(), count_lost)
+
+    def _anchor(self, t_anchor_s, count_lost):
+        """Stamp the next sample ``t_anchor_s + period / 2``, skipping those lost since."""
+        period = self.settings.sample_period_s
+        if count_lost:
+            lost = max(0, math.floor((t_anchor_s - self._time_of(self._next_index)) / period) + 1)
+            self._next_index += lost
+            self._pending_lost += lost
+            self.counters.lost_samples += lost
+        self._t0_s = t_anchor_s + 0.5 * period - self._next_index * period
+        self._last_count_s = t_anchor_s
+        self._window_start_s = t_anchor_s
+        self._window_index = self._next_index
+
+    def _time_of(self, index):
+        return self._t0_s + index * self.settings.sample_period_s
+
+    def reinitialise(self):
+        """Reset and configure the chip again and, if it was streaming, restart the FIFO.
+
+        Raises :class:`Mpu6050Error` if the device still fails; retry after
+        :meth:`Backoff.next_delay_s`.  Samples missed meanwhile are counted
+        as lost and skipped in the index.
+        """
+        self.configure()
+        if self.streaming:
+            self._reset_fifo(count_lost=True)
+            self._needs_fifo_reset = False
+            self._state = 'streaming'
+        self._consecutive_errors = 0
+        self.counters.reconnects += 1
+
+    # -- reading ---------------------------------------------------------------------
+
+    def read_sample(self):
+        """Read accel, temperature and gyro in one 14-byte burst (no FIFO).
+
+        Returns
+        -------
+        Sample
+            Stamped with ``clock_s()`` at the read.
+
+        """
+        raw = self._read(ACCEL_XOUT_H, BURST_BYTES)
+        t_s = self.clock_s()
+        counts = np.frombuffer(bytes(raw), dtype='>i2').astype(float)
+        s = self.settings
+        return Sample(t_s, counts[4:7] * s.gyro_scale_rad_s, counts[0:3] * s.accel_scale_m_s2,
+                      counts[3] / TEMP_LSB_PER_C + TEMP_OFFSET_C)
+
+    def _fifo_fault(self, message):
+        self.counters.fifo_faults += 1
+        self._needs_fifo_reset = True
+        err = Mpu6050Error(f'FIFO fault: {message}; the device needs a reset',
+                           register=FIFO_COUNTH)
+        self.last_error = str(err)
+        return err
+
+    def _overflowed(self):
+        self.counters.overflows += 1
+        self.counters.fifo_resets += 1
+        self._reset_fifo(count_lost=True)
+        return _empty_batch(self._take_lost())
+
+    def _take_lost(self):
+        lost, self._pending_lost = self._pending_lost, 0
+        return lost
+
+    def read_fifo(self):
+        """Read every whole frame in the FIFO.
+
+        Returns
+        -------
+        SampleBatch
+            Possibly empty; after an overflow empty, with ``lost`` set.
+
+        Raises
+        ------
+        Mpu6050Error
+            On a bus error (the FIFO is reset on the next call, since a
+            transfer that failed midway may have consumed part of a frame)
+            or a stuck FIFO (call :meth:`reinitialise`).
+
+        """
+        if not self.streaming:
+            raise RuntimeError('call start_fifo() first')
+        try:
+            return self._read_fifo()
+        except Mpu6050Error:
+            self._needs_fifo_reset = True
+            raise
+
+    def _read_fifo(self):
+        if self._needs_fifo_reset:
+            self._needs_fifo_reset = False
+            self.counters.fifo_resets += 1
+            self._reset_fifo(count_lost=True)
+        high, low = self._read(FIFO_COUNTH, 2)
+        t_count_s = self.clock_s()
+        count = (high << 8) | low
+        if count > FIFO_FRAMES_MAX * FRAME_BYTES:
+            return self._overflowed()
+        frames = count // FRAME_BYTES
+        rate = self.settings.sample_rate_hz
+        # The previous read left less than a frame, so no more can have
+        # arrived than the elapsed time allows (1 % clock tolerance + slack).
+        allowed = (t_count_s - self._last_count_s) * rate * 1.05 + 2
+        if frames > allowed:
+            raise self._fifo_fault(f'{frames} frames in {t_count_s - self._last_count_s:.4f} s '
+                                   f'at {rate:g} Hz')
+        self._last_count_s = t_count_s
+        chunks = []
+        for first in range(0, frames, FRAMES_PER_READ):
+            n = min(FRAMES_PER_READ, frames - first)
+            chunks.append(bytes(self._read(FIFO_R_W, n * FRAME_BYTES)))
+        # Checked after the data: an overflow during the read would have
+        # shifted the bytes just read.
+        if self._read_byte(INT_STATUS) & INT_STATUS_FIFO_OFLOW:
+            return self._overflowed()
+        self._consecutive_errors = 0
+        raw = np.frombuffer(b''.join(chunks), dtype=np.uint8).reshape(frames, FRAME_BYTES)
+        if frames and np.any(np.all(raw == raw[:, :1], axis=1)):
+            raise self._fifo_fault('a frame of one repeated byte (read from an empty FIFO)')
+        self._check_rate(t_count_s, frames)
+        counts = raw.view('>i2').astype(float)
+        index = np.arange(self._next_index, self._next_index + frames)
+        self._next_index += frames
+        self.counters.samples += frames
+        s = self.settings
+        return SampleBatch(index, self._time_of(index), counts[:, 3:6] * s.gyro_scale_rad_s,
+                           counts[:, 0:3] * s.accel_scale_m_s2, self._take_lost())
+
+    def _check_rate(self, t_s, frames):
+        """Fail if, over a window of a second or more, frames arrive far from the rate."""
+        window_s = t_s - self._window_start_s
+        period = self.settings.sample_period_s
+        if window_s < max(1.0, 2 * FIFO_FRAMES_MAX * period):
+            return
+        received = self._next_index + frames - self._window_index
+        expected = window_s / period
+        self._window_start_s = t_s
+        self._window_index = self._next_index + frames
+        if abs(received - expected) > 0.1 * expected + FIFO_FRAMES_MAX:
+            raise self._fifo_fault(f'{received} frames in {window_s:.2f} s, expected '
+                                   f'{expected:.0f} (stuck FIFO?)')
+
+    def poll(self):
+        """Read the FIFO and handle errors; never raises :class:`Mpu6050Error`.
+
+        A bus error costs a FIFO reset on the next poll; after
+        ``errors_before_reinit`` consecutive errors, or a stuck FIFO, the
+        device is re-initialised, retried with :class:`Backoff` delays while
+        it keeps failing.  Meanwhile polls return empty batches; see
+        :meth:`diagnostics` for the state and the last error.
+
+        Returns
+        -------
+        SampleBatch
+
+        """
+        if self._state == 'recovering':
+            if self.clock_s() < self._retry_at_s:
+                return _empty_batch()
+            try:
+                self.reinitialise()
+            except Mpu6050Error:
+                self._retry_at_s = self.clock_s() + self.backoff.next_delay_s()
+                return _empty_batch()
+            self.backoff.reset()
+        try:
+            return self.read_fifo()
+        except Mpu6050Error as err:
+            self._consecutive_errors += 1
+            if err.errno is None or self._consecutive_errors >= self.errors_before_reinit:
+                self._state = 'recovering'
+                self._retry_at_s = self.clock_s() + self.backoff.next_delay_s()
+            return _empty_batch()
+
+    def diagnostics(self):
+        """State, counters and settings as a flat dict (for /diagnostics)."""
+        info = {'state': self._state, 'last_error': self.last_error or '',
+                'address': f'0x{self.settings.address:02X}', 'bus': self.settings.bus,
+                'sample_rate_hz': self.settings.sample_rate_hz,
+                'gyro_range_dps': self.settings.gyro_range_dps,
+                'accel_range_g': self.settings.accel_range_g,
+                'dlpf_cfg': self.settings.dlpf_cfg}
+        info.update(dataclasses.asdict(self.counters))
+        return info
+
+    def close(self):
+        """Close the bus."""
+        self.streaming = False
+        self._state = 'closed'
+        self.bus.close()
