@@ -201,7 +201,7 @@ class FilterStatus(NamedTuple):
 
     @property
     def calibrating(self):
-        """True while the offset window runs."""
+        """Tell whether the offset window runs (or waits for its first sample)."""
         return self.calibration in (Calibration.PENDING, Calibration.RUNNING)
 
 
@@ -240,7 +240,7 @@ class DcmFilter:
 
     @property
     def settings(self):
-        """The current :class:`FilterSettings`."""
+        """Return the current :class:`FilterSettings`."""
         return self._settings
 
     def set_settings(self, settings):
@@ -329,12 +329,12 @@ class DcmFilter:
 
     @property
     def status(self):
-        """The current :class:`FilterStatus`."""
+        """Return the current :class:`FilterStatus`."""
         return self._status('')
 
     @property
     def quaternion_wxyz(self):
-        """The current orientation, body->ENU, ``(w, x, y, z)``."""
+        """Return the current orientation, body->ENU, ``(w, x, y, z)``."""
         return tuple(self._state[kernel.S_QW:kernel.S_QZ + 1])
 
     def update_batch(self, gyro_rad_s, accel_m_s2, dt_s, compiled=None):

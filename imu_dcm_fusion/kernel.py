@@ -126,19 +126,24 @@ def _calibrate(state, params, gx, gy, gz, ax, ay, az, dt_s):
     if state[S_CAL_ELAPSED] >= params[P_CAL_TIME]:
         state[S_CALIBRATING] = 0.0
         state[S_CAL_RESULT] = CAL_DONE
+        # At rest the window's mean specific force is gravity with the noise
+        # averaged out: a better roll/pitch than the single first sample.
+        _set_tilt(state, state[S_CAL_ACCEL], state[S_CAL_ACCEL + 1], state[S_CAL_ACCEL + 2],
+                  euler(state)[2])
 
 
 @_jitable
-def _set_tilt(state, ax, ay, az):
-    """Set the orientation to the tilt of the accelerometer with yaw 0 (Eq. 4 with yaw = 0)."""
+def _set_tilt(state, ax, ay, az, yaw):
+    """Set roll and pitch from an accelerometer vector, with the given yaw (Eq. 4)."""
     roll = math.atan2(ay, az)
     pitch = math.atan2(-ax, math.sqrt(ay * ay + az * az))
     cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
     cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    state[S_QW] = cp * cr
-    state[S_QX] = cp * sr
-    state[S_QY] = sp * cr
-    state[S_QZ] = -sp * sr
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    state[S_QW] = cy * cp * cr + sy * sp * sr
+    state[S_QX] = cy * cp * sr - sy * sp * cr
+    state[S_QY] = cy * sp * cr + sy * cp * sr
+    state[S_QZ] = sy * cp * cr - cy * sp * sr
 
 
 @_jitable
@@ -199,7 +204,7 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
         # The first usable accelerometer sample sets roll and pitch; until
         # then there is nothing to integrate from.
         if has_gravity:
-            _set_tilt(state, ax, ay, az)
+            _set_tilt(state, ax, ay, az, 0.0)
             state[S_INITIALIZED] = 1.0
         return has_gravity
 
@@ -209,7 +214,7 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
     estimator = params[P_ESTIMATOR]
     if estimator == ACCEL:
         if has_gravity:
-            _set_tilt(state, ax, ay, az)
+            _set_tilt(state, ax, ay, az, 0.0)
         return has_gravity
 
     # sigma_gyro = (omega - omega_off) dt (Eq. 10), as a rate for now.
@@ -219,8 +224,8 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
     cx = cy = cz = 0.0
     if has_gravity and estimator != GYRO:
         w, x, y, z = state[S_QW], state[S_QX], state[S_QY], state[S_QZ]
-        # v: measured gravity direction (Eq. 11); vh: row 3 of the DCM, the
-        # world z axis predicted in the body frame (Eqs. 5, 12).
+        # v: measured gravity direction (Eq. 11); vh: column 3 of the DCM,
+        # the world z axis predicted in the body frame (Eqs. 5, 12).
         vx, vy, vz = ax / accel_norm, ay / accel_norm, az / accel_norm
         hx = 2.0 * (x * z - w * y)
         hy = 2.0 * (y * z + w * x)

@@ -127,8 +127,10 @@ def dcm(q):
     """Direction cosine matrix of Eq. 5 (world->body).
 
     ``DCM = (q0^2 - q'q) I + 2 q q' - 2 q0 [q]x``, which expands to the
-    transpose of :func:`rotation_matrix`.  Row 3 is the world z axis seen in
-    the body frame: the predicted gravity direction of Eq. 12.
+    transpose of :func:`rotation_matrix`.  Column 3, ``DCM @ [0, 0, 1]``, is
+    the world z axis seen in the body frame: the predicted gravity direction
+    of Eq. 12 (printed there as ``g * DCM``, a product that only gives this
+    vector when read with the DCM acting on column vectors).
 
     Parameters
     ----------

@@ -22,7 +22,7 @@ column          unit   meaning
 time            s      sample time, strictly increasing
 gx, gy, gz      rad/s  gyroscope, sensor frame, bias not removed
 ax, ay, az      m/s^2  specific force, sensor frame (+9.81 on z lying flat)
-qw, qx, qy, qz  \\-     optional truth, sensor->ENU, Hamilton; empty = unknown
+qw, qx, qy, qz  1      optional truth, sensor->ENU, Hamilton; empty = unknown
 moving          0/1    optional: 1 where the sample is scored (in motion)
 =============== ====== ==========================================================
 

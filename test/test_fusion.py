@@ -1,0 +1,226 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The filter against simulated ground truth: the paper's claims, calibration, settings."""
+
+import math
+
+import numpy as np
+import pytest
+
+from imu_dcm_fusion import fusion, metrics, quaternion, simulator
+from imu_dcm_fusion.fusion import Calibration, DcmFilter, FilterSettings
+
+RATE_HZ = 200.0
+STATIC_S = 300.0
+
+
+def run(settings, rec):
+    return DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+
+
+def static_trial(bias_deg_s=(0.5, -0.3, 0.8), seed=1):
+    motion = simulator.StaticMotion(roll_rad=0.2, pitch_rad=-0.1)
+    errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians(bias_deg_s)))
+    return simulator.simulate(motion, RATE_HZ, STATIC_S, errors, seed=seed)
+
+
+@pytest.fixture(scope='module')
+def static_rec():
+    return static_trial()
+
+
+def euler_deg(q):
+    return np.degrees(np.unwrap(quaternion.to_euler(q), axis=0))
+
+
+def rotation_angle_rad(rate_rad_s, duration_s):
+    """Angle in [0, pi] of a rotation at a constant rate."""
+    angle = abs(rate_rad_s * duration_s) % (2 * math.pi)
+    return min(angle, 2 * math.pi - angle)
+
+
+def test_gyro_only_drifts_by_bias_times_time(static_rec):
+    q = run(FilterSettings(estimator='gyro', calibration_time=0.0), static_rec)
+    angle = metrics.total_error_rad(q[-1], static_rec.truth_wxyz[-1])
+    bias = np.linalg.norm(np.radians([0.5, -0.3, 0.8]))
+    duration = static_rec.time_s[-1]
+    # Loose bound: the first sample's noisy tilt is part of the error too.
+    assert angle == pytest.approx(rotation_angle_rad(bias, duration), abs=0.01)
+
+
+def test_gyro_only_drifts_by_the_residual_offset_after_calibration(static_rec):
+    f = DcmFilter(FilterSettings(estimator='gyro', calibration_time=1.0))
+    q = f.update_batch(static_rec.gyro_rad_s, static_rec.accel_m_s2, static_rec.dt_s)
+    residual = np.array(f.status.gyro_offset_rad_s) - np.radians([0.5, -0.3, 0.8])
+    # The offset is the mean of ~200 samples of white noise ...
+    sigma = simulator.MPU6050_GYRO_NOISE_DENSITY_RAD_S * math.sqrt(RATE_HZ / 2)
+    assert np.all(np.abs(residual) < 4.5 * sigma / math.sqrt(RATE_HZ))
+    # ... and what it leaves turns into drift at that rate.
+    after = static_rec.time_s >= 1.0
+    angle = metrics.total_error_rad(q[after][-1], q[after][0])
+    duration = static_rec.time_s[-1] - static_rec.time_s[after][0]
+    assert angle == pytest.approx(np.linalg.norm(residual) * duration, rel=0.05)
+
+
+def test_accel_only_does_not_drift_but_is_noisier_than_pi(static_rec):
+    t = static_rec.time_s
+    accel = euler_deg(run(FilterSettings(estimator='accel'), static_rec))
+    pi = euler_deg(run(FilterSettings(estimator='pi', kp=0.1), static_rec))
+    drift = metrics.drift_rad(t, np.radians(accel[:, :2]))
+    assert np.all(np.abs(np.degrees(drift)) < 0.05)
+    noise_accel = np.degrees(metrics.noise_rmse_rad(t, np.radians(accel[:, :2])))
+    noise_pi = np.degrees(metrics.noise_rmse_rad(t[1000:], np.radians(pi[1000:, :2])))
+    assert np.all(noise_accel > 10.0 * noise_pi)
+
+
+def test_pi_keeps_roll_pitch_still_while_yaw_drifts_with_the_residual_bias(static_rec):
+    """Table 1's pattern: roll/pitch drift < 0.05 deg in 5 min; yaw is unobservable."""
+    t = static_rec.time_s
+    q = run(FilterSettings(estimator='pi', kp=0.1, calibration_time=1.0), static_rec)
+    after = t > 1.0
+    drift = np.abs(np.degrees(metrics.drift_rad(t[after], quaternion.to_euler(q[after]))))
+    assert drift[0] < 0.05 and drift[1] < 0.05
+
+    # Without calibration the whole z offset turns into yaw drift, roll and
+    # pitch still hold (after the correction's transient of a few 1/kp).
+    q = run(FilterSettings(estimator='pi', kp=0.1, calibration_time=0.0), static_rec)
+    settled = t > 60.0
+    rpy = quaternion.to_euler(q[settled])
+    drift = np.degrees(metrics.drift_rad(t[settled], rpy))
+    assert abs(drift[0]) < 0.05 and abs(drift[1]) < 0.05
+    yaw_rate = drift[2] / (t[-1] - 60.0)
+    assert yaw_rate == pytest.approx(0.8 * math.cos(0.2) * math.cos(0.1), rel=0.1)
+
+
+def test_full_correction_follows_the_accelerometer_noise(static_rec):
+    t = static_rec.time_s
+    full = euler_deg(run(FilterSettings(estimator='full'), static_rec))
+    accel = euler_deg(run(FilterSettings(estimator='accel'), static_rec))
+    np.testing.assert_allclose(metrics.noise_rmse_rad(t, np.radians(full[:, :2])),
+                               metrics.noise_rmse_rad(t, np.radians(accel[:, :2])), rtol=0.2)
+
+
+@pytest.mark.parametrize('path', ['imp', 'comp'])
+def test_pi_tracks_swings_with_both_dcm_paths(path):
+    motion = simulator.SwingMotion(period_s=4.0, repetitions=3)
+    errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians([1.0, -2.0, 0.5])))
+    rec = simulator.simulate(motion, RATE_HZ, motion.duration_s, errors, seed=3)
+    q = run(FilterSettings(dcm_path=path, kp=0.5), rec)
+    incl = np.degrees(metrics.inclination_error_rad(q, rec.truth_wxyz))
+    assert np.sqrt(np.mean(incl[rec.moving] ** 2)) < 1.0
+    gyro_only = run(FilterSettings(estimator='gyro', calibration_time=0.0, dcm_path=path), rec)
+    incl_gyro = np.degrees(metrics.inclination_error_rad(gyro_only, rec.truth_wxyz))
+    assert incl_gyro[-1] > 10.0
+
+
+def test_first_sample_sets_roll_and_pitch_with_yaw_zero():
+    f = DcmFilter()
+    est = f.update((0.0, 0.0, 0.0), (0.0, 4.9, 8.49), 0.005)
+    roll, pitch, yaw = est.euler_rad
+    assert roll == pytest.approx(math.atan2(4.9, 8.49))
+    assert pitch == pytest.approx(0.0) and yaw == pytest.approx(0.0)
+    assert est.status.initialized
+
+
+def test_calibration_learns_the_offset_at_rest(static_rec):
+    f = DcmFilter(FilterSettings(calibration_time=2.0))
+    assert f.status.calibration is Calibration.PENDING
+    n = int(3.0 * RATE_HZ)
+    for g, a, dt in zip(static_rec.gyro_rad_s[:n], static_rec.accel_m_s2[:n], static_rec.dt_s):
+        est = f.update(g, a, dt)
+    assert est.status.calibration is Calibration.DONE
+    sigma = simulator.MPU6050_GYRO_NOISE_DENSITY_RAD_S * math.sqrt(RATE_HZ / 2)
+    np.testing.assert_allclose(est.status.gyro_offset_rad_s, np.radians([0.5, -0.3, 0.8]),
+                               atol=5 * sigma / math.sqrt(2.0 * RATE_HZ))
+
+
+def test_motion_during_calibration_is_reported_and_the_offset_kept():
+    motion = simulator.SwingMotion(rest_s=0.0, period_s=2.0)
+    rec = simulator.simulate(motion, RATE_HZ, 5.0, seed=4)
+    f = DcmFilter(FilterSettings(calibration_time=2.0))
+    statuses = [f.update(g, a, dt).status
+                for g, a, dt in zip(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)]
+    assert statuses[-1].calibration is Calibration.MOVING
+    assert statuses[-1].gyro_offset_rad_s == (0.0, 0.0, 0.0)
+    assert not statuses[-1].calibrating
+
+
+def test_start_calibration_at_rest_replaces_the_offset(static_rec):
+    f = DcmFilter(FilterSettings(calibration_time=0.0))
+    f.update_batch(static_rec.gyro_rad_s[:200], static_rec.accel_m_s2[:200], static_rec.dt_s[:200])
+    assert f.status.calibration is Calibration.OFF
+    f.start_calibration()
+    f.update_batch(static_rec.gyro_rad_s[200:800], static_rec.accel_m_s2[200:800],
+                   static_rec.dt_s[200:800])
+    assert f.status.calibration is Calibration.DONE
+    np.testing.assert_allclose(f.status.gyro_offset_rad_s, np.radians([0.5, -0.3, 0.8]),
+                               atol=2e-3)
+
+
+def test_new_gains_take_effect_without_a_jump(static_rec):
+    f = DcmFilter(FilterSettings(kp=0.1))
+    f.update_batch(static_rec.gyro_rad_s[:1000], static_rec.accel_m_s2[:1000],
+                   static_rec.dt_s[:1000])
+    before = np.array(f.quaternion_wxyz)
+    f.set_settings(f.settings.replace(kp=5.0, ki=0.1))
+    after = np.array(f.update(static_rec.gyro_rad_s[1000], static_rec.accel_m_s2[1000],
+                              0.005).quaternion_wxyz)
+    assert np.degrees(metrics.total_error_rad(before, after)) < 0.1
+    assert f.settings.kp == 5.0
+
+
+def test_reset_restores_the_initial_state(static_rec):
+    f = DcmFilter()
+    fresh = f.status, f.quaternion_wxyz
+    f.update_batch(static_rec.gyro_rad_s[:500], static_rec.accel_m_s2[:500],
+                   static_rec.dt_s[:500])
+    assert f.status != fresh[0]
+    f.reset()
+    assert (f.status, f.quaternion_wxyz) == fresh
+
+
+@pytest.mark.parametrize('gyro, accel, dt, reason', [
+    ((math.nan, 0.0, 0.0), (0.0, 0.0, 9.8), 0.01, 'non-finite input'),
+    ((0.0, 0.0, 0.0), (0.0, math.inf, 9.8), 0.01, 'non-finite input'),
+    ((0.0, 0.0, 0.0), (0.0, 0.0, 9.8), 0.0, 'non-positive dt'),
+    ((0.0, 0.0, 0.0), (0.0, 0.0, 9.8), -0.01, 'non-positive dt'),
+    ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.01, 'no gravity direction'),
+])
+def test_bad_samples_are_reported_and_do_not_corrupt_the_state(gyro, accel, dt, reason):
+    f = DcmFilter()
+    f.update((0.01, 0.0, 0.0), (0.0, 0.0, 9.8), 0.01)
+    before = f.quaternion_wxyz
+    est = f.update(gyro, accel, dt)
+    assert est.status.rejected == reason
+    assert all(math.isfinite(v) for v in est.quaternion_wxyz)
+    if reason != 'no gravity direction':
+        assert est.quaternion_wxyz == before
+
+
+@pytest.mark.parametrize('field, value', [
+    ('kp', -0.1), ('kp', math.nan), ('kp', 'fast'), ('kp', True),
+    ('ki', -1.0), ('calibration_time', -1.0), ('calibration_time', math.inf),
+    ('estimator', 'kalman'), ('dcm_path', 'euler'),
+    ('calibration_gyro_tolerance_rad_s', 0.0), ('calibration_accel_tolerance_m_s2', -1.0),
+    ('min_accel_m_s2', -1.0),
+])
+def test_bad_settings_raise_value_error_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        FilterSettings(**{field: value})
+
+
+def test_settings_accept_strings_for_enums():
+    s = FilterSettings(estimator='gyro', dcm_path='comp')
+    assert s.estimator is fusion.Estimator.GYRO and s.dcm_path is fusion.DcmPath.COMP
