@@ -47,5 +47,5 @@ def test_pep257_package():
 @pytest.mark.linter
 @pytest.mark.pep257
 def test_pep257_tests():
-    assert main(argv=NUMPY_CONVENTION + TEST_IGNORES + TEST_PATHS) == 0, \
+    assert main(argv=TEST_PATHS + NUMPY_CONVENTION + TEST_IGNORES) == 0, \
         'Found code style errors / warnings'

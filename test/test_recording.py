@@ -39,7 +39,8 @@ def test_round_trip_keeps_every_value(tmp_path, name):
 
 def test_optional_columns_may_be_absent_and_in_any_order(tmp_path):
     path = tmp_path / 'min.csv'
-    path.write_text('az,ay,ax,gz,gy,gx,time,extra\n9.8,0,0,0.1,0,0,0.0,x\n9.8,0,0,0.2,0,0,0.01,y\n')
+    path.write_text('az,ay,ax,gz,gy,gx,time,extra\n'
+                    '9.8,0,0,0.1,0,0,0.0,x\n9.8,0,0,0.2,0,0,0.01,y\n')
     rec = recording.read_csv(path)
     assert rec.truth_wxyz is None and rec.moving is None
     np.testing.assert_array_equal(rec.gyro_rad_s[:, 2], [0.1, 0.2])
