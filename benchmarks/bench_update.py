@@ -1,0 +1,110 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Per-sample cost of ``DcmFilter.update`` next to peers, on the same data in the same run.
+
+Peers: ahrs' Mahony (pure Python/NumPy), x-io Fusion (``imufusion``, C) and VQF
+(``vqf``, C++), each called once per sample from Python as a node would.
+Run on demand (``pip install -r requirements-bench.txt``), from the
+repository root::
+
+    PYTHONPATH=. python3 benchmarks/bench_update.py [RECORDING] [--samples N] [--repeats R]
+
+Without a recording it simulates a swing trial.  Prints microseconds per
+sample (best of the repeats, CPU time) and each one's ratio to ours.
+"""
+
+import argparse
+import time
+
+import numpy as np
+
+from imu_dcm_fusion import fusion, recording, simulator
+
+
+def load(path, samples):
+    if path:
+        rec = recording.read_csv(path)
+    else:
+        motion = simulator.SwingMotion()
+        rec = simulator.simulate(motion, 200.0, motion.duration_s, seed=0)
+    n = min(samples, len(rec))
+    return rec.gyro_rad_s[:n], rec.accel_m_s2[:n], float(np.median(rec.dt_s))
+
+
+def ours(gyro, accel, dt_s):
+    f = fusion.DcmFilter()
+    for g, a in zip(gyro, accel):
+        f.update(g, a, dt_s)
+
+
+def ahrs_mahony(gyro, accel, dt_s):
+    from ahrs.filters import Mahony
+    f = Mahony(frequency=1.0 / dt_s)
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    for g, a in zip(gyro, accel):
+        q = f.updateIMU(q, g, a)
+
+
+def xio_fusion(gyro, accel, dt_s):
+    import imufusion
+    f = imufusion.Ahrs()
+    f.set_sample_period(dt_s)
+    gyro_deg_s = np.degrees(gyro)
+    accel_g = accel / simulator.STANDARD_GRAVITY_M_S2
+    for g, a in zip(gyro_deg_s, accel_g):
+        f.update_no_magnetometer(g, a)
+        f.get_quaternion()
+
+
+def vqf_update(gyro, accel, dt_s):
+    from vqf import VQF
+    f = VQF(dt_s)
+    for g, a in zip(gyro, accel):
+        f.update(g, a)
+        f.getQuat6D()
+
+
+PEERS = {'imu_dcm_fusion DcmFilter.update': ours, 'ahrs Mahony.updateIMU': ahrs_mahony,
+         'x-io Fusion (imufusion)': xio_fusion, 'VQF update (vqf)': vqf_update}
+
+
+def cost_us(function, gyro, accel, dt_s, repeats):
+    best = float('inf')
+    for _ in range(repeats):
+        start = time.process_time()
+        function(gyro, accel, dt_s)
+        best = min(best, time.process_time() - start)
+    return best / len(gyro) * 1e6
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('recording', nargs='?', help='recording CSV (default: simulated)')
+    parser.add_argument('--samples', type=int, default=20000)
+    parser.add_argument('--repeats', type=int, default=3)
+    args = parser.parse_args()
+    gyro, accel, dt_s = load(args.recording, args.samples)
+    # Contiguous rows of plain arrays, as a node hands them over.
+    gyro, accel = np.ascontiguousarray(gyro), np.ascontiguousarray(accel)
+    results = {name: cost_us(f, gyro, accel, dt_s, args.repeats) for name, f in PEERS.items()}
+    reference = results['imu_dcm_fusion DcmFilter.update']
+    print(f'{len(gyro)} samples, best of {args.repeats}, CPU time per sample')
+    print(f'{"filter":<34} {"us/sample":>10} {"vs ours":>8}')
+    for name, value in results.items():
+        print(f'{name:<34} {value:10.2f} {value / reference:7.2f}x')
+
+
+if __name__ == '__main__':
+    main()
