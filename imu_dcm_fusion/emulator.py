@@ -129,12 +129,15 @@ class Mpu6050Emulator:
         Chance that any bus call fails with one of ``error_errnos``.
     calls : int
         Bus calls made, failed ones included.
+    errors_raised : int
+        Bus calls that failed with an ``OSError``.
 
     """
 
     def __init__(self, motion=None, address=0x68, seed=0, gyro_bias_rad_s=(0.0, 0.0, 0.0),
                  noise=True, temperature_c=25.0, who_am_i=reg.WHO_AM_I_MPU6050, clock_s=None,
                  record_truth=True, gravity_m_s2=STANDARD_GRAVITY_M_S2):
+        """Create the emulator at power-on reset (asleep) at emulated time 0."""
         self.motion = motion if motion is not None else StaticMotion()
         self.address = address
         self.gyro_bias_rad_s = np.asarray(gyro_bias_rad_s, dtype=float)
@@ -146,13 +149,14 @@ class Mpu6050Emulator:
         self.error_probability = 0.0
         self.error_errnos = (errno.EREMOTEIO, errno.EIO)
         self.calls = 0
+        self.errors_raised = 0
         noise_seed, fault_seed = np.random.SeedSequence(seed).spawn(2)
         self._rng = np.random.default_rng(noise_seed)
         self._fault_rng = np.random.default_rng(fault_seed)
         self._clock = clock_s
         self._clock_origin_s = clock_s() if clock_s is not None else 0.0
         self._now_s = 0.0
-        self._fail_next = []
+        self._fail_at = {}
         self._gone_errno = None
         self._truth = []
         self._power_on_reset()
@@ -301,9 +305,10 @@ class Mpu6050Emulator:
 
     # -- faults ----------------------------------------------------------------------
 
-    def fail_next(self, count=1, errno_code=errno.EREMOTEIO):
-        """Make the next ``count`` bus calls fail with ``errno_code``."""
-        self._fail_next.extend([errno_code] * count)
+    def fail_next(self, count=1, errno_code=errno.EREMOTEIO, after_calls=0):
+        """Make ``count`` bus calls fail with ``errno_code``, after ``after_calls`` good ones."""
+        for i in range(count):
+            self._fail_at[self.calls + after_calls + 1 + i] = errno_code
 
     def disconnect(self, errno_code=errno.EREMOTEIO):
         """Take the device off the bus: every call fails until :meth:`reconnect`."""
@@ -330,11 +335,12 @@ class Mpu6050Emulator:
             code = errno.EREMOTEIO
         elif self._gone_errno is not None:
             code = self._gone_errno
-        elif self._fail_next:
-            code = self._fail_next.pop(0)
+        elif self.calls in self._fail_at:
+            code = self._fail_at.pop(self.calls)
         elif self.error_probability and self._fault_rng.random() < self.error_probability:
             code = self.error_errnos[self._fault_rng.integers(len(self.error_errnos))]
         if code is not None:
+            self.errors_raised += 1
             raise OSError(code, os.strerror(code))
 
     # -- the smbus2 bus methods ------------------------------------------------------

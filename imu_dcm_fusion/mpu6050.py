@@ -243,7 +243,7 @@ class Mpu6050Settings:
         return STANDARD_GRAVITY_M_S2 / ACCEL_LSB_PER_G[self.accel_range_g]
 
     def register_values(self):
-        """Configuration registers and the values written to them, in write order."""
+        """Return the configuration registers and their values, in write order."""
         return {
             SMPLRT_DIV: self.smplrt_div,
             CONFIG: self.dlpf_cfg,
@@ -266,6 +266,7 @@ class Mpu6050Error(Exception):
     """
 
     def __init__(self, message, register=None, errno=None):
+        """Store the message, register and errno."""
         super().__init__(message)
         self.register = register
         self.errno = errno
@@ -275,6 +276,7 @@ class DeviceIdError(Mpu6050Error):
     """WHO_AM_I did not read 0x68; ``found`` holds what it read."""
 
     def __init__(self, message, found):
+        """Store the message and the WHO_AM_I value found."""
         super().__init__(message, register=WHO_AM_I)
         self.found = found
 
@@ -366,6 +368,7 @@ class Backoff:
     """
 
     def __init__(self, initial_s=0.05, factor=2.0, max_s=5.0):
+        """Check and store the delays."""
         if not 0 < initial_s <= max_s or factor < 1:
             raise ValueError('need 0 < initial_s <= max_s and factor >= 1')
         self.initial_s = initial_s
@@ -398,8 +401,8 @@ class Mpu6050:
     sleep_s : callable
         Sleeps for the given seconds (waits after reset and wake-up).
     errors_before_reinit : int
-        Consecutive bus errors :meth:`poll` absorbs with a FIFO reset
-        before it resets the whole device.
+        Consecutive failed transfers after which :meth:`poll` stops
+        retrying the FIFO and re-initialises the device.
     backoff : Backoff or None
         Delays between :meth:`poll`'s re-initialisation attempts.
 
@@ -407,6 +410,7 @@ class Mpu6050:
 
     def __init__(self, bus, settings=None, clock_s=time.monotonic, sleep_s=time.sleep,
                  errors_before_reinit=3, backoff=None):
+        """Wrap the bus; nothing is sent until :meth:`configure`."""
         self.bus = bus
         self.settings = settings if settings is not None else Mpu6050Settings()
         self.clock_s = clock_s
@@ -438,6 +442,7 @@ class Mpu6050:
 
     def _fail(self, action, register, exc):
         self.counters.i2c_errors += 1
+        self._consecutive_errors += 1
         name = REGISTER_NAMES.get(register, f'0x{register:02X}')
         err = Mpu6050Error(
             f'I2C {action} {name} (0x{register:02X}) of the MPU-6050 at '
@@ -449,21 +454,26 @@ class Mpu6050:
 
     def _read(self, register, length):
         try:
-            return self.bus.read_i2c_block_data(self.settings.address, register, length)
+            data = self.bus.read_i2c_block_data(self.settings.address, register, length)
         except OSError as exc:
             raise self._fail('read of', register, exc) from exc
+        self._consecutive_errors = 0
+        return data
 
     def _read_byte(self, register):
         try:
-            return self.bus.read_byte_data(self.settings.address, register)
+            value = self.bus.read_byte_data(self.settings.address, register)
         except OSError as exc:
             raise self._fail('read of', register, exc) from exc
+        self._consecutive_errors = 0
+        return value
 
     def _write(self, register, value):
         try:
             self.bus.write_byte_data(self.settings.address, register, value)
         except OSError as exc:
             raise self._fail('write of', register, exc) from exc
+        self._consecutive_errors = 0
 
     # -- configuration ---------------------------------------------------------------
 
@@ -510,13 +520,12 @@ class Mpu6050:
         self._next_index = 0
         self._pending_lost = 0
         self._reset_fifo(count_lost=False)
-        self._needs_fifo_reset = False
-        self._consecutive_errors = 0
         self.streaming = True
         self._state = 'streaming'
 
     def _reset_fifo(self, count_lost=True):
         """Empty and re-enable the FIFO (sequence of InvenSense's reference driver)."""
+        self._needs_fifo_reset = True
         self._write(FIFO_EN, 0)
         self._write(USER_CTRL, 0)
         self._write(USER_CTRL, USER_CTRL_FIFO_RESET)
@@ -524,6 +533,7 @@ class Mpu6050:
         self._write(USER_CTRL, USER_CTRL_FIFO_EN)
         self._write(FIFO_EN, FIFO_EN_ACCEL | FIFO_EN_XG | FIFO_EN_YG | FIFO_EN_ZG)
         self._anchor(self.clock_s(), count_lost)
+        self._needs_fifo_reset = False
 
     def _anchor(self, t_anchor_s, count_lost):
         """Stamp the next sample ``t_anchor_s + period / 2``, skipping those lost since."""
@@ -551,9 +561,7 @@ class Mpu6050:
         self.configure()
         if self.streaming:
             self._reset_fifo(count_lost=True)
-            self._needs_fifo_reset = False
             self._state = 'streaming'
-        self._consecutive_errors = 0
         self.counters.reconnects += 1
 
     # -- reading ---------------------------------------------------------------------
@@ -603,22 +611,15 @@ class Mpu6050:
         Raises
         ------
         Mpu6050Error
-            On a bus error (the FIFO is reset on the next call, since a
-            transfer that failed midway may have consumed part of a frame)
-            or a stuck FIFO (call :meth:`reinitialise`).
+            On a bus error or a stuck FIFO (call :meth:`reinitialise`).  A
+            failure while reading frames costs a FIFO reset on the next
+            call, since a transfer broken midway may have consumed part of
+            a frame; a failed FIFO_COUNT read costs nothing.
 
         """
         if not self.streaming:
             raise RuntimeError('call start_fifo() first')
-        try:
-            return self._read_fifo()
-        except Mpu6050Error:
-            self._needs_fifo_reset = True
-            raise
-
-    def _read_fifo(self):
         if self._needs_fifo_reset:
-            self._needs_fifo_reset = False
             self.counters.fifo_resets += 1
             self._reset_fifo(count_lost=True)
         high, low = self._read(FIFO_COUNTH, 2)
@@ -635,6 +636,7 @@ class Mpu6050:
             raise self._fifo_fault(f'{frames} frames in {t_count_s - self._last_count_s:.4f} s '
                                    f'at {rate:g} Hz')
         self._last_count_s = t_count_s
+        self._needs_fifo_reset = True
         chunks = []
         for first in range(0, frames, FRAMES_PER_READ):
             n = min(FRAMES_PER_READ, frames - first)
@@ -643,7 +645,7 @@ class Mpu6050:
         # shifted the bytes just read.
         if self._read_byte(INT_STATUS) & INT_STATUS_FIFO_OFLOW:
             return self._overflowed()
-        self._consecutive_errors = 0
+        self._needs_fifo_reset = False
         raw = np.frombuffer(b''.join(chunks), dtype=np.uint8).reshape(frames, FRAME_BYTES)
         if frames and np.any(np.all(raw == raw[:, :1], axis=1)):
             raise self._fifo_fault('a frame of one repeated byte (read from an empty FIFO)')
@@ -696,7 +698,6 @@ class Mpu6050:
         try:
             return self.read_fifo()
         except Mpu6050Error as err:
-            self._consecutive_errors += 1
             if err.errno is None or self._consecutive_errors >= self.errors_before_reinit:
                 self._state = 'recovering'
                 self._retry_at_s = self.clock_s() + self.backoff.next_delay_s()

@@ -1,0 +1,515 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Tests of the MPU-6050 driver against the register map and the emulator's truth."""
+
+import errno
+import math
+import time
+
+import numpy as np
+import pytest
+
+from imu_dcm_fusion.emulator import Mpu6050Emulator
+from imu_dcm_fusion.mpu6050 import (Backoff, DeviceIdError, Mpu6050, Mpu6050Error,
+                                    Mpu6050Settings)
+from imu_dcm_fusion.simulator import (MPU6050_GYRO_NOISE_DENSITY_RAD_S, StaticMotion,
+                                      SwingMotion)
+
+G = 9.80665
+# RM-MPU-6000A rev. 4.2, written out independently of the driver's tables.
+GYRO_CONFIG_VALUE = {250: 0x00, 500: 0x08, 1000: 0x10, 2000: 0x18}
+ACCEL_CONFIG_VALUE = {2: 0x00, 4: 0x08, 8: 0x10, 16: 0x18}
+GYRO_LSB = {250: 131.0, 500: 65.5, 1000: 32.8, 2000: 16.4}
+ACCEL_LSB = {2: 16384.0, 4: 8192.0, 8: 4096.0, 16: 2048.0}
+
+
+def make(settings=None, **emu_kwargs):
+    """Return an emulator and a configured, streaming driver on its clock."""
+    emu = Mpu6050Emulator(**emu_kwargs)
+    imu = Mpu6050(emu, settings or Mpu6050Settings(), clock_s=emu.time_s, sleep_s=emu.advance)
+    imu.configure()
+    imu.start_fifo()
+    return emu, imu
+
+
+def collect(batches):
+    """Concatenate batches into index, time, gyro and accel arrays."""
+    batches = [b for b in batches if len(b)]
+    if not batches:
+        return np.zeros(0, int), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+    return (np.concatenate([b.index for b in batches]),
+            np.concatenate([b.time_s for b in batches]),
+            np.concatenate([b.gyro_rad_s for b in batches]),
+            np.concatenate([b.accel_m_s2 for b in batches]))
+
+
+def match_truth(emu, settings, t_s, gyro, accel):
+    """Match each returned sample to its truth sample; check the values exactly.
+
+    The sample stamped ``t`` was taken in ``(t - period/2, t + period/2]``
+    (module docstring of mpu6050).  Returns the truth row of each sample.
+    Fails if no sample lies there, or if any value differs from the counts
+    the emulator put in its registers (a torn or shifted frame would).
+    """
+    truth = emu.truth()
+    period = settings.sample_period_s
+    rows = np.searchsorted(truth.time_s, t_s - period / 2 + 1e-6 * period)
+    assert np.all(rows < len(truth.time_s))
+    assert np.all(np.abs(truth.time_s[rows] - t_s) <= period / 2 + 1e-9)
+    assert np.all(truth.in_fifo[rows])
+    gyro_scale = math.radians(1.0) / GYRO_LSB[settings.gyro_range_dps]
+    accel_scale = G / ACCEL_LSB[settings.accel_range_g]
+    np.testing.assert_allclose(gyro, truth.gyro_counts[rows] * gyro_scale, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(accel, truth.accel_counts[rows] * accel_scale, rtol=0,
+                               atol=1e-12)
+    return rows
+
+
+class RecordingBus:
+    """A fake bus that records every call and serves fixed register contents."""
+
+    def __init__(self, registers=None):
+        self.registers = dict(registers or {})
+        self.log = []
+        self.closed = False
+
+    def read_byte_data(self, addr, register, force=None):
+        self.log.append(('read', register, 1))
+        return self.registers.get(register, 0)
+
+    def read_i2c_block_data(self, addr, register, length, force=None):
+        self.log.append(('read', register, length))
+        value = self.registers.get(register, 0)
+        if isinstance(value, (bytes, list)):
+            return list(value)[:length]
+        return [self.registers.get(register + i, 0) for i in range(length)]
+
+    def write_byte_data(self, addr, register, value, force=None):
+        self.log.append(('write', register, value))
+        self.registers[register] = value
+
+    def close(self):
+        self.closed = True
+
+
+# -- settings ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize('field, value', [
+    ('bus', -1), ('bus', 1.0), ('address', 0x6A), ('address', 0x50), ('gyro_range_dps', 300),
+    ('gyro_range_dps', True), ('accel_range_g', 3), ('dlpf_cfg', 7), ('dlpf_cfg', -1),
+    ('sample_rate_hz', 0.0), ('sample_rate_hz', -5.0), ('sample_rate_hz', float('nan')),
+    ('sample_rate_hz', 300.0), ('sample_rate_hz', 2000.0), ('sample_rate_hz', True)])
+def test_settings_reject_bad_fields_naming_them(field, value):
+    with pytest.raises(ValueError, match=field):
+        Mpu6050Settings(**{field: value})
+
+
+def test_settings_inexact_rate_names_nearest_valid_rates():
+    with pytest.raises(ValueError, match=r'nearest: 333\.333, 250'):
+        Mpu6050Settings(sample_rate_hz=300.0)
+
+
+@pytest.mark.parametrize('dlpf, rate_hz, div', [
+    (3, 200.0, 4), (3, 1000.0, 0), (3, 1000.0 / 3.0, 2), (1, 3.90625, 255), (0, 1000.0, 7),
+    (0, 500.0, 15), (0, 100.0, 79), (6, 5.0, 199)])
+def test_sample_rate_maps_to_divider(dlpf, rate_hz, div):
+    settings = Mpu6050Settings(dlpf_cfg=dlpf, sample_rate_hz=rate_hz)
+    assert settings.smplrt_div == div
+    base_hz = 8000.0 if dlpf == 0 else 1000.0
+    assert settings.sample_period_s == pytest.approx((1 + div) / base_hz, rel=1e-12)
+
+
+def test_defaults_are_the_papers_ranges():
+    s = Mpu6050Settings()
+    assert (s.bus, s.address, s.gyro_range_dps, s.accel_range_g, s.dlpf_cfg,
+            s.sample_rate_hz) == (1, 0x68, 250, 2, 3, 200.0)
+
+
+# -- configuration registers -------------------------------------------------------------
+
+@pytest.mark.parametrize('gyro_dps', [250, 500, 1000, 2000])
+@pytest.mark.parametrize('accel_g', [2, 4, 8, 16])
+def test_configure_writes_range_registers(gyro_dps, accel_g):
+    settings = Mpu6050Settings(gyro_range_dps=gyro_dps, accel_range_g=accel_g)
+    emu, _ = make(settings)
+    assert emu.peek(0x1B) == GYRO_CONFIG_VALUE[gyro_dps]
+    assert emu.peek(0x1C) == ACCEL_CONFIG_VALUE[accel_g]
+    assert emu.peek(0x6B) == 0x01  # awake, CLKSEL = 1 (PLL, gyro X)
+    assert emu.peek(0x23) == 0x78  # XG, YG, ZG, ACCEL into the FIFO, no temperature
+    assert emu.peek(0x6A) == 0x40  # FIFO enabled
+
+
+@pytest.mark.parametrize('dlpf', range(7))
+@pytest.mark.parametrize('rate_hz', [1000.0, 200.0, 100.0, 50.0])
+def test_configure_writes_dlpf_and_divider(dlpf, rate_hz):
+    emu, _ = make(Mpu6050Settings(dlpf_cfg=dlpf, sample_rate_hz=rate_hz))
+    base_hz = 8000.0 if dlpf == 0 else 1000.0
+    assert emu.peek(0x1A) == dlpf
+    assert emu.peek(0x19) == round(base_hz / rate_hz) - 1
+
+
+def test_configure_identifies_before_writing_and_waits_after_reset():
+    bus = RecordingBus({0x75: 0x68, 0x19: [4, 3, 0, 0]})
+    log = bus.log
+    imu = Mpu6050(bus, clock_s=lambda: 0.0, sleep_s=lambda s: log.append(('sleep', s)))
+    imu.configure()
+    assert log[0] == ('read', 0x75, 1)
+    assert log[1] == ('write', 0x6B, 0x80)
+    assert log[2][0] == 'sleep' and log[2][1] >= 0.1
+    assert log[3] == ('write', 0x6B, 0x01)
+    assert ('write', 0x19, 4) in log and ('write', 0x1A, 3) in log
+    assert ('write', 0x1B, 0) in log and ('write', 0x1C, 0) in log
+    imu.close()
+    assert bus.closed
+
+
+def test_configure_detects_dropped_writes():
+    bus = RecordingBus({0x75: 0x68, 0x19: [0, 0, 0, 0]})
+    bus.write_byte_data = lambda *args, **kw: None
+    imu = Mpu6050(bus, clock_s=lambda: 0.0, sleep_s=lambda s: None)
+    with pytest.raises(Mpu6050Error, match='read back'):
+        imu.configure()
+
+
+@pytest.mark.parametrize('found, words', [(0x71, 'MPU-9250'), (0x70, 'MPU-6500'),
+                                          (0x73, 'MPU-9255'), (0x00, 'not an MPU-6050'),
+                                          (0xFF, 'not an MPU-6050')])
+def test_wrong_who_am_i_is_refused_before_any_write(found, words):
+    emu = Mpu6050Emulator(who_am_i=found)
+    imu = Mpu6050(emu, clock_s=emu.time_s, sleep_s=emu.advance)
+    with pytest.raises(DeviceIdError, match=f'0x{found:02X}.*{words}') as info:
+        imu.configure()
+    assert info.value.found == found and info.value.register == 0x75
+    assert emu.peek(0x6B) == 0x40  # still asleep: nothing was written
+
+
+# -- scaling, byte order, sign -----------------------------------------------------------
+
+def burst_bus(accel_counts, temp_count, gyro_counts):
+    raw = np.array([*accel_counts, temp_count, *gyro_counts], dtype='>i2').tobytes()
+    return RecordingBus({0x3B: raw})
+
+
+@pytest.mark.parametrize('accel_g', [2, 4, 8, 16])
+@pytest.mark.parametrize('gyro_dps', [250, 500, 1000, 2000])
+def test_burst_scaling_for_every_range(accel_g, gyro_dps):
+    accel_counts, gyro_counts = (16384, -8192, -32768), (131, -1, 32767)
+    bus = burst_bus(accel_counts, -521, gyro_counts)
+    settings = Mpu6050Settings(accel_range_g=accel_g, gyro_range_dps=gyro_dps)
+    sample = Mpu6050(bus, settings, clock_s=lambda: 12.5).read_sample()
+    assert bus.log == [('read', 0x3B, 14)]  # one burst, never byte by byte
+    np.testing.assert_allclose(sample.accel_m_s2,
+                               np.array(accel_counts) / ACCEL_LSB[accel_g] * G, rtol=1e-12)
+    np.testing.assert_allclose(sample.gyro_rad_s,
+                               np.radians(np.array(gyro_counts) / GYRO_LSB[gyro_dps]),
+                               rtol=1e-12)
+    assert sample.temperature_c == pytest.approx(-521 / 340 + 36.53)
+    assert sample.time_s == 12.5
+
+
+def test_burst_byte_order_is_big_endian_twos_complement():
+    raw = bytes([0x01, 0x02, 0xFF, 0xFF, 0x80, 0x00, 0x00, 0x00,
+                 0x7F, 0xFF, 0xC0, 0x00, 0xFF, 0x7B])
+    sample = Mpu6050(RecordingBus({0x3B: raw}), clock_s=lambda: 0.0).read_sample()
+    np.testing.assert_allclose(sample.accel_m_s2 / G * 16384, [258, -1, -32768])
+    np.testing.assert_allclose(np.degrees(sample.gyro_rad_s) * 131, [32767, -16384, -133])
+    assert sample.temperature_c == pytest.approx(36.53)
+
+
+def test_burst_read_from_emulator_flat_at_rest():
+    emu = Mpu6050Emulator(StaticMotion(), noise=False, temperature_c=25.0)
+    imu = Mpu6050(emu, clock_s=emu.time_s, sleep_s=emu.advance)
+    imu.configure()
+    emu.advance(0.01)
+    sample = imu.read_sample()
+    np.testing.assert_allclose(sample.accel_m_s2, [0.0, 0.0, G], atol=1e-9)
+    np.testing.assert_allclose(sample.gyro_rad_s, [0.0, 0.0, 0.0], atol=1e-12)
+    assert abs(sample.temperature_c - 25.0) <= 0.5 / 340
+
+
+def test_fifo_frames_scale_negative_values_and_saturate():
+    class Spin:
+        """Spin about z faster than the +-250 deg/s range, lying upside down."""
+
+        def orientation(self, t_s):
+            half = 0.5 * math.radians(400.0) * np.asarray(t_s)
+            flip = np.array([0.0, 1.0, 0.0, 0.0])  # 180 deg about x
+            spin = np.stack([np.cos(half), 0 * half, 0 * half, np.sin(half)], axis=1)
+            from imu_dcm_fusion import quaternion
+            return quaternion.multiply(spin, flip)
+
+        def linear_acceleration(self, t_s):
+            return np.zeros((len(t_s), 3))
+
+    emu, imu = make(Mpu6050Settings(sample_rate_hz=100.0), motion=Spin(), noise=False)
+    emu.advance(0.2)
+    batch = imu.read_fifo()
+    assert len(batch) == 20
+    # Upside down, the specific force reads -g on z; the body spins at -400 deg/s
+    # about its z (flipped), beyond full scale: clipped to -32768 counts.
+    np.testing.assert_allclose(batch.accel_m_s2[:, 2], -G, atol=G / 16384)
+    np.testing.assert_allclose(batch.gyro_rad_s[:, 2], math.radians(-32768 / 131.0), rtol=1e-12)
+
+
+# -- FIFO streaming ----------------------------------------------------------------------
+
+def test_sixty_seconds_at_1khz_arrive_complete_in_order_with_exact_times():
+    settings = Mpu6050Settings(sample_rate_hz=1000.0, dlpf_cfg=1)
+    bias = (0.02, -0.01, 0.005)
+    cpu_start = time.process_time()
+    emu, imu = make(settings, motion=SwingMotion(period_s=3.0, repetitions=3, rest_s=3.0),
+                    gyro_bias_rad_s=bias, seed=7)
+    start_s = emu.time_s()
+    rng = np.random.default_rng(1)
+    batches = []
+    while emu.time_s() - start_s < 60.0:
+        # Irregular polls, 1-12 ms apart, like a Python timer that stalls.
+        emu.advance(rng.uniform(0.001, 0.012))
+        batches.append(imu.read_fifo())
+    emu.advance(0.002)
+    batches.append(imu.read_fifo())
+    cpu_s = time.process_time() - cpu_start
+    index, t_s, gyro, accel = collect(batches)
+    truth = emu.truth()
+    produced = truth.time_s[truth.in_fifo]
+    assert len(index) == len(produced) >= 60000
+    np.testing.assert_array_equal(index, np.arange(len(index)))
+    period = 1e-3
+    np.testing.assert_allclose(np.diff(t_s), period, rtol=0, atol=1e-9)
+    offset = t_s - produced
+    assert np.ptp(offset) < 1e-9 and abs(offset[0]) <= period / 2 + 1e-9
+    rows = match_truth(emu, settings, t_s, gyro, accel)
+    np.testing.assert_array_equal(rows, np.flatnonzero(truth.in_fifo))
+    # Against the noise-free truth: bias + 6 sigma of white noise + half an LSB.
+    gyro_sigma = MPU6050_GYRO_NOISE_DENSITY_RAD_S * math.sqrt(188.0)
+    gyro_err = gyro - truth.gyro_rad_s[rows] - np.array(bias)
+    assert np.max(np.abs(gyro_err)) < 6 * gyro_sigma + 0.5 * math.radians(1 / 131.0)
+    accel_sigma = 400e-6 * G * math.sqrt(184.0)
+    accel_err = accel - truth.accel_m_s2[rows]
+    assert np.max(np.abs(accel_err)) < 6 * accel_sigma + 0.5 * G / 16384
+    c = imu.counters
+    assert (c.samples, c.lost_samples, c.overflows, c.i2c_errors) == (len(index), 0, 0, 0)
+    assert cpu_s < 20.0
+
+
+def test_overflow_is_detected_counted_and_recovered():
+    settings = Mpu6050Settings(sample_rate_hz=1000.0, dlpf_cfg=1)
+    emu, imu = make(settings, motion=SwingMotion(), seed=3)
+    batches = []
+    for _ in range(200):
+        emu.advance(0.005)
+        batches.append(imu.read_fifo())
+    emu.advance(0.300)  # the FIFO holds 85 ms at 1 kHz
+    stalled = imu.read_fifo()
+    assert len(stalled) == 0 and imu.counters.overflows == 1
+    for _ in range(200):
+        emu.advance(0.005)
+        batches.append(imu.read_fifo())
+    index, t_s, gyro, accel = collect(batches)
+    rows = match_truth(emu, settings, t_s, gyro, accel)
+    gap = np.flatnonzero(np.diff(index) > 1)
+    assert len(gap) == 1
+    true_lost = rows[gap[0] + 1] - rows[gap[0]] - 1
+    counted = imu.counters.lost_samples
+    assert abs(counted - true_lost) <= 1 and true_lost >= 290
+    assert stalled.lost == counted and index[gap[0] + 1] - index[gap[0]] - 1 == counted
+    assert np.all(np.diff(rows) >= 1)
+    assert np.all(np.diff(rows)[np.diff(index) == 1] == 1)
+
+
+def test_overflow_during_a_slow_read_never_returns_shifted_frames():
+    # Every bus call takes 3 ms of emulated time, longer than the two frames
+    # it reads last, so the FIFO can overflow while it is being read.
+    ticks = [0.0]
+
+    def slow_clock():
+        return ticks[0]
+
+    emu = Mpu6050Emulator(SwingMotion(), clock_s=slow_clock, seed=5)
+    original = emu._check_call
+
+    def slow_call(addr):
+        ticks[0] += 0.003
+        original(addr)
+
+    emu._check_call = slow_call
+    settings = Mpu6050Settings(sample_rate_hz=1000.0, dlpf_cfg=1)
+    imu = Mpu6050(emu, settings, clock_s=emu.time_s, sleep_s=lambda s: None)
+    imu.configure()
+    imu.start_fifo()
+    batches = []
+    for i in range(300):
+        ticks[0] += 0.080 if i % 3 == 0 else 0.002
+        batches.append(imu.read_fifo())
+    assert imu.counters.overflows > 10
+    index, t_s, gyro, accel = collect(batches)
+    assert len(index) > 500 and np.all(np.diff(index) > 0)
+    match_truth(emu, settings, t_s, gyro, accel)
+
+
+# -- faults ------------------------------------------------------------------------------
+
+def test_bus_error_becomes_driver_error_with_register_and_errno():
+    emu, imu = make()
+    emu.fail_next(1, errno.EIO)
+    with pytest.raises(Mpu6050Error, match=r'FIFO_COUNTH \(0x72\).*0x68 on bus 1.*Errno 5') as e:
+        imu.read_fifo()
+    assert (e.value.register, e.value.errno) == (0x72, errno.EIO)
+    assert imu.counters.i2c_errors == 1
+    # The FIFO was not touched: nothing is lost.
+    emu.advance(0.05)
+    assert len(imu.read_fifo()) == 10 and imu.counters.fifo_resets == 0
+
+
+def test_error_while_reading_frames_costs_a_fifo_reset_not_a_torn_frame():
+    settings = Mpu6050Settings()
+    emu, imu = make(settings, motion=SwingMotion())
+    emu.advance(0.05)
+    emu.fail_next(1, errno.EREMOTEIO, after_calls=2)  # count, first chunk, then fail
+    with pytest.raises(Mpu6050Error, match='FIFO_R_W') as e:
+        imu.read_fifo()
+    assert e.value.errno == errno.EREMOTEIO
+    emu.advance(0.05)
+    resynced = imu.read_fifo()
+    assert len(resynced) == 0 and resynced.lost == imu.counters.lost_samples == 20
+    assert imu.counters.fifo_resets == 1
+    emu.advance(0.05)
+    batch = imu.read_fifo()
+    assert len(batch) == 10
+    np.testing.assert_array_equal(batch.index, np.arange(20, 30))
+    match_truth(emu, settings, batch.time_s, batch.gyro_rad_s, batch.accel_m_s2)
+
+
+def test_transient_errors_never_yield_a_torn_sample():
+    settings = Mpu6050Settings(sample_rate_hz=500.0, dlpf_cfg=2)
+    emu, imu = make(settings, motion=SwingMotion(), seed=11)
+    emu.error_probability = 0.03
+    batches = []
+    for _ in range(4000):
+        emu.advance(0.005)
+        batches.append(imu.poll())
+    index, t_s, gyro, accel = collect(batches)
+    rows = match_truth(emu, settings, t_s, gyro, accel)
+    assert np.all(np.diff(index) > 0)
+    assert imu.counters.i2c_errors == emu.errors_raised > 100
+    assert len(index) > 0.8 * 20.0 * 500.0
+    skips, true_skips = np.diff(index) - 1, np.diff(rows) - 1
+    assert np.all(np.abs(skips - true_skips) <= 1)
+    last = max(i for i, b in enumerate(batches) if len(b))
+    assert sum(b.lost for b in batches[:last + 1]) == skips.sum() > 0
+
+
+def test_disconnect_recovers_with_backoff_and_skips_lost_samples():
+    settings = Mpu6050Settings(sample_rate_hz=200.0)
+    emu, imu = make(settings, motion=SwingMotion(), seed=2)
+    batches = []
+    for _ in range(200):
+        emu.advance(0.005)
+        batches.append(imu.poll())
+    emu.disconnect(errno.ENXIO)
+    calls_before = emu.calls
+    for _ in range(600):  # 3 s away
+        emu.advance(0.005)
+        assert len(imu.poll()) == 0
+    assert imu.diagnostics()['state'] == 'recovering'
+    assert 'Errno 6' in imu.diagnostics()['last_error']
+    # Back-off: a handful of attempts in 3 s, not one per poll.
+    assert emu.calls - calls_before < 20
+    emu.reconnect()
+    for _ in range(1200):
+        emu.advance(0.005)
+        batches.append(imu.poll())
+    assert imu.diagnostics()['state'] == 'streaming'
+    assert imu.counters.reconnects == 1
+    index, t_s, gyro, accel = collect(batches)
+    rows = match_truth(emu, settings, t_s, gyro, accel)
+    gap = np.flatnonzero(np.diff(index) > 1)
+    assert len(gap) == 1
+    skipped = index[gap[0] + 1] - index[gap[0]] - 1
+    lost_time_s = t_s[gap[0] + 1] - t_s[gap[0]] - settings.sample_period_s
+    assert skipped == imu.counters.lost_samples
+    assert skipped == pytest.approx(lost_time_s * 200.0, abs=1)
+    assert skipped > 3.0 * 200.0
+    assert np.all(np.diff(rows)[np.diff(index) == 1] == 1)
+
+
+def test_stuck_fifo_with_zero_count_is_a_fault_then_recovered_by_reset():
+    settings = Mpu6050Settings(sample_rate_hz=200.0)
+    emu, imu = make(settings, seed=4)
+    batches = []
+    for _ in range(100):
+        emu.advance(0.005)
+        batches.append(imu.poll())
+    emu.stick_fifo()
+    for _ in range(600):
+        emu.advance(0.005)
+        batches.append(imu.poll())
+    c = imu.counters
+    assert c.fifo_faults >= 1 and c.reconnects >= 1
+    index, t_s, gyro, accel = collect(batches)
+    match_truth(emu, settings, t_s, gyro, accel)
+    assert index[-1] * settings.sample_period_s > 3.0 - 0.1
+    assert len(batches[-1]) >= 1
+
+
+@pytest.mark.parametrize('stuck_frames, poll_s', [(10, 0.002), (1, 0.005)])
+def test_stuck_fifo_with_data_never_returns_garbage(stuck_frames, poll_s):
+    settings = Mpu6050Settings(sample_rate_hz=1000.0, dlpf_cfg=1)
+    emu, imu = make(settings, motion=SwingMotion(), seed=6)
+    batches = []
+    emu.advance(stuck_frames * 1e-3 + 1e-4)
+    emu.stick_fifo()
+    faults = 0
+    for _ in range(20):
+        emu.advance(poll_s)
+        try:
+            batches.append(imu.read_fifo())
+        except Mpu6050Error as err:
+            assert 'FIFO fault' in str(err)
+            faults += 1
+    assert faults > 0 and imu.counters.fifo_faults == faults
+    index, t_s, gyro, accel = collect(batches)
+    assert len(index) == stuck_frames
+    match_truth(emu, settings, t_s, gyro, accel)
+    imu.reinitialise()
+    emu.advance(0.01)
+    assert len(imu.read_fifo()) >= 9
+
+
+def test_read_fifo_requires_start():
+    emu = Mpu6050Emulator()
+    imu = Mpu6050(emu, clock_s=emu.time_s, sleep_s=emu.advance)
+    imu.configure()
+    with pytest.raises(RuntimeError, match='start_fifo'):
+        imu.read_fifo()
+
+
+def test_backoff_doubles_up_to_the_cap_and_resets():
+    b = Backoff(initial_s=0.1, factor=2.0, max_s=0.5)
+    assert [b.next_delay_s() for _ in range(5)] == [0.1, 0.2, 0.4, 0.5, 0.5]
+    b.reset()
+    assert b.next_delay_s() == 0.1
+    with pytest.raises(ValueError):
+        Backoff(initial_s=1.0, max_s=0.5)
+
+
+def test_diagnostics_report_counters_and_settings():
+    emu, imu = make(Mpu6050Settings(address=0x68, sample_rate_hz=100.0))
+    emu.advance(0.1)
+    n = len(imu.poll())
+    d = imu.diagnostics()
+    assert d['samples'] == n == 10
+    assert (d['state'], d['address'], d['sample_rate_hz']) == ('streaming', '0x68', 100.0)
+    assert d['i2c_errors'] == d['overflows'] == d['lost_samples'] == 0
