@@ -122,6 +122,7 @@ class Mpu6050Emulator:
     record_truth : bool
         Keep every sample for :meth:`truth` (memory grows with time).
     gravity_m_s2 : float
+        Gravity of the motion; the counts stay per standard g, as on the chip.
 
     Attributes
     ----------
@@ -258,7 +259,7 @@ class Mpu6050Emulator:
         gyro_fs = reg.GYRO_RANGES_DPS[(self._regs[reg.GYRO_CONFIG] >> 3) & 3]
         accel_fs = reg.ACCEL_RANGES_G[(self._regs[reg.ACCEL_CONFIG] >> 3) & 3]
         gyro_lsb = reg.GYRO_LSB_PER_DPS[gyro_fs] * 180.0 / math.pi
-        accel_lsb = reg.ACCEL_LSB_PER_G[accel_fs] / self.gravity_m_s2
+        accel_lsb = reg.ACCEL_LSB_PER_G[accel_fs] / STANDARD_GRAVITY_M_S2
         gyro_counts = np.clip(np.round(c['gyro_meas'][sl] * gyro_lsb), -32768, 32767)
         accel_counts = np.clip(np.round(c['accel_meas'][sl] * accel_lsb), -32768, 32767)
         temp_count = round((self.temperature_c - reg.TEMP_OFFSET_C) * reg.TEMP_LSB_PER_C)

@@ -1,0 +1,334 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Tests of the register-level MPU-6050 emulator against the register map."""
+
+import errno
+import math
+import time
+
+import numpy as np
+import pytest
+
+from imu_dcm_fusion import quaternion
+from imu_dcm_fusion.emulator import Mpu6050Emulator
+from imu_dcm_fusion.simulator import StaticMotion, SwingMotion, ideal_imu
+
+A = 0x68
+G = 9.80665
+
+
+def word(emu, register):
+    """Read a big-endian signed 16-bit register pair in one burst."""
+    high, low = emu.read_i2c_block_data(A, register, 2)
+    return int(np.array([high, low], dtype=np.uint8).view('>i2')[0])
+
+
+def fifo_count(emu):
+    high, low = emu.read_i2c_block_data(A, 0x72, 2)
+    return (high << 8) | low
+
+
+def wake(emu, div=0, dlpf=1, fifo_en=0x78, gyro_config=0, accel_config=0):
+    """Configure the way the register map says, without the driver."""
+    emu.write_byte_data(A, 0x6B, 0x01)
+    emu.write_byte_data(A, 0x19, div)
+    emu.write_byte_data(A, 0x1A, dlpf)
+    emu.write_byte_data(A, 0x1B, gyro_config)
+    emu.write_byte_data(A, 0x1C, accel_config)
+    emu.write_byte_data(A, 0x23, fifo_en)
+    emu.write_byte_data(A, 0x6A, 0x44)  # FIFO_EN | FIFO_RESET
+
+
+def test_power_on_reset_values_and_asleep():
+    emu = Mpu6050Emulator()
+    assert emu.read_byte_data(A, 0x6B) == 0x40  # SLEEP
+    assert emu.read_byte_data(A, 0x75) == 0x68
+    for register in (0x19, 0x1A, 0x1B, 0x1C, 0x23, 0x3A, 0x3B, 0x43, 0x6A, 0x72, 0x73):
+        assert emu.read_byte_data(A, register) == 0
+    emu.write_byte_data(A, 0x23, 0x78)
+    emu.write_byte_data(A, 0x6A, 0x40)
+    emu.advance(1.0)
+    assert fifo_count(emu) == 0  # asleep: no samples
+
+
+@pytest.mark.parametrize('dlpf, div, rate_hz', [(1, 0, 1000.0), (3, 4, 200.0), (6, 9, 100.0),
+                                                (0, 7, 1000.0), (0, 79, 100.0), (0, 0, 8000.0)])
+def test_sample_rate_follows_divider_and_dlpf(dlpf, div, rate_hz):
+    emu = Mpu6050Emulator()
+    wake(emu, div=div, dlpf=dlpf)
+    window_s = 50 / rate_hz
+    emu.advance(window_s + 0.1 / rate_hz)
+    assert fifo_count(emu) == 50 * 12
+    truth = emu.truth()
+    np.testing.assert_allclose(np.diff(truth.time_s), 1.0 / rate_hz, rtol=1e-9)
+
+
+def test_fifo_frame_layout_follows_fifo_en_in_register_order():
+    emu = Mpu6050Emulator(StaticMotion(), noise=False, temperature_c=36.53 + 1.0)
+    wake(emu, div=9, fifo_en=0xF8)  # temperature too: 14-byte frames
+    emu.advance(0.0101)
+    assert fifo_count(emu) == 14
+    frame = emu.read_i2c_block_data(A, 0x74, 14)
+    # Flat: +1 g on z = 16384 = 0x4000 at +-2 g; temperature 340 counts = 0x0154.
+    assert frame == [0, 0, 0, 0, 0x40, 0x00, 0x01, 0x54, 0, 0, 0, 0, 0, 0]
+    emu.write_byte_data(A, 0x23, 0x40)  # gyro x only
+    emu.advance(0.01)
+    assert fifo_count(emu) == 2
+
+
+def test_burst_read_sees_one_sampling_instant():
+    emu = Mpu6050Emulator(SwingMotion(rest_s=0.0), gyro_bias_rad_s=(0.1, -0.2, 0.3))
+    wake(emu)
+    emu.advance(0.5)
+    raw = emu.read_i2c_block_data(A, 0x3B, 14)
+    counts = np.array(raw, dtype=np.uint8).view('>i2')
+    truth = emu.truth()
+    np.testing.assert_array_equal(counts[0:3], truth.accel_counts[-1])
+    np.testing.assert_array_equal(counts[4:7], truth.gyro_counts[-1])
+
+
+def test_full_scale_ranges_scale_and_saturate():
+    class Spin:
+        def orientation(self, t_s):
+            return quaternion.axis_quaternion(2, math.radians(400.0) * np.asarray(t_s))
+
+        def linear_acceleration(self, t_s):
+            return np.zeros((len(t_s), 3))
+
+    for gyro_config, expected in [(0x00, 32767), (0x08, round(400 * 65.5)),
+                                  (0x10, round(400 * 32.8)), (0x18, round(400 * 16.4))]:
+        emu = Mpu6050Emulator(Spin(), noise=False)
+        wake(emu, gyro_config=gyro_config)
+        emu.advance(0.01)
+        assert word(emu, 0x47) == pytest.approx(expected, abs=1)
+    for accel_config, lsb in [(0x00, 16384), (0x08, 8192), (0x10, 4096), (0x18, 2048)]:
+        emu = Mpu6050Emulator(noise=False, gravity_m_s2=3.0 * G)  # 3 g
+        wake(emu, accel_config=accel_config)
+        emu.advance(0.01)
+        assert word(emu, 0x3F) == min(3 * lsb, 32767)
+    emu = Mpu6050Emulator(StaticMotion(roll_rad=math.pi), noise=False)
+    wake(emu)
+    emu.advance(0.01)
+    assert word(emu, 0x3F) == -16384  # upside down: negative counts
+
+
+def test_noise_matches_datasheet_density_over_dlpf_bandwidth():
+    emu = Mpu6050Emulator(StaticMotion(), seed=9, gyro_bias_rad_s=(0.01, 0.0, -0.02))
+    wake(emu, dlpf=3)  # 44 Hz accel, 42 Hz gyro bandwidth
+    for _ in range(40):
+        emu.advance(0.05)
+        emu.read_byte_data(A, 0x3A)
+    truth = emu.truth()
+    gyro_dps = truth.gyro_counts / 131.0
+    accel_g = truth.accel_counts / 16384.0
+    assert len(gyro_dps) == 2000
+    np.testing.assert_allclose(gyro_dps.std(axis=0), 0.005 * math.sqrt(42.0), rtol=0.1)
+    np.testing.assert_allclose(accel_g.std(axis=0), 400e-6 * math.sqrt(44.0), rtol=0.1)
+    np.testing.assert_allclose(np.radians(gyro_dps.mean(axis=0)), [0.01, 0.0, -0.02],
+                               atol=0.003)
+    np.testing.assert_allclose(accel_g.mean(axis=0), [0.0, 0.0, 1.0], atol=0.001)
+
+
+def test_fifo_overflows_at_1024_bytes_and_flags_it():
+    emu = Mpu6050Emulator()
+    wake(emu)
+    emu.advance(0.080)
+    assert fifo_count(emu) == 80 * 12
+    assert emu.read_byte_data(A, 0x3A) & 0x10 == 0
+    emu.advance(0.100)
+    assert fifo_count(emu) == 1024
+    assert emu.read_byte_data(A, 0x3A) & 0x10  # FIFO_OFLOW_INT
+    assert emu.read_byte_data(A, 0x3A) == 0  # cleared by the read
+    # The oldest bytes went: 1024 = 85 frames + 4 bytes, so the head of the
+    # FIFO is the last 4 bytes of a frame.
+    truth = emu.truth()
+
+    def frame(i):
+        return np.hstack([truth.accel_counts[i], truth.gyro_counts[i]]).astype('>i2').tobytes()
+
+    data = b''.join(bytes(emu.read_i2c_block_data(A, 0x74, 32)) for _ in range(32))
+    assert data[:4] == frame(-86)[8:]
+    assert data[4:] == b''.join(frame(i) for i in range(-85, 0))
+
+
+def test_empty_fifo_repeats_its_last_byte():
+    emu = Mpu6050Emulator()
+    wake(emu)
+    emu.advance(0.0011)
+    frame = emu.read_i2c_block_data(A, 0x74, 12)
+    assert emu.read_i2c_block_data(A, 0x74, 4) == [frame[-1]] * 4
+    assert fifo_count(emu) == 0
+
+
+def test_fifo_reset_empties_and_clears_itself():
+    emu = Mpu6050Emulator()
+    wake(emu)
+    emu.advance(0.0105)
+    assert fifo_count(emu) == 120
+    emu.write_byte_data(A, 0x6A, 0x44)
+    assert fifo_count(emu) == 0
+    assert emu.read_byte_data(A, 0x6A) == 0x40
+
+
+def test_device_reset_returns_to_power_on_values():
+    emu = Mpu6050Emulator()
+    wake(emu, div=4, dlpf=3, gyro_config=0x18)
+    emu.advance(0.1)
+    emu.write_byte_data(A, 0x6B, 0x80)
+    assert emu.read_byte_data(A, 0x6B) == 0x40
+    assert [emu.read_byte_data(A, r) for r in (0x19, 0x1A, 0x1B, 0x23, 0x6A)] == [0] * 5
+    assert fifo_count(emu) == 0
+    n = len(emu.truth().time_s)
+    emu.advance(1.0)
+    assert len(emu.truth().time_s) == n  # asleep again
+
+
+def test_sleep_bit_stops_sampling():
+    emu = Mpu6050Emulator()
+    wake(emu)
+    emu.advance(0.0105)
+    emu.write_byte_data(A, 0x6B, 0x41)
+    emu.advance(1.0)
+    assert len(emu.truth().time_s) == 10
+
+
+def test_truth_orientation_and_readings_are_the_motions():
+    motion = SwingMotion(rest_s=0.2)
+    emu = Mpu6050Emulator(motion)
+    wake(emu, div=4, dlpf=3)
+    emu.advance(2.0)
+    truth = emu.truth()
+    np.testing.assert_allclose(truth.time_s, np.arange(1, 401) * 0.005, atol=1e-12)
+    q, gyro, accel = ideal_imu(motion, truth.time_s, 0.005)
+    np.testing.assert_allclose(truth.q_wxyz, q, atol=1e-12)
+    np.testing.assert_allclose(truth.gyro_rad_s, gyro, atol=1e-12)
+    np.testing.assert_allclose(truth.accel_m_s2, accel, atol=1e-12)
+    assert truth.in_fifo.all()
+
+
+def test_same_seed_same_samples_whatever_the_polling():
+    def run(step_s):
+        emu = Mpu6050Emulator(SwingMotion(), seed=21)
+        wake(emu)
+        while emu.time_s() + step_s < 3.0:
+            emu.advance(step_s)
+            emu.read_byte_data(A, 0x3A)
+        emu.advance(3.0 - emu.time_s() + 1e-4)
+        return emu.truth()
+
+    a, b = run(0.0007), run(0.25)
+    np.testing.assert_array_equal(a.gyro_counts, b.gyro_counts)
+    np.testing.assert_array_equal(a.accel_counts, b.accel_counts)
+    assert not np.array_equal(a.gyro_counts, Mpu6050Emulator(seed=22).truth().gyro_counts)
+
+
+# -- faults ----------------------------------------------------------------------------------
+
+def test_fail_next_raises_remote_io_then_recovers():
+    emu = Mpu6050Emulator()
+    emu.fail_next(2, errno.EREMOTEIO, after_calls=1)
+    assert emu.read_byte_data(A, 0x75) == 0x68
+    for _ in range(2):
+        with pytest.raises(OSError) as info:
+            emu.read_byte_data(A, 0x75)
+        assert info.value.errno == errno.EREMOTEIO
+    assert emu.read_byte_data(A, 0x75) == 0x68
+    assert emu.errors_raised == 2 and emu.calls == 4
+
+
+def test_error_probability_fails_with_remote_io_or_eio():
+    emu = Mpu6050Emulator(seed=3)
+    emu.error_probability = 0.25
+    codes = []
+    for _ in range(2000):
+        try:
+            emu.read_byte_data(A, 0x75)
+        except OSError as exc:
+            codes.append(exc.errno)
+    assert set(codes) == {errno.EREMOTEIO, errno.EIO}
+    assert len(codes) == pytest.approx(500, abs=80)
+
+
+def test_disconnect_fails_every_call_and_reconnect_is_a_power_on_reset():
+    emu = Mpu6050Emulator()
+    wake(emu)
+    emu.advance(0.01)
+    emu.disconnect(errno.ENXIO)
+    for call in (lambda: emu.read_byte_data(A, 0x75), lambda: emu.write_byte_data(A, 0x6B, 1),
+                 lambda: emu.read_i2c_block_data(A, 0x74, 12)):
+        with pytest.raises(OSError) as info:
+            call()
+        assert info.value.errno == errno.ENXIO
+    emu.advance(1.0)
+    emu.reconnect()
+    assert emu.read_byte_data(A, 0x6B) == 0x40
+    assert fifo_count(emu) == 0
+    assert len(emu.truth().time_s) == 10  # nothing sampled while away
+
+
+def test_wrong_address_and_long_blocks_are_refused():
+    emu = Mpu6050Emulator(address=0x69)
+    with pytest.raises(OSError) as info:
+        emu.read_byte_data(0x68, 0x75)
+    assert info.value.errno == errno.EREMOTEIO
+    assert emu.read_byte_data(0x69, 0x75) == 0x68
+    with pytest.raises(ValueError):
+        emu.read_i2c_block_data(0x69, 0x74, 33)
+
+
+def test_who_am_i_can_be_wrong():
+    assert Mpu6050Emulator(who_am_i=0x71).read_byte_data(A, 0x75) == 0x71
+
+
+def test_stuck_fifo_count_never_changes_until_device_reset():
+    emu = Mpu6050Emulator()
+    wake(emu)
+    emu.advance(0.0035)
+    emu.stick_fifo()
+    for _ in range(5):
+        emu.advance(0.01)
+        assert fifo_count(emu) == 36
+    emu.read_i2c_block_data(A, 0x74, 24)
+    assert fifo_count(emu) == 36
+    emu.write_byte_data(A, 0x6B, 0x80)
+    wake(emu)
+    emu.advance(0.0021)
+    assert fifo_count(emu) == 24
+
+
+def test_failed_fifo_read_may_consume_bytes():
+    emu = Mpu6050Emulator(seed=1)
+    wake(emu)
+    consumed = []
+    for _ in range(20):
+        emu.write_byte_data(A, 0x6A, 0x44)
+        emu.advance(0.0021)
+        emu.fail_next(1)
+        with pytest.raises(OSError):
+            emu.read_i2c_block_data(A, 0x74, 24)
+        consumed.append(24 - fifo_count(emu))
+    assert min(consumed) >= 0 and max(consumed) <= 24 and len(set(consumed)) > 3
+
+
+def test_realtime_mode_follows_the_monotonic_clock():
+    emu = Mpu6050Emulator.realtime(StaticMotion())
+    wake(emu)
+    start = time.monotonic()
+    time.sleep(0.03)
+    count = fifo_count(emu)
+    elapsed_s = time.monotonic() - start
+    assert 12 * math.floor(0.03 * 1000) - 24 <= count <= 12 * math.ceil(elapsed_s * 1000) + 24
+    with pytest.raises(RuntimeError):
+        emu.advance(0.1)
