@@ -15,48 +15,139 @@
 """Offline command line: ``python3 -m imu_dcm_fusion <command>``.
 
 Each command is a function ``run_<name>(args) -> exit code`` with its own
-sub-parser built by ``add_<name>(subparsers)``.
+sub-parser built by ``add_<name>(subparsers)``.  Inputs are recording CSVs
+or rosbag2 bags (see :mod:`imu_dcm_fusion.bag`); the filter options are
+made from the fields of :class:`~imu_dcm_fusion.fusion.FilterSettings`, so
+a new field is a new option without touching this file.
 """
 
 import argparse
+import dataclasses
+import enum
+import inspect
 import json
 import math
+import re
 import sys
 
 import numpy as np
 
-from imu_dcm_fusion import fusion, metrics, recording, simulator
+from imu_dcm_fusion import bag, fusion, metrics, recording, report, simulator, tuning
 
 
-def add_filter_options(parser):
-    """Add the filter settings as options; defaults are ``FilterSettings()``'s."""
+def _field_help():
+    """Map each ``FilterSettings`` field to its description in the class docstring."""
+    doc = inspect.getdoc(fusion.FilterSettings)
+    entries = re.finditer(r'^(\w+) : [^\n]*\n((?:    [^\n]*\n?)+)', doc, re.MULTILINE)
+    # argparse formats help with %, and the docstring's ``literals`` read better plain.
+    return {m[1]: ' '.join(m[2].split()).replace('``', '').replace('%', '%%')
+            for m in entries}
+
+
+def add_filter_options(parser, skip=(), extra_estimators=()):
+    """Add one option per ``FilterSettings`` field; defaults are ``FilterSettings()``'s.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+    skip : sequence of str
+        Fields the command sets itself.
+    extra_estimators : sequence of str
+        More choices for ``--estimator`` (``'all'`` for commands that
+        compare the four).
+
+    """
     defaults = fusion.FilterSettings()
+    helps = _field_help()
     group = parser.add_argument_group('filter settings')
-    group.add_argument('--kp', type=float, default=defaults.kp,
-                       help='proportional gain, 1/s (default %(default)s)')
-    group.add_argument('--ki', type=float, default=defaults.ki,
-                       help='integral gain, 1/s^2 (default %(default)s)')
-    group.add_argument('--calibration-time', type=float, default=defaults.calibration_time,
-                       help='gyro-offset window at start, s (default %(default)s)')
-    group.add_argument('--estimator', default=defaults.estimator.value,
-                       choices=[e.value for e in fusion.Estimator] + ['all'],
-                       help="estimator of the paper, or 'all' to compare the four "
-                            '(default %(default)s)')
-    group.add_argument('--dcm-path', default=defaults.dcm_path.value,
-                       choices=[p.value for p in fusion.DcmPath],
-                       help='Q_imp (Eq. 8) or Q_comp (Eq. 4) update (default %(default)s)')
+    for field in dataclasses.fields(defaults):
+        if field.name in skip:
+            continue
+        default = getattr(defaults, field.name)
+        option = '--' + field.name.replace('_', '-')
+        text = helps.get(field.name, field.name)
+        if isinstance(default, enum.Enum):
+            choices = [member.value for member in type(default)]
+            if field.name == 'estimator':
+                choices += list(extra_estimators)
+            group.add_argument(option, default=default.value, choices=choices,
+                               help=f'{text} (default %(default)s)')
+        elif isinstance(default, bool):
+            group.add_argument(option, default=default, action=argparse.BooleanOptionalAction,
+                               help=text)
+        else:
+            group.add_argument(option, type=type(default), default=default,
+                               help=f'{text} (default %(default)s)')
 
 
 def settings_from_args(args, estimator=None):
-    """Build validated ``FilterSettings`` from parsed options."""
-    return fusion.FilterSettings(
-        kp=args.kp, ki=args.ki, calibration_time=args.calibration_time,
-        estimator=estimator or args.estimator, dcm_path=args.dcm_path)
+    """Build validated ``FilterSettings`` from parsed options.
+
+    Fields without an option on this command keep their defaults;
+    ``estimator`` overrides ``--estimator``.
+    """
+    values = {field.name: getattr(args, field.name)
+              for field in dataclasses.fields(fusion.FilterSettings)
+              if hasattr(args, field.name)}
+    if estimator is not None:
+        values['estimator'] = estimator
+    return fusion.FilterSettings(**values)
 
 
-def estimate(rec, settings):
-    """Run a fresh filter over a recording; return the (N, 4) orientations."""
-    return fusion.DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+def add_input_options(parser):
+    """Add ``--topic``, the Imu topic read from bags."""
+    parser.add_argument('--topic', default=bag.DEFAULT_TOPIC,
+                        help='sensor_msgs/Imu topic in bag inputs (default %(default)s)')
+
+
+def read_inputs(args, paths):
+    """Read recordings (CSV or bag, by path) with the command's ``--topic``."""
+    return [bag.read_recording(path, args.topic) for path in paths]
+
+
+class Progress:
+    """A one-line progress bar on stderr, drawn only when stderr is a terminal.
+
+    Parameters
+    ----------
+    label : str
+    total : int
+        Expected count; the bar stops short of 100 % until :meth:`close`
+        when the count passes it.
+    enabled : bool
+        False (``--json``) keeps it silent even on a terminal.
+
+    """
+
+    WIDTH = 30
+
+    def __init__(self, label, total, enabled=True):
+        self.label = label
+        self.total = max(1, total)
+        self.enabled = enabled and sys.stderr.isatty()
+        self._shown = -1
+
+    def __call__(self, done):
+        """Redraw for ``done`` items if the bar moved."""
+        fraction = min(done / self.total, 0.99)
+        filled = int(fraction * self.WIDTH)
+        if not self.enabled or filled == self._shown:
+            return
+        self._shown = filled
+        bar = '#' * filled + '.' * (self.WIDTH - filled)
+        sys.stderr.write(f'\r{self.label} [{bar}] {fraction:4.0%}')
+        sys.stderr.flush()
+
+    def close(self):
+        """Finish the line."""
+        if self.enabled and self._shown >= 0:
+            sys.stderr.write(f'\r{self.label} [{"#" * self.WIDTH}] 100%\n')
+            sys.stderr.flush()
+
+
+def _print_json(payload):
+    json.dump(payload, sys.stdout, indent=2, allow_nan=True)
+    sys.stdout.write('\n')
 
 
 def add_simulate(subparsers):
@@ -96,8 +187,9 @@ def add_evaluate(subparsers):
     """Register ``evaluate``."""
     parser = subparsers.add_parser(
         'evaluate', help='run the filter on recordings and score it against their truth')
-    parser.add_argument('files', nargs='+', help='recording CSVs with truth')
-    add_filter_options(parser)
+    parser.add_argument('files', nargs='+', help='recordings with truth (CSV or bag)')
+    add_input_options(parser)
+    add_filter_options(parser, extra_estimators=['all'])
     parser.add_argument('--json', metavar='OUT', help='also write the scores as JSON')
     parser.set_defaults(run=run_evaluate)
 
@@ -113,12 +205,12 @@ def run_evaluate(args):
     else:
         estimators = [args.estimator]
     settings = {name: settings_from_args(args, name) for name in estimators}
-    recordings = [recording.read_csv(path) for path in args.files]
+    recordings = read_inputs(args, args.files)
     results = {}
     for name, setting in settings.items():
         files = []
         for rec in recordings:
-            scores = metrics.score(estimate(rec, setting), rec)
+            scores = metrics.score(report.estimate(rec, setting), rec)
             files.append({'path': rec.name, 'samples': scores['samples'],
                           'inclination_rmse_deg': scores['inclination_rmse_deg'],
                           'heading_rmse_deg': scores['heading_rmse_deg']})
@@ -152,7 +244,160 @@ def _mean(values):
     return float(np.mean(values)) if values else float('nan')
 
 
-COMMANDS = (add_simulate, add_evaluate)
+def add_replay(subparsers):
+    """Register ``replay``."""
+    parser = subparsers.add_parser(
+        'replay', help='run the filter over a recording and write its estimates')
+    parser.add_argument('input', help='recording CSV or rosbag2 bag')
+    parser.add_argument('output', help='.csv or .csv.gz: time, qw..qz, roll, pitch, yaw (rad) '
+                                       'and the inputs; anything else: a new bag with '
+                                       f'{bag.ORIENTATION_TOPIC} and {bag.EULER_TOPIC}')
+    add_input_options(parser)
+    parser.add_argument('--storage', choices=bag.STORAGES, default='mcap',
+                        help='storage of an output bag (default %(default)s, as Jazzy records)')
+    add_filter_options(parser)
+    parser.set_defaults(run=run_replay)
+
+
+def run_replay(args):
+    """Write the estimates of one recording; return 0."""
+    settings = settings_from_args(args)
+    (rec,) = read_inputs(args, [args.input])
+    q = report.estimate(rec, settings)
+    bag.write_estimates(args.output, rec, q, storage=args.storage, topic=args.topic)
+    print(f'wrote {args.output}: {len(rec)} estimates ({settings.estimator.value})')
+    return 0
+
+
+def add_window_option(parser):
+    """Add ``--window``."""
+    parser.add_argument('--window', type=float, default=None, metavar='S',
+                        help='analyse the first S seconds (default: all; the paper: 300 at '
+                             'rest, 30 in movement)')
+
+
+def add_report(subparsers):
+    """Register ``report``."""
+    parser = subparsers.add_parser(
+        'report', help="the paper's Tables 1-2: drift and noise per estimator and axis")
+    parser.add_argument('files', nargs='+', help='recording CSVs or rosbag2 bags')
+    add_input_options(parser)
+    add_window_option(parser)
+    parser.add_argument('--json', action='store_true',
+                        help='print JSON {"files": [...]} instead of the tables')
+    add_filter_options(parser, skip=['estimator'])
+    parser.set_defaults(run=run_report)
+
+
+def run_report(args):
+    """Print the tables (or JSON) for each recording; return 0."""
+    settings = settings_from_args(args)
+    results = [report.report(rec, settings, args.window)
+               for rec in read_inputs(args, args.files)]
+    if args.json:
+        _print_json({'files': results})
+    else:
+        print('\n\n'.join(report.format_report(result) for result in results))
+    return 0
+
+
+def add_plot(subparsers):
+    """Register ``plot``."""
+    parser = subparsers.add_parser(
+        'plot', help="Euler angles over time per estimator, like the paper's Figs. 2 and 4")
+    parser.add_argument('input', help='recording CSV or rosbag2 bag')
+    parser.add_argument('--out', required=True, help='image file (.png, .svg, .pdf)')
+    parser.add_argument('--estimators', nargs='+', default=[e.value for e in fusion.Estimator],
+                        choices=[e.value for e in fusion.Estimator],
+                        help='estimators to draw (default: all four)')
+    parser.add_argument('--title', help='figure title (default: the input)')
+    add_input_options(parser)
+    add_window_option(parser)
+    add_filter_options(parser, skip=['estimator'])
+    parser.set_defaults(run=run_plot)
+
+
+def run_plot(args):
+    """Save the figure; return 0."""
+    from imu_dcm_fusion import plotting
+
+    settings = settings_from_args(args)
+    (rec,) = read_inputs(args, [args.input])
+    estimates = report.estimates_by_estimator(rec, settings, args.estimators)
+    mask = report.window_mask(rec.time_s, args.window)
+    shown = dataclasses.replace(
+        rec, time_s=rec.time_s[mask], gyro_rad_s=rec.gyro_rad_s[mask],
+        accel_m_s2=rec.accel_m_s2[mask],
+        truth_wxyz=None if rec.truth_wxyz is None else rec.truth_wxyz[mask],
+        moving=None if rec.moving is None else rec.moving[mask])
+    plotting.plot_euler(shown, {name: q[mask] for name, q in estimates.items()}, args.out,
+                        title=args.title)
+    print(f'wrote {args.out}')
+    return 0
+
+
+def add_tune(subparsers):
+    """Register ``tune``."""
+    parser = subparsers.add_parser(
+        'tune', help='search the gains on recordings, cross-validated; write a ROS 2 '
+                     'parameter file')
+    parser.add_argument('files', nargs='+', help='recording CSVs or rosbag2 bags')
+    parser.add_argument('--out', required=True, help='parameter YAML for --params-file')
+    parser.add_argument('--param', action='append', metavar='NAME=LOW:HIGH',
+                        help='a setting to search and its range (repeat; a LOW of 0 adds 0 to '
+                             'a log grid from HIGH/1000). Default: '
+                             f'{" ".join(tuning.DEFAULT_RANGES)}. Numeric settings: '
+                             f'{", ".join(tuning.tunable_fields())}')
+    parser.add_argument('--folds', type=int, default=None,
+                        help='cross-validation folds (default min(5, number of files))')
+    parser.add_argument('--grid', type=int, default=None, metavar='N',
+                        help='grid values per parameter (default: about 200 grid points)')
+    parser.add_argument('--json', action='store_true',
+                        help='print the result as JSON, no progress bar')
+    add_input_options(parser)
+    add_filter_options(parser)
+    parser.set_defaults(run=run_tune)
+
+
+def run_tune(args):
+    """Tune, print the result and write the parameter file; return 0."""
+    base = settings_from_args(args)
+    ranges = [tuning.ParamRange.parse(text) for text in args.param or tuning.DEFAULT_RANGES]
+    recordings = read_inputs(args, args.files)
+    folds = min(5, len(recordings)) if args.folds is None else args.folds
+    points = args.grid or tuning.grid_points(len(ranges))
+    # Each file runs once per grid point; refinement adds a few dozen per search.
+    expected = len(recordings) * (points ** len(ranges) + 30 * (folds + 1))
+    progress = Progress('tune', expected, enabled=not args.json)
+    try:
+        result = tuning.tune(recordings, base, ranges, folds, points, progress)
+    finally:
+        progress.close()
+    params = {r.name: getattr(result.settings, r.name) for r in ranges}
+    comments = [
+        f'Tuned by `python3 -m imu_dcm_fusion tune` on {len(recordings)} recording(s):',
+        *[f'  {rec.name}' for rec in recordings],
+        f'training error {result.training_error:.4g} deg, '
+        f'held-out ({folds}-fold) {result.heldout_error:.4g} deg']
+    with open(args.out, 'w', encoding='utf-8') as stream:
+        stream.write(tuning.params_yaml(result.settings, comments))
+    if args.json:
+        _print_json({'params': params, 'settings': report.settings_dict(result.settings),
+                     'training_error_deg': result.training_error,
+                     'heldout_error_deg': result.heldout_error, 'folds': result.folds,
+                     'runs': result.runs, 'out': args.out})
+        return 0
+    for k, fold in enumerate(result.folds):
+        gains = ', '.join(f'{name}={value:.4g}' for name, value in fold['params'].items())
+        print(f'fold {k + 1}/{folds}: {gains}: held-out error {fold["heldout_error"]:.4g} deg')
+    print('all files: ' + ', '.join(f'{name}={value:.4g}' for name, value in params.items()))
+    print(f'training error {result.training_error:.4g} deg; held-out error '
+          f'{result.heldout_error:.4g} deg ({result.runs} filter runs)')
+    print(f'wrote {args.out}')
+    return 0
+
+
+COMMANDS = (add_simulate, add_evaluate, add_replay, add_report, add_plot, add_tune)
 
 
 def build_parser():
