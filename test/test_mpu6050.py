@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given, strategies as st
 
 from imu_dcm_fusion.emulator import Mpu6050Emulator
 from imu_dcm_fusion.mpu6050 import (Backoff, DeviceIdError, Mpu6050, Mpu6050Error,
@@ -513,3 +514,61 @@ def test_diagnostics_report_counters_and_settings():
     assert d['samples'] == n == 10
     assert (d['state'], d['address'], d['sample_rate_hz']) == ('streaming', '0x68', 100.0)
     assert d['i2c_errors'] == d['overflows'] == d['lost_samples'] == 0
+
+
+class FifoBus(RecordingBus):
+    """A fake bus whose FIFO holds given bytes."""
+
+    def __init__(self, data):
+        super().__init__({0x75: 0x68})
+        self.fifo = bytearray(data)
+
+    def read_i2c_block_data(self, addr, register, length, force=None):
+        self.log.append(('read', register, length))
+        if register == 0x72:
+            return [len(self.fifo) >> 8, len(self.fifo) & 0xFF]
+        if register == 0x74:
+            out = list(self.fifo[:length])
+            del self.fifo[:length]
+            return out
+        return [0] * length
+
+
+def frame_bytes(values):
+    return b''.join((v & 0xFFFF).to_bytes(2, 'big') for v in values)
+
+
+# Twelve equal bytes are what an empty FIFO returns; the driver refuses them
+# (tested below), so the arbitrary frames here exclude them.
+FRAMES = st.lists(st.lists(st.integers(-32768, 32767), min_size=6, max_size=6).filter(
+    lambda values: len(set(frame_bytes(values))) > 1), min_size=1, max_size=40)
+
+
+@given(FRAMES,
+       st.sampled_from([250, 500, 1000, 2000]), st.sampled_from([2, 4, 8, 16]))
+def test_fifo_frames_decode_big_endian_in_register_order(frames, gyro_dps, accel_g):
+    bus = FifoBus(b''.join(frame_bytes(values) for values in frames))
+    clock = iter([0.0, 0.2])
+    settings = Mpu6050Settings(gyro_range_dps=gyro_dps, accel_range_g=accel_g)
+    imu = Mpu6050(bus, settings, clock_s=lambda: next(clock))
+    imu.start_fifo()
+    batch = imu.read_fifo()
+    counts = np.array(frames, dtype=float)
+    np.testing.assert_allclose(batch.accel_m_s2, counts[:, :3] / ACCEL_LSB[accel_g] * G,
+                               rtol=1e-12)
+    np.testing.assert_allclose(batch.gyro_rad_s,
+                               np.radians(counts[:, 3:] / GYRO_LSB[gyro_dps]), rtol=1e-12)
+    reads = [entry for entry in bus.log if entry[:2] == ('read', 0x74)]
+    assert all(length in (12, 24) for _, _, length in reads)
+    assert sum(length for _, _, length in reads) == 12 * len(frames)
+
+
+def test_frame_of_one_repeated_byte_is_refused():
+    good = frame_bytes([1, 2, 3, 4, 5, 6])
+    bus = FifoBus(good + bytes([0x5A]) * 12)
+    clock = iter([0.0, 0.2])
+    imu = Mpu6050(bus, clock_s=lambda: next(clock))
+    imu.start_fifo()
+    with pytest.raises(Mpu6050Error, match='repeated byte'):
+        imu.read_fifo()
+    assert imu.counters.fifo_faults == 1 and imu.counters.samples == 0
