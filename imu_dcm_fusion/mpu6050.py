@@ -86,11 +86,9 @@ ACCEL_CONFIG = 0x1C
 FIFO_EN = 0x23
 INT_STATUS = 0x3A
 ACCEL_XOUT_H = 0x3B
-TEMP_OUT_H = 0x41
 GYRO_XOUT_H = 0x43
 USER_CTRL = 0x6A
 PWR_MGMT_1 = 0x6B
-PWR_MGMT_2 = 0x6C
 FIFO_COUNTH = 0x72
 FIFO_R_W = 0x74
 WHO_AM_I = 0x75
@@ -675,7 +673,8 @@ class Mpu6050:
     def poll(self):
         """Read the FIFO and handle errors; never raises :class:`Mpu6050Error`.
 
-        A bus error costs a FIFO reset on the next poll; after
+        A bus error while reading frames costs a FIFO reset on the next
+        poll (one reading FIFO_COUNT costs nothing); after
         ``errors_before_reinit`` consecutive errors, or a stuck FIFO, the
         device is re-initialised, retried with :class:`Backoff` delays while
         it keeps failing.  Meanwhile polls return empty batches; see
