@@ -1,0 +1,269 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Run the installed node as ``ros2 run`` would, and talk to it from the test process.
+
+Used by ``test/test_node.py`` and ``benchmarks/bench_node.py``.  Nothing
+here sources a setup script: :func:`node_environment` sets the variables
+``install/setup.bash`` would set.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+PACKAGE = 'imu_dcm_fusion'
+REPO_ROOT = Path(__file__).resolve().parent.parent
+PYTHON_DIR = f'python{sys.version_info.major}.{sys.version_info.minor}'
+
+
+def build_workspace(workspace):
+    """Build the package with colcon into ``workspace``; return the install prefix.
+
+    colcon is the one next to ``sys.executable`` so that the build, and the
+    installed script's shebang, use this very interpreter.
+    """
+    workspace = Path(workspace)
+    workspace.mkdir(parents=True, exist_ok=True)
+    colcon = Path(sys.executable).parent / 'colcon'
+    env = dict(os.environ)
+    env['PATH'] = str(Path(sys.executable).parent) + os.pathsep + env.get('PATH', '')
+    result = subprocess.run(
+        [str(colcon), '--log-base', str(workspace / 'log'), 'build',
+         '--base-paths', str(REPO_ROOT), '--build-base', str(workspace / 'build'),
+         '--install-base', str(workspace / 'install')],
+        cwd=workspace, env=env, capture_output=True, text=True, timeout=300)
+    if result.returncode != 0:
+        raise RuntimeError(f'colcon build failed:\n{result.stdout}\n{result.stderr}')
+    return workspace / 'install'
+
+
+def executable(install):
+    """Return what ``ros2 run imu_dcm_fusion imu_dcm_fusion_node`` executes."""
+    return Path(install) / PACKAGE / 'lib' / PACKAGE / 'imu_dcm_fusion_node'
+
+
+def share_dir(install):
+    """Return the package's installed share directory."""
+    return Path(install) / PACKAGE / 'share' / PACKAGE
+
+
+def node_environment(install, domain_id):
+    """Return the environment of a sourced workspace, isolated on ``domain_id``."""
+    env = dict(os.environ)
+    prefix = Path(install) / PACKAGE
+    site = prefix / 'lib' / PYTHON_DIR / 'site-packages'
+    for name, value in (('AMENT_PREFIX_PATH', prefix), ('PYTHONPATH', site)):
+        env[name] = str(value) + (os.pathsep + env[name] if env.get(name) else '')
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['PYTHONUNBUFFERED'] = '1'
+    env['RCUTILS_LOGGING_BUFFERED_STREAM'] = '0'
+    return env
+
+
+def domain_id_for(pid):
+    """Return a ROS_DOMAIN_ID from a process id, within the usable 1-101 range."""
+    return 1 + pid % 101
+
+
+class NodeProcess:
+    """The node in its own process, output in a log file, stopped by its PID.
+
+    Parameters
+    ----------
+    command : list of str
+    env : dict
+    log_path : pathlib.Path
+
+    """
+
+    def __init__(self, command, env, log_path):
+        self.log_path = Path(log_path)
+        self._log = open(self.log_path, 'w')
+        self.process = subprocess.Popen(command, env=env, stdout=self._log,
+                                        stderr=subprocess.STDOUT)
+
+    @property
+    def pid(self):
+        """Process id of the node."""
+        return self.process.pid
+
+    def log(self):
+        """Return everything the node printed so far."""
+        self._log.flush()
+        return self.log_path.read_text()
+
+    def wait(self, timeout_s):
+        """Wait for the process to end; return its exit code."""
+        return self.process.wait(timeout=timeout_s)
+
+    def interrupt(self, timeout_s=10.0):
+        """Send SIGINT (Ctrl-C) and return the exit code; kill it if it hangs."""
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+        try:
+            return self.process.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+            raise
+        finally:
+            self._log.close()
+
+    def stop(self):
+        """Make sure the process is gone (for cleanup after a failure)."""
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.wait()
+        self._log.close()
+
+
+def wait_for(predicate, timeout_s, what, poll_s=0.01):
+    """Poll ``predicate`` until it is true; raise ``TimeoutError`` naming ``what``."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise TimeoutError(f'timed out after {timeout_s} s waiting for {what}')
+        time.sleep(poll_s)
+
+
+class Peer:
+    """A node in the test process that feeds the node under test and records its output.
+
+    Its executor spins on a background thread; the test publishes and
+    waits from the main thread.
+
+    Parameters
+    ----------
+    domain_id : int
+    target : str
+        Name of the node under test (for its services).
+
+    """
+
+    def __init__(self, domain_id, target='imu_dcm_fusion'):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.parameter_client import AsyncParameterClient
+        from rclpy.qos import QoSProfile
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import Vector3Stamped
+        from sensor_msgs.msg import Imu
+        from std_srvs.srv import Trigger
+
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node('test_peer', context=self.context)
+        deep = QoSProfile(depth=100000)
+        self.imu = []
+        self.rpy = []
+        self.diagnostics = []
+        self.raw = self.node.create_publisher(Imu, 'imu/data_raw', deep)
+        self.imu_sub = self.node.create_subscription(Imu, 'imu/data', self.imu.append, deep)
+        self.rpy_sub = self.node.create_subscription(
+            Vector3Stamped, 'imu/rpy', self.rpy.append, deep)
+        self.diag_sub = self.node.create_subscription(
+            DiagnosticArray, '/diagnostics', self.diagnostics.append, QoSProfile(depth=100))
+        self.calibrate = self.node.create_client(Trigger, f'/{target}/calibrate')
+        self.reset = self.node.create_client(Trigger, f'/{target}/reset')
+        self.params = AsyncParameterClient(self.node, target)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        from rclpy.executors import ExternalShutdownException
+        try:
+            self.executor.spin()
+        except ExternalShutdownException:
+            pass
+
+    def wait_connected(self, timeout_s=20.0, raw=True):
+        """Wait until the node under test matched our endpoints and offers its services."""
+        if raw:
+            wait_for(lambda: self.raw.get_subscription_count() > 0, timeout_s,
+                     'the node to subscribe imu/data_raw')
+        wait_for(lambda: self.imu_sub.get_publisher_count() > 0, timeout_s,
+                 'the node to publish imu/data')
+        wait_for(lambda: self.rpy_sub.get_publisher_count() > 0, timeout_s,
+                 'the node to publish imu/rpy')
+        for client in (self.calibrate, self.reset):
+            if not client.wait_for_service(timeout_sec=timeout_s):
+                raise TimeoutError(f'service {client.srv_name} not ready')
+        if not self.params.wait_for_services(timeout_sec=timeout_s):
+            raise TimeoutError('parameter services not ready')
+
+    def prime(self, t_ns, timeout_s=10.0):
+        """Publish a sample every 20 ms until one comes back; return how many arrived.
+
+        Matched endpoints on this side do not prove that the node's reader
+        has matched our writer yet; an answered sample does.
+        """
+        received = len(self.imu)
+        sent = 0
+        deadline = time.monotonic() + timeout_s
+        while len(self.imu) == received:
+            if time.monotonic() > deadline:
+                raise TimeoutError('the node never answered a sample on imu/data')
+            self.raw.publish(imu_message(t_ns + sent * 1_000_000, (0.0, 0.0, 0.0),
+                                         (0.0, 0.0, 9.80665)))
+            sent += 1
+            time.sleep(0.02)
+        time.sleep(0.2)  # for the answers still in flight
+        return len(self.imu) - received
+
+    def call(self, future, timeout_s=10.0):
+        """Wait for a future completed by the spin thread; return its result."""
+        done = threading.Event()
+        future.add_done_callback(lambda _: done.set())
+        if not done.wait(timeout_s):
+            raise TimeoutError('no response')
+        return future.result()
+
+    def trigger(self, client, timeout_s=10.0):
+        """Call a ``std_srvs/Trigger`` service and return the response."""
+        from std_srvs.srv import Trigger
+        return self.call(client.call_async(Trigger.Request()), timeout_s)
+
+    def close(self):
+        """Stop spinning and shut the context down."""
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        self.context.try_shutdown()
+        self._thread.join(timeout=2.0)
+
+
+def imu_message(t_ns, gyro_rad_s, accel_m_s2, frame_id='imu_link'):
+    """Return a ``sensor_msgs/Imu`` with REP 145 raw-data fields set."""
+    from sensor_msgs.msg import Imu
+    msg = Imu()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
+    msg.header.frame_id = frame_id
+    msg.orientation_covariance[0] = -1.0
+    w, a = msg.angular_velocity, msg.linear_acceleration
+    w.x, w.y, w.z = (float(v) for v in gyro_rad_s)
+    a.x, a.y, a.z = (float(v) for v in accel_m_s2)
+    return msg
+
+
+def stamp_ns(msg):
+    """Return a header stamp in integer nanoseconds."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
