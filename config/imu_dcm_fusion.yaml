@@ -34,23 +34,59 @@
     poll_period_s: 0.005
     # Period of /diagnostics (s).  Read-only.
     diagnostics_period_s: 1.0
-    # Filter (FilterSettings), all live.
-    # Proportional gain Kp of the PI correction (Eq. 15), 1/s, 0-1e4.
-    kp: 0.1
-    # Integral gain Ki (Eq. 15), 1/s^2, 0-1e4.
-    ki: 0.0
-    # Gyro-offset calibration window at start and on ~/calibrate (s, Eq. 10); 0 disables it.
+    # Filter (FilterSettings, imu_dcm_fusion/fusion.py), all live.
+    # Proportional gain of the PI correction (Eq. 15), 1/s. Range 0 to 10000.
+    kp: 0.55
+    # Integral gain of the PI correction (Eq. 15), 1/s^2. Range 0 to 10000.
+    ki: 0.005
+    # Gyro-offset averaging window at start, at rest, s (Eq. 10); 0 = none. Range 0 to 3600.
     calibration_time: 1.0
-    # Estimator of the paper's Table 1: gyro, accel, full or pi.
+    # Estimator of the paper: 'gyro', 'accel', 'full' or 'pi'.
     estimator: pi
-    # Orientation update: imp (quaternion product, Eq. 8) or comp (axis rotations, Eq. 4).
+    # Orientation update: 'imp' (Eq. 8) or 'comp' (Eq. 4).
     dcm_path: imp
-    # A gyro sample further than this (rad/s) from the window's mean aborts the calibration.
+    # Time constant of the earth-frame accelerometer low-pass before the error, s; 0 = raw
+    # accelerometer (Eq. 11). Range 0 to 100.
+    accel_time_constant_s: 2.25
+    # Bound on the integral term ki*int(e dt) per axis, rad/s. Range 0 to 1000.
+    integral_limit_rad_s: 0.003490658503988659
+    # Re-estimate the gyro offset whenever the sensor is at rest.
+    rest_detection: true
+    # Rest: max deviation of the gyro from its low-pass, rad/s. Range 0 to 100.
+    rest_gyro_tolerance_rad_s: 0.03490658503988659
+    # Rest: max deviation of the accelerometer from its low-pass, m/s^2. Range 0 to 1000.
+    rest_accel_tolerance_m_s2: 0.5
+    # Rest: steady for at least this long, s. Range 0 to 3600.
+    rest_min_time_s: 1.5
+    # Rest: time constant of the detector's low-passes, s. Range 0 to 100.
+    rest_time_constant_s: 0.5
+    # Rest: max distance of the low-passed gyro from the current offset per axis, so that a slow
+    # turn is not learnt as offset, rad/s. Range 0 to 100.
+    rest_offset_tolerance_rad_s: 0.03490658503988659
+    # Gyro white-noise density, rad/s/sqrt(Hz) (MPU6050: 0.005 deg/s). Range 0 to 1.
+    gyro_noise_density_rad_s: 8.726646259971648e-05
+    # Random walk of the gyro offset, rad/s/sqrt(s). Range 0 to 1.
+    offset_random_walk_rad_s: 1.7453292519943296e-05
+    # Cap on the uncertainty of the gyro offset, rad/s. Range 0 to 100.
+    offset_sigma_max_rad_s: 0.008726646259971648
+    # Calibration aborts (moving) if a gyro sample is further than this from the window's mean,
+    # rad/s. Range 0 to 100.
     calibration_gyro_tolerance_rad_s: 0.05
-    # The same for the accelerometer (m/s^2).
+    # Calibration aborts (moving) if an accelerometer sample is further than this from the
+    # window's mean, m/s^2. Range 0 to 1000.
     calibration_accel_tolerance_m_s2: 0.5
-    # Below this accelerometer norm (m/s^2) there is no gravity direction: gyro only.
+    # Below this accelerometer norm there is no gravity direction (free fall): gyro only, m/s^2.
+    # Range 0 to 100.
     min_accel_m_s2: 1.0
+    # An accelerometer axis at or above this is clipped: gyro only, m/s^2; 0 = unknown. Range 0
+    # to 10000.
+    accel_saturation_m_s2: 0.0
+    # Gyro readings above this are rejected as implausible, rad/s. Range 0 to 10000.
+    max_gyro_rad_s: 100.0
+    # Accelerometer readings above this are rejected as implausible, m/s^2. Range 0 to 100000.
+    max_accel_m_s2: 1000.0
+    # A longer gap between samples is not integrated, s. Range 0 to 3600.
+    max_dt_s: 1.0
     # The MPU-6050 (sources mpu6050 and sim), all read-only.
     mpu6050:
       # I2C bus number (/dev/i2c-<bus>); the Raspberry Pi header is 1.

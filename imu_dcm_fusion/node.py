@@ -188,6 +188,7 @@ class ImuDcmFusionNode(Node):
         self._inputs = support.RateMeter()
         self._outputs = support.RateMeter()
         self._rejected = support.RejectionCounter()
+        self._warned_s = {}
         self._time_resets = 0
         self._last_accel = (math.nan,) * 3
         self._status = self._filter.status
@@ -233,7 +234,7 @@ class ImuDcmFusionNode(Node):
 
     @staticmethod
     def _filter_specs():
-        return support.dataclass_specs(FilterSettings, ranges=support.FILTER_RANGES)
+        return support.dataclass_specs(FilterSettings)
 
     @staticmethod
     def _device_specs():
@@ -384,8 +385,13 @@ class ImuDcmFusionNode(Node):
 
     def _reject(self, reason):
         self._rejected[reason] += 1
-        self.get_logger().warn(f'input rejected: {reason} ({self._rejected[reason]} so far)',
-                               throttle_duration_sec=WARN_THROTTLE_S)
+        # rclpy's own throttle inspects the caller's frame on every call
+        # (~0.3 ms): too dear per sample at 1 kHz, so throttle here.
+        now_s = time.monotonic()
+        if now_s - self._warned_s.get(reason, -math.inf) >= WARN_THROTTLE_S:
+            self._warned_s[reason] = now_s
+            self.get_logger().warn(f'input rejected: {reason} '
+                                   f'({self._rejected[reason]} so far)')
 
     def _process(self, t_s, stamp, gyro, accel):
         isfinite = math.isfinite

@@ -29,17 +29,6 @@ import re
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
 
-# Inclusive hulls of the ranges FilterSettings checks, for ``ros2 param
-# describe``; FilterSettings stays the judge (exclusive bounds, new fields).
-FILTER_RANGES = {
-    'kp': (0.0, 1e4),
-    'ki': (0.0, 1e4),
-    'calibration_time': (0.0, 3600.0),
-    'calibration_gyro_tolerance_rad_s': (0.0, 100.0),
-    'calibration_accel_tolerance_m_s2': (0.0, 1000.0),
-    'min_accel_m_s2': (0.0, 100.0),
-}
-
 # The variance of a heading uniform on [-pi, pi): what a 6-axis filter
 # honestly knows about yaw in ENU (REP 145 wants a value, not -1, since
 # orientation is provided).
@@ -81,7 +70,7 @@ class ParamSpec:
         if self.value_range is not None:
             low, high = self.value_range
             if isinstance(self.default, int):
-                d.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
+                d.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
             else:
                 d.floating_point_range = [FloatingPointRange(from_value=float(low),
                                                              to_value=float(high))]
@@ -134,12 +123,14 @@ def attribute_docs(cls):
     return docs
 
 
-def dataclass_specs(cls, prefix='', read_only=False, ranges=None):
+def dataclass_specs(cls, prefix='', read_only=False):
     """Build one :class:`ParamSpec` per field of a settings dataclass.
 
     New fields become parameters without touching the node: the type comes
-    from the default, the description from the class docstring, the choices
-    of an enum field from the enum.
+    from the default, the choices of an enum field from the enum, the
+    description and range from the field's metadata (``description``,
+    ``range`` as ``(low, high, low_inclusive)``) or else the description
+    from the class docstring's ``Attributes`` section.
 
     Parameters
     ----------
@@ -148,8 +139,6 @@ def dataclass_specs(cls, prefix='', read_only=False, ranges=None):
     prefix : str
         Prepended to every name (``'mpu6050.'`` groups the device settings).
     read_only : bool
-    ranges : dict or None
-        Field name to inclusive ``(low, high)``.
 
     Returns
     -------
@@ -157,7 +146,6 @@ def dataclass_specs(cls, prefix='', read_only=False, ranges=None):
 
     """
     docs = attribute_docs(cls)
-    ranges = ranges or {}
     specs = []
     for field in dataclasses.fields(cls):
         default = field.default
@@ -165,9 +153,13 @@ def dataclass_specs(cls, prefix='', read_only=False, ranges=None):
         if isinstance(default, enum.Enum):
             choices = tuple(member.value for member in type(default))
             default = default.value
+        description = field.metadata.get('description') or docs.get(
+            field.name, field.name.replace('_', ' '))
+        value_range = field.metadata.get('range')
         specs.append(ParamSpec(prefix + field.name, default,
-                               docs.get(field.name, field.name.replace('_', ' ') + '.'),
-                               read_only=read_only, value_range=ranges.get(field.name),
+                               description[:1].upper() + description[1:].rstrip('.') + '.',
+                               read_only=read_only,
+                               value_range=value_range[:2] if value_range else None,
                                choices=choices))
     return specs
 

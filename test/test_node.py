@@ -132,7 +132,7 @@ def test_recording_through_the_node_matches_the_offline_filter(start_node, peer)
     assert node.interrupt() == 0
 
 
-def flat_then_tilted(t0_ns, tilt_rad, rate_hz=100, flat=10, tilted=100):
+def flat_then_tilted(t0_ns, tilt_rad, rate_hz=100, flat=10, tilted=300):
     """Samples at rest flat, then an accelerometer tilted about x with no rotation rate."""
     period_ns = 10 ** 9 // rate_hz
     up = (0.0, 0.0, GRAVITY)
@@ -143,7 +143,7 @@ def flat_then_tilted(t0_ns, tilt_rad, rate_hz=100, flat=10, tilted=100):
 
 def test_gains_are_set_live_and_bad_values_are_rejected(start_node, peer):
     from rclpy.parameter import Parameter
-    node = start_node('source:=topic', 'calibration_time:=0.0')
+    node = start_node('source:=topic', 'calibration_time:=0.0', 'kp:=0.1', 'ki:=0.0')
     peer.wait_connected()
 
     def roll_after_tilt(t0_ns):
@@ -159,7 +159,8 @@ def test_gains_are_set_live_and_bad_values_are_rejected(start_node, peer):
     values = peer.call(peer.params.get_parameters(['kp', 'ki'])).values
     assert [v.double_value for v in values] == [5.0, 0.5]
     fast = roll_after_tilt(100 * 10 ** 9)
-    assert slow < 6.0 < 25.0 < fast, (slow, fast)
+    # 3 s after a 30 deg step of the accelerometer: Kp = 0.1/s has barely moved.
+    assert slow < 8.0 and fast > max(10.0, 3.0 * slow), (slow, fast)
 
     for name, bad, reason in (('kp', -1.0, 'kp'), ('estimator', 'magic', 'estimator must be'),
                               ('ki', 'high', 'type')):

@@ -1,0 +1,193 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""CPU, message loss and latency of the installed node next to a bare relay.
+
+Usage::
+
+    python benchmarks/bench_node.py [--rates 200 1000] [--seconds 10]
+
+Builds the package with colcon into a temporary workspace, then for each
+input rate runs (a) a bare relay on rclpy's default executor and (b) the
+node with ``source:=topic``, each in its own process, fed from this process
+with ``sensor_msgs/Imu`` at the rate.  Reported per run: CPU of the
+process under test (``/proc/PID/stat`` user + system time over the
+measurement window, as a share of one core), messages lost, and the
+end-to-end latency p50/p99 (receive time minus the stamp set at publish).
+The done-when of the node issue: at 1 kHz no loss and CPU <= 0.7x relay.
+
+``python benchmarks/bench_node.py relay`` is the relay itself.
+"""
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'test'))
+import node_harness as harness  # noqa: E402
+
+WARMUP_S = 2.0
+CLOCK_TICKS_HZ = os.sysconf('SC_CLK_TCK')
+
+
+def run_relay():
+    """Republish imu/data_raw on imu/data: the cheapest rclpy node doing the same I/O."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.qos import qos_profile_sensor_data, QoSProfile
+    from sensor_msgs.msg import Imu
+
+    rclpy.init()
+    node = rclpy.create_node('imu_dcm_fusion')
+    pub = node.create_publisher(Imu, 'imu/data', QoSProfile(depth=10))
+    node.create_subscription(Imu, 'imu/data_raw', pub.publish, qos_profile_sensor_data)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def cpu_seconds(pid):
+    """Return user + system CPU time of a process, s."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS_HZ
+
+
+def measure(process, rate_hz, seconds, domain_id):
+    """Feed ``process`` at ``rate_hz`` for ``seconds`` after a warm-up; return the figures."""
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from rclpy.qos import QoSProfile
+    from sensor_msgs.msg import Imu
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    node = rclpy.create_node('bench_driver', context=context)
+    received = []
+
+    def on_output(msg):
+        received.append((harness.stamp_ns(msg), time.time_ns()))
+
+    pub = node.create_publisher(Imu, 'imu/data_raw', QoSProfile(depth=1000))
+    sub = node.create_subscription(Imu, 'imu/data', on_output, QoSProfile(depth=100000))
+    executor = EventsExecutor(context=context)
+    executor.add_node(node)
+    harness.wait_for(lambda: pub.get_subscription_count() and sub.get_publisher_count(),
+                     30.0, 'the process under test to connect')
+    window = {}
+    done = threading.Event()
+
+    def publish():
+        period_s = 1.0 / rate_hz
+        total = int((WARMUP_S + seconds) * rate_hz)
+        start_s = time.monotonic()
+        msg = harness.imu_message(0, (0.001, -0.002, 0.003), (0.1, -0.2, 9.8))
+        for k in range(total):
+            delay_s = start_s + k * period_s - time.monotonic()
+            if delay_s > 0:
+                time.sleep(delay_s)
+            if k == int(WARMUP_S * rate_hz):
+                window['first_ns'] = time.time_ns()
+                window['cpu0_s'] = cpu_seconds(process.pid)
+                window['t0_s'] = time.monotonic()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(time.time_ns(),
+                                                                    1_000_000_000)
+            pub.publish(msg)
+        window['cpu1_s'] = cpu_seconds(process.pid)
+        window['t1_s'] = time.monotonic()
+        window['sent'] = total - int(WARMUP_S * rate_hz)
+        done.set()
+
+    feeder = threading.Thread(target=publish, daemon=True)
+    feeder.start()
+    while not done.is_set():
+        executor.spin_once(timeout_sec=0.05)
+    quiet_until = time.monotonic() + 0.5  # let the last messages arrive
+    while time.monotonic() < quiet_until:
+        executor.spin_once(timeout_sec=0.05)
+    feeder.join()
+    executor.shutdown()
+    node.destroy_node()
+    context.try_shutdown()
+
+    in_window = [(s, r) for s, r in received if s >= window['first_ns']]
+    latency_ms = sorted((r - s) * 1e-6 for s, r in in_window)
+
+    def percentile(p):
+        if not latency_ms:
+            return math.nan
+        return latency_ms[min(len(latency_ms) - 1, int(p / 100.0 * len(latency_ms)))]
+
+    return {
+        'cpu': (window['cpu1_s'] - window['cpu0_s']) / (window['t1_s'] - window['t0_s']),
+        'lost': window['sent'] - len(in_window),
+        'sent': window['sent'],
+        'p50_ms': percentile(50),
+        'p99_ms': percentile(99),
+    }
+
+
+def main(argv=None):
+    """Run the benchmark and print one table row per (rate, process)."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('mode', nargs='?', choices=('bench', 'relay'), default='bench')
+    parser.add_argument('--rates', type=float, nargs='+', default=[200.0, 1000.0])
+    parser.add_argument('--seconds', type=float, default=10.0)
+    args = parser.parse_args(argv)
+    if args.mode == 'relay':
+        return run_relay()
+
+    domain_id = harness.domain_id_for(os.getpid())
+    with tempfile.TemporaryDirectory(prefix='bench_node_') as tmp:
+        install = harness.build_workspace(Path(tmp) / 'ws')
+        env = harness.node_environment(install, domain_id)
+        params = str(harness.share_dir(install) / 'config' / 'imu_dcm_fusion.yaml')
+        commands = {
+            'relay (default executor)': [sys.executable, __file__, 'relay'],
+            'imu_dcm_fusion node': [str(harness.executable(install)), '--ros-args',
+                                    '--params-file', params, '-p', 'source:=topic'],
+        }
+        print(f'{"rate Hz":>8} {"process":<26} {"CPU %":>6} {"lost":>10} '
+              f'{"p50 ms":>7} {"p99 ms":>7}')
+        results = {}
+        for rate_hz in args.rates:
+            for name, command in commands.items():
+                process = harness.NodeProcess(command, env, Path(tmp) / 'process.log')
+                try:
+                    r = measure(process, rate_hz, args.seconds, domain_id)
+                    code = process.interrupt()
+                finally:
+                    process.stop()
+                results[rate_hz, name] = r
+                print(f'{rate_hz:8.0f} {name:<26} {100 * r["cpu"]:6.1f} '
+                      f'{r["lost"]:>4}/{r["sent"]:<5} {r["p50_ms"]:7.3f} {r["p99_ms"]:7.3f}'
+                      + ('' if code == 0 else f'  (exit code {code})'), flush=True)
+            node_r = results[rate_hz, 'imu_dcm_fusion node']
+            relay_r = results[rate_hz, 'relay (default executor)']
+            print(f'{"":8} node CPU / relay CPU = {node_r["cpu"] / relay_r["cpu"]:.2f}',
+                  flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
