@@ -66,6 +66,8 @@ class DcmPath(str, enum.Enum):
     """Q_comp: exact composition of three axis rotations (Eq. 4)."""
 
 
+_OUTCOMES = {kernel.USED: '', kernel.NO_GRAVITY: 'no gravity direction',
+             kernel.ACCEL_SATURATED: 'accel saturated'}
 _ESTIMATOR_CODES = {Estimator.GYRO: kernel.GYRO, Estimator.ACCEL: kernel.ACCEL,
                     Estimator.FULL: kernel.FULL, Estimator.PI: kernel.PI}
 _PATH_CODES = {DcmPath.IMP: kernel.IMP, DcmPath.COMP: kernel.COMP}
@@ -90,67 +92,120 @@ def _check_choice(name, value, kind):
         raise ValueError(f'{name} must be one of {choices}, got {value!r}') from None
 
 
+def _setting(default, description, low=None, high=None, low_inclusive=True):
+    """Declare a settings field with its description and, for numbers, its valid range."""
+    metadata = {'description': description}
+    if low is not None:
+        metadata['range'] = (low, high, low_inclusive)
+    return dataclasses.field(default=default, metadata=metadata)
+
+
 @dataclasses.dataclass(frozen=True)
 class FilterSettings:
     """Settings of :class:`DcmFilter`, validated on construction.
 
-    Attributes
-    ----------
-    kp : float
-        Proportional gain of the PI correction (Eq. 15), 1/s: the inverse
-        time constant with which roll and pitch follow the accelerometer.
-    ki : float
-        Integral gain (Eq. 15), 1/s^2.
-    calibration_time : float
-        Length of the gyro-offset window at start, s (Eq. 10); 0 disables it.
-    estimator : Estimator or str
-        One of the paper's four estimators.
-    dcm_path : DcmPath or str
-        ``'imp'`` (Eq. 8) or ``'comp'`` (Eq. 4).
-    calibration_gyro_tolerance_rad_s : float
-        A gyro sample further than this from the window's running mean
-        means the sensor moves: the window aborts and keeps the old offset.
-    calibration_accel_tolerance_m_s2 : float
-        The same test on the accelerometer.
-    min_accel_m_s2 : float
-        Below this accelerometer norm there is no gravity direction (free
-        fall, a dead sensor): the sample is integrated from the gyro only.
+    Each field's metadata holds a ``description`` and, for numbers, its
+    ``range`` ``(low, high, low_inclusive)``; :meth:`fields` lists them
+    (the ROS node declares its parameters from it).  The defaults are the
+    filter chosen by cross-validation on the BROAD trials (see the
+    README); :meth:`paper` gives the paper's plain PI filter.
 
     Raises
     ------
     ValueError
         On construction, naming the field, if any value is out of range.
 
-    Notes
-    -----
-    The defaults come from the BROAD trials (see the README): ``kp = 0.1``
-    minimised the mean inclination error of the plain filter, and a nonzero
-    ``ki`` made it worse.
-
     """
 
-    kp: float = 0.1
-    ki: float = 0.0
-    calibration_time: float = 1.0
-    estimator: Estimator = Estimator.PI
-    dcm_path: DcmPath = DcmPath.IMP
-    calibration_gyro_tolerance_rad_s: float = 0.05
-    calibration_accel_tolerance_m_s2: float = 0.5
-    min_accel_m_s2: float = 1.0
+    kp: float = _setting(
+        0.55, 'proportional gain of the PI correction (Eq. 15), 1/s', 0.0, 1e4)
+    ki: float = _setting(
+        0.005, 'integral gain of the PI correction (Eq. 15), 1/s^2', 0.0, 1e4)
+    calibration_time: float = _setting(
+        1.0, 'gyro-offset averaging window at start, at rest, s (Eq. 10); 0 = none', 0.0, 3600.0)
+    estimator: Estimator = _setting(
+        Estimator.PI, "estimator of the paper: 'gyro', 'accel', 'full' or 'pi'")
+    dcm_path: DcmPath = _setting(
+        DcmPath.IMP, "orientation update: 'imp' (Eq. 8) or 'comp' (Eq. 4)")
+    accel_time_constant_s: float = _setting(
+        2.25, 'time constant of the earth-frame accelerometer low-pass before the error, s; '
+        '0 = raw accelerometer (Eq. 11)', 0.0, 100.0)
+    integral_limit_rad_s: float = _setting(
+        math.radians(0.2), 'bound on the integral term ki*int(e dt) per axis, rad/s',
+        0.0, 1e3, low_inclusive=False)
+    rest_detection: bool = _setting(
+        True, 're-estimate the gyro offset whenever the sensor is at rest')
+    rest_gyro_tolerance_rad_s: float = _setting(
+        math.radians(2.0), 'rest: max deviation of the gyro from its low-pass, rad/s',
+        0.0, 100.0, low_inclusive=False)
+    rest_accel_tolerance_m_s2: float = _setting(
+        0.5, 'rest: max deviation of the accelerometer from its low-pass, m/s^2',
+        0.0, 1000.0, low_inclusive=False)
+    rest_min_time_s: float = _setting(
+        1.5, 'rest: steady for at least this long, s', 0.0, 3600.0)
+    rest_time_constant_s: float = _setting(
+        0.5, "rest: time constant of the detector's low-passes, s", 0.0, 100.0,
+        low_inclusive=False)
+    rest_offset_tolerance_rad_s: float = _setting(
+        math.radians(2.0), 'rest: max distance of the low-passed gyro from the current offset '
+        'per axis, so that a slow turn is not learnt as offset, rad/s', 0.0, 100.0,
+        low_inclusive=False)
+    gyro_noise_density_rad_s: float = _setting(
+        math.radians(0.005), 'gyro white-noise density, rad/s/sqrt(Hz) (MPU6050: 0.005 deg/s)',
+        0.0, 1.0, low_inclusive=False)
+    offset_random_walk_rad_s: float = _setting(
+        math.radians(0.003), 'random walk of the gyro offset, rad/s/sqrt(s): how fast the '
+        'rest estimate follows a drifting offset', 0.0, 1.0)
+    offset_sigma_max_rad_s: float = _setting(
+        math.radians(0.5), 'cap on the uncertainty of the gyro offset, rad/s', 0.0, 100.0,
+        low_inclusive=False)
+    calibration_gyro_tolerance_rad_s: float = _setting(
+        0.05, 'calibration aborts (moving) if a gyro sample is further than this from the '
+        "window's mean, rad/s", 0.0, 100.0, low_inclusive=False)
+    calibration_accel_tolerance_m_s2: float = _setting(
+        0.5, 'calibration aborts (moving) if an accelerometer sample is further than this '
+        "from the window's mean, m/s^2", 0.0, 1000.0, low_inclusive=False)
+    min_accel_m_s2: float = _setting(
+        1.0, 'below this accelerometer norm there is no gravity direction (free fall): '
+        'gyro only, m/s^2', 0.0, 100.0)
+    accel_saturation_m_s2: float = _setting(
+        0.0, 'an accelerometer axis at or above this is clipped: gyro only, m/s^2; '
+        '0 = unknown', 0.0, 1e4)
+    max_gyro_rad_s: float = _setting(
+        100.0, 'gyro readings above this are rejected as implausible, rad/s', 0.0, 1e4,
+        low_inclusive=False)
+    max_accel_m_s2: float = _setting(
+        1000.0, 'accelerometer readings above this are rejected as implausible, m/s^2',
+        0.0, 1e5, low_inclusive=False)
+    max_dt_s: float = _setting(
+        1.0, 'a longer gap between samples is not integrated, s', 0.0, 3600.0,
+        low_inclusive=False)
 
     def __post_init__(self):
         """Validate every field; normalise the enum fields given as strings."""
-        _check_number('kp', self.kp, 0.0, 1e4)
-        _check_number('ki', self.ki, 0.0, 1e4)
-        _check_number('calibration_time', self.calibration_time, 0.0, 3600.0)
-        object.__setattr__(self, 'estimator',
-                           _check_choice('estimator', self.estimator, Estimator))
-        object.__setattr__(self, 'dcm_path', _check_choice('dcm_path', self.dcm_path, DcmPath))
-        _check_number('calibration_gyro_tolerance_rad_s',
-                      self.calibration_gyro_tolerance_rad_s, 0.0, 100.0, low_inclusive=False)
-        _check_number('calibration_accel_tolerance_m_s2',
-                      self.calibration_accel_tolerance_m_s2, 0.0, 1000.0, low_inclusive=False)
-        _check_number('min_accel_m_s2', self.min_accel_m_s2, 0.0, 100.0)
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if 'range' in field.metadata:
+                _check_number(field.name, value, *field.metadata['range'])
+            elif field.type is bool or isinstance(field.default, bool):
+                if not isinstance(value, bool):
+                    raise ValueError(f'{field.name} must be true or false, got {value!r}')
+            else:
+                object.__setattr__(self, field.name, _check_choice(field.name, value,
+                                                                   type(field.default)))
+
+    @classmethod
+    def paper(cls, **changes):
+        """Return the paper's plain PI filter (Kp = 0.1, Ki = 0, raw accelerometer, no rest)."""
+        plain = dict(kp=0.1, ki=0.0, accel_time_constant_s=0.0, integral_limit_rad_s=1e3,
+                     rest_detection=False)
+        plain.update(changes)
+        return cls(**plain)
+
+    @classmethod
+    def fields(cls):
+        """Return the settings' ``dataclasses.Field`` objects, in declaration order."""
+        return dataclasses.fields(cls)
 
     def replace(self, **changes):
         """Return a copy with some fields changed, validated again."""
@@ -159,15 +214,27 @@ class FilterSettings:
     def to_params(self):
         """Return the kernel's parameter vector (a list of floats)."""
         params = [0.0] * kernel.N_PARAMS
-        params[kernel.P_KP] = float(self.kp)
-        params[kernel.P_KI] = float(self.ki)
-        params[kernel.P_CAL_TIME] = float(self.calibration_time)
-        params[kernel.P_ESTIMATOR] = float(_ESTIMATOR_CODES[self.estimator])
-        params[kernel.P_DCM_PATH] = float(_PATH_CODES[self.dcm_path])
-        params[kernel.P_CAL_GYRO_TOL] = float(self.calibration_gyro_tolerance_rad_s)
-        params[kernel.P_CAL_ACCEL_TOL] = float(self.calibration_accel_tolerance_m_s2)
-        params[kernel.P_MIN_ACCEL] = float(self.min_accel_m_s2)
-        return params
+        params[kernel.P_KP] = self.kp
+        params[kernel.P_KI] = self.ki
+        params[kernel.P_CAL_TIME] = self.calibration_time
+        params[kernel.P_ESTIMATOR] = _ESTIMATOR_CODES[self.estimator]
+        params[kernel.P_DCM_PATH] = _PATH_CODES[self.dcm_path]
+        params[kernel.P_CAL_GYRO_TOL] = self.calibration_gyro_tolerance_rad_s
+        params[kernel.P_CAL_ACCEL_TOL] = self.calibration_accel_tolerance_m_s2
+        params[kernel.P_MIN_ACCEL] = self.min_accel_m_s2
+        params[kernel.P_ACCEL_TAU] = self.accel_time_constant_s
+        params[kernel.P_INT_LIMIT] = self.integral_limit_rad_s
+        params[kernel.P_REST] = self.rest_detection
+        params[kernel.P_REST_GYRO_TOL] = self.rest_gyro_tolerance_rad_s
+        params[kernel.P_REST_ACCEL_TOL] = self.rest_accel_tolerance_m_s2
+        params[kernel.P_REST_MIN_TIME] = self.rest_min_time_s
+        params[kernel.P_REST_TAU] = self.rest_time_constant_s
+        params[kernel.P_REST_OFFSET_TOL] = self.rest_offset_tolerance_rad_s
+        params[kernel.P_GYRO_NOISE] = self.gyro_noise_density_rad_s
+        params[kernel.P_OFFSET_WALK] = self.offset_random_walk_rad_s
+        params[kernel.P_OFFSET_SIGMA_MAX] = self.offset_sigma_max_rad_s
+        params[kernel.P_ACCEL_SATURATION] = self.accel_saturation_m_s2
+        return [float(value) for value in params]
 
 
 class Calibration(str, enum.Enum):
@@ -197,7 +264,9 @@ class FilterStatus(NamedTuple):
     integral: tuple
     """Integral of the error (Eq. 15), s; times ``ki`` it is a rate correction."""
     rejected: str
-    """Why this sample was not used, or '' when it was."""
+    """Why this sample, or its accelerometer part, was not used; '' when all of it was."""
+    at_rest: bool
+    """True while the rest detector sees the sensor at rest."""
 
     @property
     def calibrating(self):
@@ -285,21 +354,52 @@ class DcmFilter:
         Returns
         -------
         Estimate
-            A sample with a non-finite value or a non-positive ``dt_s``
-            leaves the state untouched and is reported in
-            ``status.rejected``.
+            A sample with a non-finite or implausible value, a
+            non-positive ``dt_s`` or a gap above ``max_dt_s`` leaves the
+            state untouched; a sample whose accelerometer gives no gravity
+            direction (free fall, saturation) is integrated from the gyro
+            alone.  Both are reported in ``status.rejected``.
 
         """
         gx, gy, gz = gyro_rad_s
         ax, ay, az = accel_m_s2
-        values = (gx, gy, gz, ax, ay, az, dt_s)
-        if not all(math.isfinite(v) for v in values):
-            return self._estimate('non-finite input')
-        if dt_s <= 0.0 and self._state[kernel.S_INITIALIZED]:
-            return self._estimate('non-positive dt')
-        has_gravity = kernel.step(self._state, self._params, float(gx), float(gy), float(gz),
-                                  float(ax), float(ay), float(az), float(dt_s))
-        return self._estimate('' if has_gravity else 'no gravity direction')
+        problem = self._input_problem(gx, gy, gz, ax, ay, az, dt_s)
+        if problem:
+            return self._estimate(problem)
+        outcome = kernel.step(self._state, self._params, float(gx), float(gy), float(gz),
+                              float(ax), float(ay), float(az), float(dt_s))
+        return self._estimate(_OUTCOMES[outcome])
+
+    def _input_problem(self, gx, gy, gz, ax, ay, az, dt_s):
+        """Return why a sample must not reach the kernel, or ''.
+
+        :meth:`_batch_is_clean` is the vectorised form of the same rules.
+        """
+        if not all(math.isfinite(v) for v in (gx, gy, gz, ax, ay, az, dt_s)):
+            return 'non-finite input'
+        settings = self._settings
+        if max(abs(gx), abs(gy), abs(gz)) > settings.max_gyro_rad_s:
+            return 'gyro out of range'
+        if max(abs(ax), abs(ay), abs(az)) > settings.max_accel_m_s2:
+            return 'accel out of range'
+        if self._state[kernel.S_INITIALIZED]:
+            if dt_s <= 0.0:
+                return 'non-positive dt'
+            if dt_s > settings.max_dt_s:
+                return 'gap'
+        return ''
+
+    def _batch_is_clean(self, gyro, accel, dt):
+        settings = self._settings
+        if not (np.all(np.isfinite(gyro)) and np.all(np.isfinite(accel))
+                and np.all(np.isfinite(dt))):
+            return False
+        if np.any(np.abs(gyro) > settings.max_gyro_rad_s):
+            return False
+        if np.any(np.abs(accel) > settings.max_accel_m_s2):
+            return False
+        checked = dt if self._state[kernel.S_INITIALIZED] else dt[1:]
+        return bool(np.all(checked > 0.0) and np.all(checked <= settings.max_dt_s))
 
     def _estimate(self, rejected):
         s = self._state
@@ -314,6 +414,7 @@ class DcmFilter:
             gyro_offset_rad_s=tuple(s[kernel.S_OFF:kernel.S_OFF + 3]),
             integral=tuple(s[kernel.S_INT:kernel.S_INT + 3]),
             rejected=rejected,
+            at_rest=bool(s[kernel.S_AT_REST]),
         )
 
     def _calibration(self):
@@ -367,10 +468,7 @@ class DcmFilter:
         run = _compiled_run() if compiled is None or compiled else None
         if compiled and run is None:
             raise RuntimeError('numba is not installed: no compiled batch path')
-        first_dt_ok = dt[:1] > 0.0 if self._state[kernel.S_INITIALIZED] else True
-        clean = (np.all(np.isfinite(gyro)) and np.all(np.isfinite(accel))
-                 and np.all(np.isfinite(dt)) and np.all(dt[1:] > 0.0) and np.all(first_dt_ok))
-        if not clean:
+        if not self._batch_is_clean(gyro, accel, dt):
             # Rare: let update() apply its rejection rules sample by sample.
             for k in range(len(dt)):
                 out[k] = self.update(gyro[k], accel[k], dt[k]).quaternion_wxyz

@@ -59,7 +59,19 @@ P_DCM_PATH = 4            # IMP or COMP
 P_CAL_GYRO_TOL = 5        # max deviation from the window's mean gyro, rad/s
 P_CAL_ACCEL_TOL = 6       # max deviation from the window's mean accel, m/s^2
 P_MIN_ACCEL = 7           # accel norms below this give no gravity direction, m/s^2
-N_PARAMS = 8
+P_ACCEL_TAU = 8           # earth-frame accel low-pass time constant, s (0: raw accel, Eq. 11)
+P_INT_LIMIT = 9           # bound on the integral's rate correction ki * int(e), rad/s per axis
+P_REST = 10               # 1: detect rest and re-estimate the gyro offset there
+P_REST_GYRO_TOL = 11      # max |gyro - its low-pass| at rest, rad/s
+P_REST_ACCEL_TOL = 12     # max |accel - its low-pass| at rest, m/s^2
+P_REST_MIN_TIME = 13      # steady this long before it counts as rest, s
+P_REST_TAU = 14           # time constant of the rest detector's low-passes, s
+P_REST_OFFSET_TOL = 15    # max |gyro low-pass - offset| per axis at rest, rad/s
+P_GYRO_NOISE = 16         # gyro white-noise density, rad/s/sqrt(Hz)
+P_OFFSET_WALK = 17        # random walk of the gyro offset, rad/s/sqrt(s)
+P_OFFSET_SIGMA_MAX = 18   # cap on the offset's standard deviation, rad/s
+P_ACCEL_SATURATION = 19   # an accel axis at or above this is clipped, m/s^2 (0: unknown)
+N_PARAMS = 20
 
 # State vector.
 S_QW, S_QX, S_QY, S_QZ = 0, 1, 2, 3          # orientation, body->ENU
@@ -73,15 +85,27 @@ S_CAL_GYRO = 14                              # 14..16 running mean of the gyro, 
 S_CAL_ACCEL = 17                             # 17..19 running mean of the accel, m/s^2
 S_CAL_RESULT = 20                            # CAL_NONE, CAL_DONE, CAL_ABORTED_MOVING
 S_OFF_BEFORE = 21                            # 21..23 offset kept if the window aborts
-N_STATE = 24
+S_ACCEL_EARTH = 24                           # 24..26 low-passed accel in the earth frame, m/s^2
+S_REST_GYRO = 27                             # 27..29 rest detector's gyro low-pass, rad/s
+S_REST_ACCEL = 30                            # 30..32 rest detector's accel low-pass, m/s^2
+S_REST_TIME = 33                             # how long the signals have been steady, s
+S_AT_REST = 34                               # 1 while at rest
+S_OFF_VAR = 35                               # variance of the offset estimate, (rad/s)^2
+S_ERR = 36                                   # 36..38 last error e (Eq. 13)
+N_STATE = 39
+
+# Outcome of a step for the caller's diagnostics.
+USED = 0                  # gyro and accelerometer both used
+NO_GRAVITY = 1            # accel norm too small (free fall?): gyro only
+ACCEL_SATURATED = 2       # an accel axis at full scale: gyro only
 
 # A motion check against a mean of a single sample would only see noise.
 _CAL_MIN_SAMPLES = 4
 
 
-def initial_state(n_state=N_STATE):
+def initial_state():
     """Return a fresh state list: identity orientation, zero offset, not initialised."""
-    state = [0.0] * n_state
+    state = [0.0] * N_STATE
     state[S_QW] = 1.0
     return state
 
@@ -122,6 +146,9 @@ def _calibrate(state, params, gx, gy, gz, ax, ay, az, dt_s):
         state[S_CAL_GYRO + i] += (g[i] - state[S_CAL_GYRO + i]) / n
         state[S_CAL_ACCEL + i] += (a[i] - state[S_CAL_ACCEL + i]) / n
         state[S_OFF + i] = state[S_CAL_GYRO + i]
+        state[S_INT + i] = 0.0
+    # The offset is a mean of n white samples of variance N^2 / (2 dt).
+    state[S_OFF_VAR] = params[P_GYRO_NOISE] ** 2 / (2.0 * dt_s) / n
     state[S_CAL_ELAPSED] += dt_s
     if state[S_CAL_ELAPSED] >= params[P_CAL_TIME]:
         state[S_CALIBRATING] = 0.0
@@ -130,6 +157,30 @@ def _calibrate(state, params, gx, gy, gz, ax, ay, az, dt_s):
         # averaged out: a better roll/pitch than the single first sample.
         _set_tilt(state, state[S_CAL_ACCEL], state[S_CAL_ACCEL + 1], state[S_CAL_ACCEL + 2],
                   euler(state)[2])
+
+
+@_jitable
+def _to_world(state, vx, vy, vz):
+    """Rotate a body vector into the earth frame, R(q) v."""
+    w, x, y, z = state[S_QW], state[S_QX], state[S_QY], state[S_QZ]
+    return ((w * w + x * x - y * y - z * z) * vx + 2.0 * (x * y - w * z) * vy
+            + 2.0 * (x * z + w * y) * vz,
+            2.0 * (x * y + w * z) * vx + (w * w - x * x + y * y - z * z) * vy
+            + 2.0 * (y * z - w * x) * vz,
+            2.0 * (x * z - w * y) * vx + 2.0 * (y * z + w * x) * vy
+            + (w * w - x * x - y * y + z * z) * vz)
+
+
+@_jitable
+def _to_body(state, vx, vy, vz):
+    """Rotate an earth-frame vector into the body frame, R(q)^T v = DCM v (Eq. 5)."""
+    w, x, y, z = state[S_QW], state[S_QX], state[S_QY], state[S_QZ]
+    return ((w * w + x * x - y * y - z * z) * vx + 2.0 * (x * y + w * z) * vy
+            + 2.0 * (x * z - w * y) * vz,
+            2.0 * (x * y - w * z) * vx + (w * w - x * x + y * y - z * z) * vy
+            + 2.0 * (y * z + w * x) * vz,
+            2.0 * (x * z + w * y) * vx + 2.0 * (y * z - w * x) * vy
+            + (w * w - x * x - y * y + z * z) * vz)
 
 
 @_jitable
@@ -144,6 +195,61 @@ def _set_tilt(state, ax, ay, az, yaw):
     state[S_QX] = cy * cp * sr - sy * sp * cr
     state[S_QY] = cy * sp * cr + sy * cp * sr
     state[S_QZ] = sy * cp * cr - cy * sp * sr
+    # The earth-frame low-pass starts settled on this sample.
+    fx, fy, fz = _to_world(state, ax, ay, az)
+    state[S_ACCEL_EARTH] = fx
+    state[S_ACCEL_EARTH + 1] = fy
+    state[S_ACCEL_EARTH + 2] = fz
+
+
+@_jitable
+def _detect_rest(state, params, gx, gy, gz, ax, ay, az, dt_s):
+    """Update the rest detector; return True at rest.
+
+    At rest the gyro and the accelerometer stay within tolerances of their
+    own low-passes for a minimum time, and the gyro's low-pass stays near
+    the current offset: a slow turn is not mistaken for an offset.
+    """
+    k = 1.0 - math.exp(-dt_s / params[P_REST_TAU])
+    g = (gx, gy, gz)
+    a = (ax, ay, az)
+    dg2 = 0.0
+    da2 = 0.0
+    near_offset = True
+    for i in range(3):
+        state[S_REST_GYRO + i] += k * (g[i] - state[S_REST_GYRO + i])
+        state[S_REST_ACCEL + i] += k * (a[i] - state[S_REST_ACCEL + i])
+        dg2 += (g[i] - state[S_REST_GYRO + i]) ** 2
+        da2 += (a[i] - state[S_REST_ACCEL + i]) ** 2
+        if abs(state[S_REST_GYRO + i] - state[S_OFF + i]) > params[P_REST_OFFSET_TOL]:
+            near_offset = False
+    steady = (dg2 <= params[P_REST_GYRO_TOL] ** 2 and da2 <= params[P_REST_ACCEL_TOL] ** 2
+              and near_offset)
+    state[S_REST_TIME] = state[S_REST_TIME] + dt_s if steady else 0.0
+    return state[S_REST_TIME] >= params[P_REST_MIN_TIME]
+
+
+@_jitable
+def _refine_offset_at_rest(state, params, gx, gy, gz, dt_s, at_rest):
+    """Track the gyro offset as a random walk; at rest, measure it by the raw gyro.
+
+    A scalar Kalman filter per axis (shared variance): at rest the gyro
+    reads offset plus white noise of variance N^2 / (2 dt), so the update
+    is the optimal running mean, which keeps what earlier rests learnt.
+    The integral term is folded into the offset, since both are a rate.
+    """
+    var = state[S_OFF_VAR] + params[P_OFFSET_WALK] ** 2 * dt_s
+    var = min(var, params[P_OFFSET_SIGMA_MAX] ** 2)
+    if at_rest:
+        noise_var = params[P_GYRO_NOISE] ** 2 / (2.0 * dt_s)
+        gain = var / (var + noise_var)
+        g = (gx, gy, gz)
+        for i in range(3):
+            offset = state[S_OFF + i] - params[P_KI] * state[S_INT + i]
+            state[S_OFF + i] = offset + gain * (g[i] - offset)
+            state[S_INT + i] = 0.0
+        var *= 1.0 - gain
+    state[S_OFF_VAR] = var
 
 
 @_jitable
@@ -174,6 +280,41 @@ def _integrate(state, sx, sy, sz, path):
 
 
 @_jitable
+def _accel_outcome(params, ax, ay, az):
+    """Classify the accelerometer sample: USED, NO_GRAVITY or ACCEL_SATURATED."""
+    saturation = params[P_ACCEL_SATURATION]
+    if saturation > 0.0 and max(abs(ax), abs(ay), abs(az)) >= saturation:
+        return ACCEL_SATURATED
+    if ax * ax + ay * ay + az * az < params[P_MIN_ACCEL] ** 2:
+        return NO_GRAVITY
+    return USED
+
+
+@_jitable
+def _gravity_direction(state, params, ax, ay, az, dt_s):
+    """Measured gravity direction v in the body frame (Eq. 11, optionally low-passed).
+
+    With a time constant ``tau > 0`` the accelerometer is rotated into the
+    earth frame with the current estimate, low-passed there, and rotated
+    back.  The tilt loop then becomes second order: linear acceleration
+    reaches the estimate through ``kp / (tau s^2 + s + kp)`` instead of
+    ``kp / (s + kp)``, and filtering in the earth frame keeps the body's
+    own rotation from smearing the gravity direction.
+    """
+    tau = params[P_ACCEL_TAU]
+    if tau > 0.0:
+        wx, wy, wz = _to_world(state, ax, ay, az)
+        k = 1.0 - math.exp(-dt_s / tau)
+        state[S_ACCEL_EARTH] += k * (wx - state[S_ACCEL_EARTH])
+        state[S_ACCEL_EARTH + 1] += k * (wy - state[S_ACCEL_EARTH + 1])
+        state[S_ACCEL_EARTH + 2] += k * (wz - state[S_ACCEL_EARTH + 2])
+        ax, ay, az = _to_body(state, state[S_ACCEL_EARTH], state[S_ACCEL_EARTH + 1],
+                              state[S_ACCEL_EARTH + 2])
+    norm = math.sqrt(ax * ax + ay * ay + az * az)
+    return ax / norm, ay / norm, az / norm
+
+
+@_jitable
 def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
     """Advance the filter by one sample.
 
@@ -194,59 +335,78 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
 
     Returns
     -------
-    bool
-        Whether the accelerometer gave a gravity direction this sample.
+    int
+        ``USED``, or why the accelerometer was left out (``NO_GRAVITY``,
+        ``ACCEL_SATURATED``).
 
     """
-    accel_norm = math.sqrt(ax * ax + ay * ay + az * az)
-    has_gravity = accel_norm >= params[P_MIN_ACCEL]
+    outcome = _accel_outcome(params, ax, ay, az)
+    has_gravity = outcome == USED
     if state[S_INITIALIZED] == 0.0:
         # The first usable accelerometer sample sets roll and pitch; until
         # then there is nothing to integrate from.
         if has_gravity:
             _set_tilt(state, ax, ay, az, 0.0)
+            for i in range(3):
+                state[S_REST_GYRO + i] = (gx, gy, gz)[i]
+                state[S_REST_ACCEL + i] = (ax, ay, az)[i]
+            # Without a calibration the offset is unknown to its full range.
+            state[S_OFF_VAR] = params[P_OFFSET_SIGMA_MAX] ** 2
             state[S_INITIALIZED] = 1.0
-        return has_gravity
+        return outcome
 
-    if state[S_CALIBRATING] != 0.0:
+    calibrating = state[S_CALIBRATING] != 0.0
+    if calibrating:
         _calibrate(state, params, gx, gy, gz, ax, ay, az, dt_s)
 
     estimator = params[P_ESTIMATOR]
     if estimator == ACCEL:
         if has_gravity:
             _set_tilt(state, ax, ay, az, 0.0)
-        return has_gravity
+        return outcome
+
+    at_rest = False
+    if params[P_REST] != 0.0:
+        at_rest = _detect_rest(state, params, gx, gy, gz, ax, ay, az, dt_s) and not calibrating
+        if not calibrating:
+            _refine_offset_at_rest(state, params, gx, gy, gz, dt_s, at_rest)
+    state[S_AT_REST] = 1.0 if at_rest else 0.0
 
     # sigma_gyro = (omega - omega_off) dt (Eq. 10), as a rate for now.
     wx = gx - state[S_OFF]
     wy = gy - state[S_OFF + 1]
     wz = gz - state[S_OFF + 2]
-    cx = cy = cz = 0.0
+    ex = ey = ez = 0.0
     if has_gravity and estimator != GYRO:
-        w, x, y, z = state[S_QW], state[S_QX], state[S_QY], state[S_QZ]
-        # v: measured gravity direction (Eq. 11); vh: column 3 of the DCM,
-        # the world z axis predicted in the body frame (Eqs. 5, 12).
-        vx, vy, vz = ax / accel_norm, ay / accel_norm, az / accel_norm
-        hx = 2.0 * (x * z - w * y)
-        hy = 2.0 * (y * z + w * x)
-        hz = w * w - x * x - y * y + z * z
-        # sigma_accel = v x vh (Eq. 13).
+        vx, vy, vz = _gravity_direction(state, params, ax, ay, az, dt_s)
+        # vh: column 3 of the DCM, the world z axis predicted in the body
+        # frame (Eqs. 5, 12); the error e = v x vh (Eq. 13).
+        hx, hy, hz = _to_body(state, 0.0, 0.0, 1.0)
         ex = vy * hz - vz * hy
         ey = vz * hx - vx * hz
         ez = vx * hy - vy * hx
-        if estimator == FULL:
-            # Eq. 14 adds the whole error as an angle each sample.
-            cx, cy, cz = ex / dt_s, ey / dt_s, ez / dt_s
-        else:
-            state[S_INT] += ex * dt_s
-            state[S_INT + 1] += ey * dt_s
-            state[S_INT + 2] += ez * dt_s
-            kp, ki = params[P_KP], params[P_KI]
-            cx = kp * ex + ki * state[S_INT]
-            cy = kp * ey + ki * state[S_INT + 1]
-            cz = kp * ez + ki * state[S_INT + 2]
+    state[S_ERR] = ex
+    state[S_ERR + 1] = ey
+    state[S_ERR + 2] = ez
+
+    if estimator == FULL:
+        # Eq. 14 adds the whole error as an angle each sample.
+        cx, cy, cz = ex / dt_s, ey / dt_s, ez / dt_s
+    else:
+        ki = params[P_KI]
+        if ki > 0.0 and has_gravity and not calibrating and not at_rest:
+            # Anti-windup: ki * integral stays within the limit per axis.
+            bound = params[P_INT_LIMIT] / ki
+            e = (ex, ey, ez)
+            for i in range(3):
+                value = state[S_INT + i] + e[i] * dt_s
+                state[S_INT + i] = min(max(value, -bound), bound)
+        kp = params[P_KP]
+        cx = kp * ex + ki * state[S_INT]
+        cy = kp * ey + ki * state[S_INT + 1]
+        cz = kp * ez + ki * state[S_INT + 2]
     _integrate(state, (wx + cx) * dt_s, (wy + cy) * dt_s, (wz + cz) * dt_s, params[P_DCM_PATH])
-    return has_gravity
+    return outcome
 
 
 @_jitable

@@ -133,12 +133,21 @@ class SwingMotion:
         return q
 
     def linear_acceleration(self, t_s):
-        """Return the translation's acceleration while swinging, else zero."""
-        t = np.asarray(t_s, dtype=float)
-        wave = self.linear_accel_m_s2 * np.sin(2.0 * np.pi * self.linear_accel_hz * t)
-        acc = np.zeros((len(t), 3))
-        acc[:, 0] = wave * self.moving(t)
-        acc[:, 1] = 0.5 * wave * self.moving(t)
+        """Return the translation's acceleration while swinging, else zero.
+
+        The body moves back and forth along world x (and half as much
+        along y) and is at rest, where it started, at both ends of every
+        swing block: the frequency is rounded to whole cycles per block, so
+        the velocity is zero-mean and the acceleration has no DC part.
+        """
+        axis_index, local = self._phase(t_s)
+        block_s = self.repetitions * self.period_s
+        cycles = max(1, round(self.linear_accel_hz * block_s))
+        wave = self.linear_accel_m_s2 * np.cos(2.0 * np.pi * cycles * local / block_s)
+        wave = np.where(axis_index >= 0, wave, 0.0)
+        acc = np.zeros((len(wave), 3))
+        acc[:, 0] = wave
+        acc[:, 1] = 0.5 * wave
         return acc
 
 

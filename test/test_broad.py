@@ -27,8 +27,15 @@ def mean_inclination_rmse_deg(recordings, settings):
     return float(np.mean(scores)), scores
 
 
-def test_default_settings_reach_the_paper_filter_accuracy(broad_recordings):
+def test_default_settings_beat_vqf_online(broad_recordings):
+    """VQF online scores 0.78 deg on these 14 trials; the defaults must stay at 0.70 or less."""
     assert len(broad_recordings) == 14
     mean, scores = mean_inclination_rmse_deg(broad_recordings, fusion.FilterSettings())
-    assert mean <= 2.1, scores
+    assert mean <= 0.70, scores
     assert all(np.isfinite(scores))
+
+
+def test_the_papers_plain_filter_reaches_its_expected_accuracy(broad_recordings):
+    """The plain PI filter (Kp = 0.1, Ki = 0, 1 s calibration) scores about 2.0 deg."""
+    mean, scores = mean_inclination_rmse_deg(broad_recordings, fusion.FilterSettings.paper())
+    assert mean <= 2.1, scores

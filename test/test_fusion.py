@@ -52,7 +52,7 @@ def rotation_angle_rad(rate_rad_s, duration_s):
 
 
 def test_gyro_only_drifts_by_bias_times_time(static_rec):
-    q = run(FilterSettings(estimator='gyro', calibration_time=0.0), static_rec)
+    q = run(FilterSettings.paper(estimator='gyro', calibration_time=0.0), static_rec)
     angle = metrics.total_error_rad(q[-1], static_rec.truth_wxyz[-1])
     bias = np.linalg.norm(np.radians([0.5, -0.3, 0.8]))
     duration = static_rec.time_s[-1]
@@ -61,7 +61,7 @@ def test_gyro_only_drifts_by_bias_times_time(static_rec):
 
 
 def test_gyro_only_drifts_by_the_residual_offset_after_calibration(static_rec):
-    f = DcmFilter(FilterSettings(estimator='gyro', calibration_time=1.0))
+    f = DcmFilter(FilterSettings.paper(estimator='gyro', calibration_time=1.0))
     q = f.update_batch(static_rec.gyro_rad_s, static_rec.accel_m_s2, static_rec.dt_s)
     residual = np.array(f.status.gyro_offset_rad_s) - np.radians([0.5, -0.3, 0.8])
     # The offset is the mean of ~200 samples of white noise ...
@@ -76,8 +76,8 @@ def test_gyro_only_drifts_by_the_residual_offset_after_calibration(static_rec):
 
 def test_accel_only_does_not_drift_but_is_noisier_than_pi(static_rec):
     t = static_rec.time_s
-    accel = euler_deg(run(FilterSettings(estimator='accel'), static_rec))
-    pi = euler_deg(run(FilterSettings(estimator='pi', kp=0.1), static_rec))
+    accel = euler_deg(run(FilterSettings.paper(estimator='accel'), static_rec))
+    pi = euler_deg(run(FilterSettings.paper(), static_rec))
     drift = metrics.drift_rad(t, np.radians(accel[:, :2]))
     assert np.all(np.abs(np.degrees(drift)) < 0.05)
     noise_accel = np.degrees(metrics.noise_rmse_rad(t, np.radians(accel[:, :2])))
@@ -88,14 +88,14 @@ def test_accel_only_does_not_drift_but_is_noisier_than_pi(static_rec):
 def test_pi_keeps_roll_pitch_still_while_yaw_drifts_with_the_residual_bias(static_rec):
     """Table 1's pattern: roll/pitch drift < 0.05 deg in 5 min; yaw is unobservable."""
     t = static_rec.time_s
-    q = run(FilterSettings(estimator='pi', kp=0.1, calibration_time=1.0), static_rec)
+    q = run(FilterSettings.paper(), static_rec)
     after = t > 1.0
     drift = np.abs(np.degrees(metrics.drift_rad(t[after], quaternion.to_euler(q[after]))))
     assert drift[0] < 0.05 and drift[1] < 0.05
 
     # Without calibration the whole z offset turns into yaw drift, roll and
     # pitch still hold (after the correction's transient of a few 1/kp).
-    q = run(FilterSettings(estimator='pi', kp=0.1, calibration_time=0.0), static_rec)
+    q = run(FilterSettings.paper(calibration_time=0.0), static_rec)
     settled = t > 60.0
     rpy = quaternion.to_euler(q[settled])
     drift = np.degrees(metrics.drift_rad(t[settled], rpy))
@@ -106,8 +106,8 @@ def test_pi_keeps_roll_pitch_still_while_yaw_drifts_with_the_residual_bias(stati
 
 def test_full_correction_follows_the_accelerometer_noise(static_rec):
     t = static_rec.time_s
-    full = euler_deg(run(FilterSettings(estimator='full'), static_rec))
-    accel = euler_deg(run(FilterSettings(estimator='accel'), static_rec))
+    full = euler_deg(run(FilterSettings.paper(estimator='full'), static_rec))
+    accel = euler_deg(run(FilterSettings.paper(estimator='accel'), static_rec))
     np.testing.assert_allclose(metrics.noise_rmse_rad(t, np.radians(full[:, :2])),
                                metrics.noise_rmse_rad(t, np.radians(accel[:, :2])), rtol=0.2)
 
@@ -117,10 +117,11 @@ def test_pi_tracks_swings_with_both_dcm_paths(path):
     motion = simulator.SwingMotion(period_s=4.0, repetitions=3)
     errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians([1.0, -2.0, 0.5])))
     rec = simulator.simulate(motion, RATE_HZ, motion.duration_s, errors, seed=3)
-    q = run(FilterSettings(dcm_path=path, kp=0.5), rec)
+    q = run(FilterSettings.paper(dcm_path=path, kp=0.5), rec)
     incl = np.degrees(metrics.inclination_error_rad(q, rec.truth_wxyz))
     assert np.sqrt(np.mean(incl[rec.moving] ** 2)) < 1.0
-    gyro_only = run(FilterSettings(estimator='gyro', calibration_time=0.0, dcm_path=path), rec)
+    gyro_only = run(FilterSettings.paper(estimator='gyro', calibration_time=0.0,
+                                         dcm_path=path), rec)
     incl_gyro = np.degrees(metrics.inclination_error_rad(gyro_only, rec.truth_wxyz))
     assert incl_gyro[-1] > 10.0
 
@@ -158,7 +159,7 @@ def test_motion_during_calibration_is_reported_and_the_offset_kept():
 
 
 def test_start_calibration_at_rest_replaces_the_offset(static_rec):
-    f = DcmFilter(FilterSettings(calibration_time=0.0))
+    f = DcmFilter(FilterSettings.paper(calibration_time=0.0))
     f.update_batch(static_rec.gyro_rad_s[:200], static_rec.accel_m_s2[:200], static_rec.dt_s[:200])
     assert f.status.calibration is Calibration.OFF
     f.start_calibration()
@@ -214,7 +215,8 @@ def test_bad_samples_are_reported_and_do_not_corrupt_the_state(gyro, accel, dt, 
     ('ki', -1.0), ('calibration_time', -1.0), ('calibration_time', math.inf),
     ('estimator', 'kalman'), ('dcm_path', 'euler'),
     ('calibration_gyro_tolerance_rad_s', 0.0), ('calibration_accel_tolerance_m_s2', -1.0),
-    ('min_accel_m_s2', -1.0),
+    ('min_accel_m_s2', -1.0), ('accel_time_constant_s', -0.1), ('integral_limit_rad_s', 0.0),
+    ('rest_detection', 1), ('rest_min_time_s', math.nan), ('max_dt_s', 0.0),
 ])
 def test_bad_settings_raise_value_error_naming_the_field(field, value):
     with pytest.raises(ValueError, match=field):
@@ -224,3 +226,98 @@ def test_bad_settings_raise_value_error_naming_the_field(field, value):
 def test_settings_accept_strings_for_enums():
     s = FilterSettings(estimator='gyro', dcm_path='comp')
     assert s.estimator is fusion.Estimator.GYRO and s.dcm_path is fusion.DcmPath.COMP
+
+
+# The filter beyond the paper: earth-frame accelerometer low-pass, rest
+# detection with offset re-estimation, bounded integral (the defaults).
+
+def test_defaults_hold_a_large_offset_mpu6050_still_for_five_minutes():
+    """3 deg/s offset per axis: yaw < 0.5 deg and roll/pitch < 0.05 deg after calibration."""
+    for rate_hz in (200.0, 1000.0):
+        motion = simulator.StaticMotion(roll_rad=0.3, pitch_rad=-0.2, yaw_rad=1.0)
+        errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians([3.0, 3.0, 3.0])))
+        rec = simulator.simulate(motion, rate_hz, STATIC_S + 1.0, errors, seed=11)
+        q = run(FilterSettings(), rec)
+        after = rec.time_s > 1.0
+        drift = np.abs(np.degrees(metrics.drift_rad(rec.time_s[after],
+                                                    quaternion.to_euler(q[after]))))
+        assert drift[0] < 0.05 and drift[1] < 0.05, drift
+        assert drift[2] < 0.5, drift
+
+
+def test_rest_detection_follows_an_offset_that_drifts():
+    """At rest the offset ramps by up to 0.6 deg/s in 2 minutes (an MPU6050 warming up)."""
+    rec = static_trial(bias_deg_s=(0.5, -0.3, 0.8), seed=5)
+    ramp_deg_s = np.array([0.5, -0.4, 0.6])
+    rec.gyro_rad_s += np.radians(np.clip((rec.time_s[:, None] - 60.0) / 120.0, 0.0, 1.0)
+                                 * ramp_deg_s)
+    f = DcmFilter(FilterSettings())
+    q = f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+    np.testing.assert_allclose(np.degrees(f.status.gyro_offset_rad_s),
+                               np.array([0.5, -0.3, 0.8]) + ramp_deg_s, atol=0.01)
+    assert f.status.at_rest
+    after = rec.time_s > 1.0
+    yaw_drift = metrics.drift_rad(rec.time_s[after], quaternion.to_euler(q[after])[:, 2])
+    assert abs(np.degrees(yaw_drift)) < 1.0
+    # The paper's filter keeps its start-up offset and turns the ramp into yaw drift.
+    q_paper = run(FilterSettings.paper(), rec)
+    yaw_paper = metrics.drift_rad(rec.time_s[after], quaternion.to_euler(q_paper[after])[:, 2])
+    assert abs(np.degrees(yaw_paper)) > 50.0
+
+
+def test_slow_turn_is_not_learnt_as_offset():
+    """Turning at 3 deg/s about z for a minute: the offset must stay put."""
+    rate_hz = 200.0
+    t = np.arange(0.0, 90.0, 1.0 / rate_hz)
+
+    class SlowTurn:
+        def orientation(self, t_s):
+            yaw = np.radians(3.0) * np.clip(np.asarray(t_s) - 10.0, 0.0, None)
+            return quaternion.from_euler(0.0, 0.0, yaw)
+
+        def linear_acceleration(self, t_s):
+            return np.zeros((len(t_s), 3))
+
+        def moving(self, t_s):
+            return np.asarray(t_s) > 10.0
+
+    rec = simulator.simulate(SlowTurn(), rate_hz, t[-1], seed=6)
+    f = DcmFilter(FilterSettings())
+    q = f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+    assert np.degrees(np.abs(f.status.gyro_offset_rad_s)).max() < 0.05
+    heading = np.degrees(metrics.heading_error_rad(q[-1], rec.truth_wxyz[-1]))
+    assert heading < 1.0
+
+
+def test_earth_frame_low_pass_rejects_linear_acceleration_better_than_the_paper():
+    motion = simulator.SwingMotion(repetitions=3, linear_accel_m_s2=5.0)
+    errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians([1.0, -1.0, 0.5])))
+    rec = simulator.simulate(motion, RATE_HZ, motion.duration_s, errors, seed=8)
+    ours = metrics.score(run(FilterSettings(), rec), rec)['inclination_rmse_deg']
+    paper = metrics.score(run(FilterSettings.paper(), rec), rec)['inclination_rmse_deg']
+    assert ours < 0.6 * paper, (ours, paper)
+
+
+def test_integral_is_bounded():
+    """Linear acceleration held for a long time must not wind the integral up."""
+    f = DcmFilter(FilterSettings(ki=1.0, rest_detection=False))
+    for _ in range(2000):
+        f.update((0.0, 0.0, 0.0), (0.0, 0.0, 9.81), 0.005)
+    for _ in range(20000):
+        f.update((0.0, 0.0, 0.0), (3.0, 0.0, 9.81), 0.005)
+    correction = np.abs(np.array(f.status.integral)) * f.settings.ki
+    assert correction.max() <= f.settings.integral_limit_rad_s * (1 + 1e-12)
+
+
+def test_paper_preset_is_the_plain_filter():
+    s = FilterSettings.paper()
+    assert (s.kp, s.ki, s.accel_time_constant_s, s.rest_detection) == (0.1, 0.0, 0.0, False)
+    assert FilterSettings.paper(kp=0.3).kp == 0.3
+
+
+def test_every_numeric_setting_has_a_range_and_a_description():
+    for field in FilterSettings.fields():
+        assert field.metadata['description']
+        if isinstance(field.default, float):
+            low, high, _ = field.metadata['range']
+            assert low <= field.default <= high

@@ -20,12 +20,11 @@ from ament_pep257.main import main
 
 from conftest import REPO_ROOT
 
-PACKAGE_PATHS = [str(REPO_ROOT / name)
-                 for name in ('imu_dcm_fusion', 'benchmarks', 'launch', 'setup.py')
+PACKAGE_PATHS = [str(REPO_ROOT / name) for name in ('imu_dcm_fusion', 'launch', 'setup.py')
                  if (REPO_ROOT / name).exists()]
-TEST_PATHS = [str(REPO_ROOT / 'test')]
+TEST_PATHS = [str(REPO_ROOT / name) for name in ('test', 'benchmarks')]
 # The package's docstrings are NumPy style (summary on the first line);
-# tests need no docstring on every test function.
+# tests and benchmark scripts need no docstring on every function.
 NUMPY_CONVENTION = ['--convention', 'numpy']
 TEST_IGNORES = ['--add-ignore', 'D100', 'D101', 'D102', 'D103', 'D104', 'D105', 'D106']
 
