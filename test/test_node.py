@@ -133,7 +133,7 @@ def test_recording_through_the_node_matches_the_offline_filter(start_node, peer)
 
 
 def flat_then_tilted(t0_ns, tilt_rad, rate_hz=100, flat=10, tilted=300):
-    """Samples at rest flat, then an accelerometer tilted about x with no rotation rate."""
+    """Return samples at rest flat, then with the accelerometer tilted about x, no rotation."""
     period_ns = 10 ** 9 // rate_hz
     up = (0.0, 0.0, GRAVITY)
     tilt = (0.0, GRAVITY * math.sin(tilt_rad), GRAVITY * math.cos(tilt_rad))
