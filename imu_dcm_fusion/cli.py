@@ -17,17 +17,16 @@
 Each command is a function ``run_<name>(args) -> exit code`` with its own
 sub-parser built by ``add_<name>(subparsers)``.  Inputs are recording CSVs
 or rosbag2 bags (see :mod:`imu_dcm_fusion.bag`); the filter options are
-made from the fields of :class:`~imu_dcm_fusion.fusion.FilterSettings`, so
-a new field is a new option without touching this file.
+made from the fields of :class:`~imu_dcm_fusion.fusion.FilterSettings` (help
+from each field's ``description`` metadata), so a new field is a new option
+without touching this file.
 """
 
 import argparse
 import dataclasses
 import enum
-import inspect
 import json
 import math
-import re
 import sys
 
 import numpy as np
@@ -35,17 +34,12 @@ import numpy as np
 from imu_dcm_fusion import bag, fusion, metrics, recording, report, simulator, tuning
 
 
-def _field_help():
-    """Map each ``FilterSettings`` field to its description in the class docstring."""
-    doc = inspect.getdoc(fusion.FilterSettings)
-    entries = re.finditer(r'^(\w+) : [^\n]*\n((?:    [^\n]*\n?)+)', doc, re.MULTILINE)
-    # argparse formats help with %, and the docstring's ``literals`` read better plain.
-    return {m[1]: ' '.join(m[2].split()).replace('``', '').replace('%', '%%')
-            for m in entries}
-
-
 def add_filter_options(parser, skip=(), extra_estimators=()):
-    """Add one option per ``FilterSettings`` field; defaults are ``FilterSettings()``'s.
+    """Add ``--paper`` and one option per ``FilterSettings`` field.
+
+    An option given on the command line overrides that field of the base
+    settings: ``FilterSettings()``, or ``FilterSettings.paper()`` with
+    ``--paper``.
 
     Parameters
     ----------
@@ -58,40 +52,47 @@ def add_filter_options(parser, skip=(), extra_estimators=()):
 
     """
     defaults = fusion.FilterSettings()
-    helps = _field_help()
     group = parser.add_argument_group('filter settings')
+    group.add_argument('--paper', action='store_true',
+                       help="start from the paper's plain PI filter (Kp 0.1, Ki 0, raw "
+                            'accelerometer, no rest detection) instead of the defaults')
     for field in dataclasses.fields(defaults):
         if field.name in skip:
             continue
         default = getattr(defaults, field.name)
         option = '--' + field.name.replace('_', '-')
-        text = helps.get(field.name, field.name)
+        # argparse expands % in help texts.
+        text = field.metadata.get('description', field.name).replace('%', '%%')
+        # Absent unless given, so that the option overrides whichever base is chosen.
+        common = {'default': argparse.SUPPRESS, 'dest': field.name}
         if isinstance(default, enum.Enum):
             choices = [member.value for member in type(default)]
             if field.name == 'estimator':
                 choices += list(extra_estimators)
-            group.add_argument(option, default=default.value, choices=choices,
-                               help=f'{text} (default %(default)s)')
+            group.add_argument(option, choices=choices, help=f'{text} (default {default.value})',
+                               **common)
         elif isinstance(default, bool):
-            group.add_argument(option, default=default, action=argparse.BooleanOptionalAction,
-                               help=text)
+            group.add_argument(option, action=argparse.BooleanOptionalAction,
+                               help=f'{text} (default {default})', **common)
         else:
-            group.add_argument(option, type=type(default), default=default,
-                               help=f'{text} (default %(default)s)')
+            group.add_argument(option, type=type(default), help=f'{text} (default {default:g})',
+                               **common)
 
 
 def settings_from_args(args, estimator=None):
     """Build validated ``FilterSettings`` from parsed options.
 
-    Fields without an option on this command keep their defaults;
-    ``estimator`` overrides ``--estimator``.
+    The base settings (see :func:`add_filter_options`) with the options
+    given; ``estimator`` overrides ``--estimator``.
     """
-    values = {field.name: getattr(args, field.name)
-              for field in dataclasses.fields(fusion.FilterSettings)
-              if hasattr(args, field.name)}
+    changes = {field.name: getattr(args, field.name)
+               for field in dataclasses.fields(fusion.FilterSettings)
+               if hasattr(args, field.name)}
     if estimator is not None:
-        values['estimator'] = estimator
-    return fusion.FilterSettings(**values)
+        changes['estimator'] = estimator
+    base = fusion.FilterSettings.paper() if getattr(args, 'paper', False) else \
+        fusion.FilterSettings()
+    return base.replace(**changes)
 
 
 def add_input_options(parser):
@@ -200,10 +201,10 @@ def _format(value):
 
 def run_evaluate(args):
     """Print per-file and mean inclination/heading RMSE; return 0."""
-    if args.estimator == 'all':
+    if getattr(args, 'estimator', None) == 'all':
         estimators = [e.value for e in fusion.Estimator]
     else:
-        estimators = [args.estimator]
+        estimators = [settings_from_args(args).estimator.value]
     settings = {name: settings_from_args(args, name) for name in estimators}
     recordings = read_inputs(args, args.files)
     results = {}

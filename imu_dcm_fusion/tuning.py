@@ -39,7 +39,7 @@ import numpy as np
 from imu_dcm_fusion import fusion, metrics
 from imu_dcm_fusion.report import drift_noise_deg, estimate, settings_dict
 
-DEFAULT_RANGES = ('kp=0.01:10', 'ki=0:0.1')
+DEFAULT_RANGES = ('kp=0.01:10', 'ki=0:1')
 # A range from zero searches 0 and a log grid over this many decades below its top.
 ZERO_DECADES = 3
 # Pattern search: stop once a step is smaller than this factor.
