@@ -34,7 +34,8 @@
     poll_period_s: 0.005
     # Period of /diagnostics (s).  Read-only.
     diagnostics_period_s: 1.0
-    # Filter (FilterSettings, imu_dcm_fusion/fusion.py), all live.
+    # Filter (FilterSettings, imu_dcm_fusion/fusion.py), all live; keep in step with its
+    # defaults (test_node.py checks).
     # Proportional gain of the PI correction (Eq. 15), 1/s. Range 0 to 10000.
     kp: 0.55
     # Integral gain of the PI correction (Eq. 15), 1/s^2. Range 0 to 10000.
@@ -65,8 +66,9 @@
     rest_offset_tolerance_rad_s: 0.03490658503988659
     # Gyro white-noise density, rad/s/sqrt(Hz) (MPU6050: 0.005 deg/s). Range 0 to 1.
     gyro_noise_density_rad_s: 8.726646259971648e-05
-    # Random walk of the gyro offset, rad/s/sqrt(s). Range 0 to 1.
-    offset_random_walk_rad_s: 1.7453292519943296e-05
+    # Random walk of the gyro offset, rad/s/sqrt(s): how fast the rest estimate follows a
+    # drifting offset. Range 0 to 1.
+    offset_random_walk_rad_s: 5.235987755982989e-05
     # Cap on the uncertainty of the gyro offset, rad/s. Range 0 to 100.
     offset_sigma_max_rad_s: 0.008726646259971648
     # Calibration aborts (moving) if a gyro sample is further than this from the window's mean,
