@@ -324,15 +324,9 @@ def run_plot(args):
 
     settings = settings_from_args(args)
     (rec,) = read_inputs(args, [args.input])
+    rec = report.window(rec, args.window)
     estimates = report.estimates_by_estimator(rec, settings, args.estimators)
-    mask = report.window_mask(rec.time_s, args.window)
-    shown = dataclasses.replace(
-        rec, time_s=rec.time_s[mask], gyro_rad_s=rec.gyro_rad_s[mask],
-        accel_m_s2=rec.accel_m_s2[mask],
-        truth_wxyz=None if rec.truth_wxyz is None else rec.truth_wxyz[mask],
-        moving=None if rec.moving is None else rec.moving[mask])
-    plotting.plot_euler(shown, {name: q[mask] for name, q in estimates.items()}, args.out,
-                        title=args.title)
+    plotting.plot_euler(rec, estimates, args.out, title=args.title)
     print(f'wrote {args.out}')
     return 0
 

@@ -25,7 +25,8 @@ the whole recording; the statistics are taken over a window from its start
 * noise: RMS about a straight-line trend (:func:`metrics.noise_rmse_rad`);
 * with ground truth, also the RMSE of roll, pitch and yaw (wrapped
   differences from the truth's Euler angles) and BROAD's inclination and
-  heading RMSE, over the scored samples (``Recording.scored``) in the window.
+  heading RMSE, over the window's scored samples (``Recording.scored`` of
+  the window: its moving samples, or all of them in a window at rest).
 
 All angles in the results are in degrees.
 """
@@ -51,14 +52,37 @@ def estimates_by_estimator(rec, settings, estimators=tuple(fusion.Estimator)):
             for name in estimators}
 
 
-def window_mask(time_s, window_s=None):
-    """Select the samples within ``window_s`` of the first one (all of them for None)."""
-    time_s = np.asarray(time_s)
+def window(rec, window_s=None):
+    """Return the part of a recording within ``window_s`` of its first sample.
+
+    Parameters
+    ----------
+    rec : Recording
+        Any subclass; every per-sample array field is cut.
+    window_s : float or None
+        None keeps all of it.
+
+    Returns
+    -------
+    Recording
+        Of the same class.  The filter is causal, so running it over the
+        window gives the estimates of the whole run cut to the window.
+
+    Raises
+    ------
+    ValueError
+        If ``window_s`` is not positive.
+
+    """
     if window_s is None:
-        return np.ones(len(time_s), dtype=bool)
-    if window_s <= 0.0:
+        return rec
+    if not window_s > 0.0:
         raise ValueError(f'window must be positive, got {window_s!r} s')
-    return time_s <= time_s[0] + window_s
+    keep = rec.time_s <= rec.time_s[0] + window_s
+    cut = {field.name: getattr(rec, field.name)[keep] for field in dataclasses.fields(rec)
+           if isinstance(getattr(rec, field.name), np.ndarray)
+           and len(getattr(rec, field.name)) == len(rec)}
+    return dataclasses.replace(rec, **cut)
 
 
 def drift_noise_deg(time_s, q_wxyz):
@@ -80,8 +104,8 @@ def drift_noise_deg(time_s, q_wxyz):
             np.degrees(metrics.noise_rmse_rad(time_s, euler)))
 
 
-def truth_errors_deg(rec, q_wxyz, mask):
-    """RMSE against the truth over ``mask`` and the scored samples, deg.
+def truth_errors_deg(rec, q_wxyz):
+    """RMSE against the truth over the scored samples (``Recording.scored``), deg.
 
     Returns
     -------
@@ -89,7 +113,7 @@ def truth_errors_deg(rec, q_wxyz, mask):
         ``TRUTH_ERRORS`` -> float (NaN when no sample is scored).
 
     """
-    mask = mask & rec.scored()
+    mask = rec.scored()
     q_est, q_true = q_wxyz[mask], rec.truth_wxyz[mask]
     euler_error = metrics.wrap_angle_rad(quaternion.to_euler(q_est) - quaternion.to_euler(q_true))
     errors = {axis: metrics.rmse(euler_error[:, i]) for i, axis in enumerate(AXES)}
@@ -119,18 +143,17 @@ def report(rec, settings=None, window_s=None, estimators=tuple(fusion.Estimator)
 
     """
     settings = settings or fusion.FilterSettings()
-    mask = window_mask(rec.time_s, window_s)
-    time_s = rec.time_s[mask]
+    rec = window(rec, window_s)
     results = {}
     for name, q in estimates_by_estimator(rec, settings, estimators).items():
-        drift, noise = drift_noise_deg(time_s, q[mask])
+        drift, noise = drift_noise_deg(rec.time_s, q)
         results[name] = {
             'drift_deg': dict(zip(AXES, drift.tolist())),
             'noise_rmse_deg': dict(zip(AXES, noise.tolist())),
-            'rmse_deg': truth_errors_deg(rec, q, mask) if rec.truth_wxyz is not None else None,
+            'rmse_deg': truth_errors_deg(rec, q) if rec.truth_wxyz is not None else None,
         }
-    return {'path': rec.name, 'samples': int(mask.sum()),
-            'window_s': float(time_s[-1] - time_s[0]),
+    return {'path': rec.name, 'samples': len(rec),
+            'window_s': float(rec.time_s[-1] - rec.time_s[0]),
             'settings': settings_dict(settings), 'estimators': results}
 
 

@@ -74,6 +74,9 @@ def test_csv_to_bag_to_csv_keeps_every_sample(tmp_path, swings, storage):
     back = recording.read_csv(tmp_path / 'out.csv.gz')
     assert_same_samples(back, from_csv)
     assert_same_samples(from_bag, from_csv)
+    # A window cuts the bag's own stamps too.
+    cut = report.window(from_bag, 2.0)
+    assert len(cut.stamp_ns) == len(cut) == np.sum(from_bag.time_s <= 2.0)
     # The storage file alone is a bag too.
     suffix = '.mcap' if storage == 'mcap' else '.db3'
     (storage_file,) = (tmp_path / 'bag').glob('*' + suffix)

@@ -121,7 +121,7 @@ def test_report_window_and_json_from_the_cli(tmp_path, static_trial, capsys):
     assert set(file_result['estimators']['pi']['rmse_deg']) == set(report.TRUTH_ERRORS)
     assert captured.err == ''
     with pytest.raises(ValueError, match='window must be positive'):
-        report.window_mask(static_trial.time_s, 0.0)
+        report.window(static_trial, 0.0)
 
 
 def test_tune_is_within_10_percent_of_a_brute_force_optimum(swing_trials):
