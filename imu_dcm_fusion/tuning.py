@@ -99,8 +99,12 @@ class ParamRange(NamedTuple):
 def file_error(rec, settings):
     """Return the tuning criterion of one recording, deg (see the module docstring)."""
     q = estimate(rec, settings)
-    if np.any(rec.scored()):
-        return metrics.score(q, rec)['inclination_rmse_deg']
+    scored = rec.scored()
+    if np.any(scored):
+        # BROAD's inclination RMSE, as metrics.score has it, without the
+        # other two errors: scoring would otherwise cost more than the filter.
+        error = metrics.inclination_error_rad(q[scored], rec.truth_wxyz[scored])
+        return float(np.degrees(metrics.rmse(error)))
     drift, noise = drift_noise_deg(rec.time_s, q)
     return float(np.sum(np.abs(drift[:2])) + np.sum(noise[:2]))
 

@@ -143,6 +143,9 @@ def test_tune_is_within_10_percent_of_a_brute_force_optimum(swing_trials):
     assert result.heldout_error <= 1.1 * heldout.mean()
     assert result.training_error <= 1.1 * errors.mean(axis=1).min()
     assert len(result.folds) == 4
+    assert tuning.file_error(swing_trials[0], base) == \
+        metrics.score(report.estimate(swing_trials[0], base), swing_trials[0])[
+            'inclination_rmse_deg']
     # The search beats the paper's gains by a margin.
     default_error = np.mean([metrics.score(report.estimate(rec, base), rec)
                              ['inclination_rmse_deg'] for rec in swing_trials])
