@@ -66,8 +66,17 @@ class DcmPath(str, enum.Enum):
     """Q_comp: exact composition of three axis rotations (Eq. 4)."""
 
 
-_OUTCOMES = {kernel.USED: '', kernel.NO_GRAVITY: 'no gravity direction',
-             kernel.ACCEL_SATURATED: 'accel saturated'}
+REASONS = {
+    kernel.USED: '',
+    kernel.NO_GRAVITY: 'no gravity direction',
+    kernel.ACCEL_SATURATED: 'accel saturated',
+    kernel.NON_FINITE: 'non-finite input',
+    kernel.GYRO_OUT_OF_RANGE: 'gyro out of range',
+    kernel.ACCEL_OUT_OF_RANGE: 'accel out of range',
+    kernel.NON_POSITIVE_DT: 'non-positive dt',
+    kernel.GAP: 'gap',
+}
+"""Reason reported in ``FilterStatus.rejected`` for each kernel outcome code."""
 _ESTIMATOR_CODES = {Estimator.GYRO: kernel.GYRO, Estimator.ACCEL: kernel.ACCEL,
                     Estimator.FULL: kernel.FULL, Estimator.PI: kernel.PI}
 _PATH_CODES = {DcmPath.IMP: kernel.IMP, DcmPath.COMP: kernel.COMP}
@@ -234,6 +243,9 @@ class FilterSettings:
         params[kernel.P_OFFSET_WALK] = self.offset_random_walk_rad_s
         params[kernel.P_OFFSET_SIGMA_MAX] = self.offset_sigma_max_rad_s
         params[kernel.P_ACCEL_SATURATION] = self.accel_saturation_m_s2
+        params[kernel.P_MAX_GYRO] = self.max_gyro_rad_s
+        params[kernel.P_MAX_ACCEL] = self.max_accel_m_s2
+        params[kernel.P_MAX_DT] = self.max_dt_s
         return [float(value) for value in params]
 
 
@@ -324,6 +336,7 @@ class DcmFilter:
             raise TypeError('settings must be a FilterSettings')
         self._settings = settings
         self._params = settings.to_params()
+        kernel.settings_changed(self._state)
 
     def reset(self):
         """Forget the orientation, offset and integral; calibrate again from the next sample."""
@@ -363,43 +376,9 @@ class DcmFilter:
         """
         gx, gy, gz = gyro_rad_s
         ax, ay, az = accel_m_s2
-        problem = self._input_problem(gx, gy, gz, ax, ay, az, dt_s)
-        if problem:
-            return self._estimate(problem)
-        outcome = kernel.step(self._state, self._params, float(gx), float(gy), float(gz),
-                              float(ax), float(ay), float(az), float(dt_s))
-        return self._estimate(_OUTCOMES[outcome])
-
-    def _input_problem(self, gx, gy, gz, ax, ay, az, dt_s):
-        """Return why a sample must not reach the kernel, or ''.
-
-        :meth:`_batch_is_clean` is the vectorised form of the same rules.
-        """
-        if not all(math.isfinite(v) for v in (gx, gy, gz, ax, ay, az, dt_s)):
-            return 'non-finite input'
-        settings = self._settings
-        if max(abs(gx), abs(gy), abs(gz)) > settings.max_gyro_rad_s:
-            return 'gyro out of range'
-        if max(abs(ax), abs(ay), abs(az)) > settings.max_accel_m_s2:
-            return 'accel out of range'
-        if self._state[kernel.S_INITIALIZED]:
-            if dt_s <= 0.0:
-                return 'non-positive dt'
-            if dt_s > settings.max_dt_s:
-                return 'gap'
-        return ''
-
-    def _batch_is_clean(self, gyro, accel, dt):
-        settings = self._settings
-        if not (np.all(np.isfinite(gyro)) and np.all(np.isfinite(accel))
-                and np.all(np.isfinite(dt))):
-            return False
-        if np.any(np.abs(gyro) > settings.max_gyro_rad_s):
-            return False
-        if np.any(np.abs(accel) > settings.max_accel_m_s2):
-            return False
-        checked = dt if self._state[kernel.S_INITIALIZED] else dt[1:]
-        return bool(np.all(checked > 0.0) and np.all(checked <= settings.max_dt_s))
+        outcome = kernel.update(self._state, self._params, float(gx), float(gy), float(gz),
+                                float(ax), float(ay), float(az), float(dt_s))
+        return self._estimate(REASONS[outcome])
 
     def _estimate(self, rejected):
         s = self._state
@@ -438,22 +417,25 @@ class DcmFilter:
         """Return the current orientation, body->ENU, ``(w, x, y, z)``."""
         return tuple(self._state[kernel.S_QW:kernel.S_QZ + 1])
 
-    def update_batch(self, gyro_rad_s, accel_m_s2, dt_s, compiled=None):
-        """Advance the filter over arrays of samples, as :meth:`update` per sample would.
+    def update_batch(self, gyro_rad_s, accel_m_s2, dt_s, compiled=None, outcomes=None):
+        """Advance the filter over arrays of samples, exactly as :meth:`update` per sample would.
 
         Parameters
         ----------
         gyro_rad_s, accel_m_s2 : array_like, shape (N, 3)
+            Samples as for :meth:`update`.
         dt_s : array_like, shape (N,)
+            Intervals as for :meth:`update`.
         compiled : bool or None
             Use the numba-compiled loop (True), the Python one (False), or
             the compiled one when numba is installed (None).
+        outcomes : numpy.ndarray of int64, shape (N,), optional
+            Filled with each sample's outcome code (see :data:`REASONS`).
 
         Returns
         -------
         numpy.ndarray, shape (N, 4)
-            The orientation after each sample.  Samples that :meth:`update`
-            rejects leave it unchanged, as there.
+            The orientation after each sample.
 
         Raises
         ------
@@ -465,18 +447,16 @@ class DcmFilter:
         accel = np.ascontiguousarray(accel_m_s2, dtype=float)
         dt = np.ascontiguousarray(dt_s, dtype=float)
         out = np.empty((len(dt), 4))
+        codes = np.empty(len(dt), dtype=np.int64) if outcomes is None else outcomes
         run = _compiled_run() if compiled is None or compiled else None
         if compiled and run is None:
             raise RuntimeError('numba is not installed: no compiled batch path')
-        if not self._batch_is_clean(gyro, accel, dt):
-            # Rare: let update() apply its rejection rules sample by sample.
-            for k in range(len(dt)):
-                out[k] = self.update(gyro[k], accel[k], dt[k]).quaternion_wxyz
-        elif run is None:
-            kernel.run(self._state, self._params, gyro.tolist(), accel.tolist(), dt.tolist(), out)
+        if run is None:
+            kernel.run(self._state, self._params, gyro.tolist(), accel.tolist(), dt.tolist(),
+                       out, codes)
         else:
             state = np.array(self._state)
-            run(state, np.array(self._params), gyro, accel, dt, out)
+            run(state, np.array(self._params), gyro, accel, dt, out, codes)
             self._state = state.tolist()
         return out
 
@@ -490,7 +470,9 @@ def _compiled_run():
         except ImportError:
             _COMPILED_RUN = False
         else:
-            _COMPILED_RUN = numba.njit(cache=True)(kernel.run)
+            # error_model='numpy' drops the zero-division checks (the kernel
+            # never divides by zero); results stay bit-identical to Python.
+            _COMPILED_RUN = numba.njit(cache=True, error_model='numpy')(kernel.run)
     return _COMPILED_RUN or None
 
 

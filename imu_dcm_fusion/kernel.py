@@ -71,7 +71,10 @@ P_GYRO_NOISE = 16         # gyro white-noise density, rad/s/sqrt(Hz)
 P_OFFSET_WALK = 17        # random walk of the gyro offset, rad/s/sqrt(s)
 P_OFFSET_SIGMA_MAX = 18   # cap on the offset's standard deviation, rad/s
 P_ACCEL_SATURATION = 19   # an accel axis at or above this is clipped, m/s^2 (0: unknown)
-N_PARAMS = 20
+P_MAX_GYRO = 20           # gyro readings above this are implausible, rad/s
+P_MAX_ACCEL = 21          # accel readings above this are implausible, m/s^2
+P_MAX_DT = 22             # longer gaps are not integrated, s
+N_PARAMS = 23
 
 # State vector.
 S_QW, S_QX, S_QY, S_QZ = 0, 1, 2, 3          # orientation, body->ENU
@@ -92,12 +95,26 @@ S_REST_TIME = 33                             # how long the signals have been st
 S_AT_REST = 34                               # 1 while at rest
 S_OFF_VAR = 35                               # variance of the offset estimate, (rad/s)^2
 S_ERR = 36                                   # 36..38 last error e (Eq. 13)
-N_STATE = 39
+S_DECAY_DT = 39                              # dt the two low-pass gains below are for, s
+S_DECAY_ACCEL = 40                           # 1 - exp(-dt / accel tau)
+S_DECAY_REST = 41                            # 1 - exp(-dt / rest tau)
+N_STATE = 42
 
-# Outcome of a step for the caller's diagnostics.
+# Outcome of a sample, for the caller's diagnostics.  Below REJECTED the
+# sample was used, at least its gyro part; from it on it left the state alone.
 USED = 0                  # gyro and accelerometer both used
 NO_GRAVITY = 1            # accel norm too small (free fall?): gyro only
 ACCEL_SATURATED = 2       # an accel axis at full scale: gyro only
+REJECTED = 3
+NON_FINITE = 3            # NaN or infinity somewhere
+GYRO_OUT_OF_RANGE = 4     # above P_MAX_GYRO
+ACCEL_OUT_OF_RANGE = 5    # above P_MAX_ACCEL
+NON_POSITIVE_DT = 6       # repeated or backward time
+GAP = 7                   # dt above P_MAX_DT
+
+# Below this |norm^2 - 1| one Newton step normalises as well as sqrt does:
+# its relative error is 3/8 of the square of it.
+_NEWTON_NORM2_TOL = 1e-4
 
 # A motion check against a mean of a single sample would only see noise.
 _CAL_MIN_SAMPLES = 4
@@ -160,27 +177,29 @@ def _calibrate(state, params, gx, gy, gz, ax, ay, az, dt_s):
 
 
 @_jitable
-def _to_world(state, vx, vy, vz):
-    """Rotate a body vector into the earth frame, R(q) v."""
+def _rotation(state):
+    """Body->world rotation matrix R of the state's orientation, row by row (9 floats)."""
     w, x, y, z = state[S_QW], state[S_QX], state[S_QY], state[S_QZ]
-    return ((w * w + x * x - y * y - z * z) * vx + 2.0 * (x * y - w * z) * vy
-            + 2.0 * (x * z + w * y) * vz,
-            2.0 * (x * y + w * z) * vx + (w * w - x * x + y * y - z * z) * vy
-            + 2.0 * (y * z - w * x) * vz,
-            2.0 * (x * z - w * y) * vx + 2.0 * (y * z + w * x) * vy
-            + (w * w - x * x - y * y + z * z) * vz)
+    ww, xx, yy, zz = w * w, x * x, y * y, z * z
+    return (ww + xx - yy - zz, 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
+            2.0 * (x * y + w * z), ww - xx + yy - zz, 2.0 * (y * z - w * x),
+            2.0 * (x * z - w * y), 2.0 * (y * z + w * x), ww - xx - yy + zz)
 
 
 @_jitable
-def _to_body(state, vx, vy, vz):
-    """Rotate an earth-frame vector into the body frame, R(q)^T v = DCM v (Eq. 5)."""
-    w, x, y, z = state[S_QW], state[S_QX], state[S_QY], state[S_QZ]
-    return ((w * w + x * x - y * y - z * z) * vx + 2.0 * (x * y + w * z) * vy
-            + 2.0 * (x * z - w * y) * vz,
-            2.0 * (x * y - w * z) * vx + (w * w - x * x + y * y - z * z) * vy
-            + 2.0 * (y * z + w * x) * vz,
-            2.0 * (x * z + w * y) * vx + 2.0 * (y * z - w * x) * vy
-            + (w * w - x * x - y * y + z * z) * vz)
+def _to_world(r, vx, vy, vz):
+    """Rotate a body vector into the earth frame, R v."""
+    return (r[0] * vx + r[1] * vy + r[2] * vz,
+            r[3] * vx + r[4] * vy + r[5] * vz,
+            r[6] * vx + r[7] * vy + r[8] * vz)
+
+
+@_jitable
+def _to_body(r, vx, vy, vz):
+    """Rotate an earth-frame vector into the body frame, R^T v = DCM v (Eq. 5)."""
+    return (r[0] * vx + r[3] * vy + r[6] * vz,
+            r[1] * vx + r[4] * vy + r[7] * vz,
+            r[2] * vx + r[5] * vy + r[8] * vz)
 
 
 @_jitable
@@ -196,7 +215,7 @@ def _set_tilt(state, ax, ay, az, yaw):
     state[S_QY] = cy * sp * cr + sy * cp * sr
     state[S_QZ] = sy * cp * cr - cy * sp * sr
     # The earth-frame low-pass starts settled on this sample.
-    fx, fy, fz = _to_world(state, ax, ay, az)
+    fx, fy, fz = _to_world(_rotation(state), ax, ay, az)
     state[S_ACCEL_EARTH] = fx
     state[S_ACCEL_EARTH + 1] = fy
     state[S_ACCEL_EARTH + 2] = fz
@@ -210,7 +229,7 @@ def _detect_rest(state, params, gx, gy, gz, ax, ay, az, dt_s):
     own low-passes for a minimum time, and the gyro's low-pass stays near
     the current offset: a slow turn is not mistaken for an offset.
     """
-    k = 1.0 - math.exp(-dt_s / params[P_REST_TAU])
+    k = state[S_DECAY_REST]
     g = (gx, gy, gz)
     a = (ax, ay, az)
     dg2 = 0.0
@@ -272,11 +291,18 @@ def _integrate(state, sx, sy, sz, path):
     nx = w * dx + x * dw + y * dz - z * dy
     ny = w * dy - x * dz + y * dw + z * dx
     nz = w * dz + x * dy - y * dx + z * dw
-    norm = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-    state[S_QW] = nw / norm
-    state[S_QX] = nx / norm
-    state[S_QY] = ny / norm
-    state[S_QZ] = nz / norm
+    norm2 = nw * nw + nx * nx + ny * ny + nz * nz
+    if abs(norm2 - 1.0) < _NEWTON_NORM2_TOL:
+        # Eq. 9 near unit norm: one Newton step for 1/sqrt(norm2), exact to
+        # 4e-9 here, keeps a square root and a division off the sample-to-
+        # sample dependency chain, which bounds the batch throughput.
+        inverse = 0.5 * (3.0 - norm2)
+    else:
+        inverse = 1.0 / math.sqrt(norm2)
+    state[S_QW] = nw * inverse
+    state[S_QX] = nx * inverse
+    state[S_QY] = ny * inverse
+    state[S_QZ] = nz * inverse
 
 
 @_jitable
@@ -291,27 +317,39 @@ def _accel_outcome(params, ax, ay, az):
 
 
 @_jitable
-def _gravity_direction(state, params, ax, ay, az, dt_s):
-    """Measured gravity direction v in the body frame (Eq. 11, optionally low-passed).
+def _error(state, params, r, ax, ay, az, low_pass):
+    """Error e = v x v_hat between measured and predicted gravity, body frame (Eqs. 11-13).
 
-    With a time constant ``tau > 0`` the accelerometer is rotated into the
-    earth frame with the current estimate, low-passed there, and rotated
-    back.  The tilt loop then becomes second order: linear acceleration
-    reaches the estimate through ``kp / (tau s^2 + s + kp)`` instead of
-    ``kp / (s + kp)``, and filtering in the earth frame keeps the body's
-    own rotation from smearing the gravity direction.
+    ``v_hat`` is column 3 of the DCM, the world z axis predicted in the body
+    frame (Eqs. 5, 12).  With ``low_pass`` the measured direction ``v`` is
+    the accelerometer rotated into the earth frame with the current
+    estimate, low-passed there with time constant ``tau`` and rotated back:
+    the tilt loop becomes second order, so that linear acceleration reaches
+    the estimate through ``kp / (tau s^2 + s + kp)`` instead of
+    ``kp / (s + kp)``, and filtering in the earth frame keeps the body's own
+    rotation from smearing the gravity direction.  As a rotation preserves
+    cross products, the error is then ``R^T (f x z) / |f|`` for the
+    earth-frame low-pass ``f``: no rotation back of ``f`` is needed.
     """
-    tau = params[P_ACCEL_TAU]
-    if tau > 0.0:
-        wx, wy, wz = _to_world(state, ax, ay, az)
-        k = 1.0 - math.exp(-dt_s / tau)
-        state[S_ACCEL_EARTH] += k * (wx - state[S_ACCEL_EARTH])
-        state[S_ACCEL_EARTH + 1] += k * (wy - state[S_ACCEL_EARTH + 1])
-        state[S_ACCEL_EARTH + 2] += k * (wz - state[S_ACCEL_EARTH + 2])
-        ax, ay, az = _to_body(state, state[S_ACCEL_EARTH], state[S_ACCEL_EARTH + 1],
-                              state[S_ACCEL_EARTH + 2])
-    norm = math.sqrt(ax * ax + ay * ay + az * az)
-    return ax / norm, ay / norm, az / norm
+    if low_pass:
+        wx, wy, wz = _to_world(r, ax, ay, az)
+        k = state[S_DECAY_ACCEL]
+        fx = state[S_ACCEL_EARTH] + k * (wx - state[S_ACCEL_EARTH])
+        fy = state[S_ACCEL_EARTH + 1] + k * (wy - state[S_ACCEL_EARTH + 1])
+        fz = state[S_ACCEL_EARTH + 2] + k * (wz - state[S_ACCEL_EARTH + 2])
+        state[S_ACCEL_EARTH] = fx
+        state[S_ACCEL_EARTH + 1] = fy
+        state[S_ACCEL_EARTH + 2] = fz
+        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+        if norm == 0.0:
+            # Only a low-pass fed with opposite directions gets here: no direction.
+            return 0.0, 0.0, 0.0
+        inverse = 1.0 / norm
+        return _to_body(r, fy * inverse, -fx * inverse, 0.0)
+    inverse = 1.0 / math.sqrt(ax * ax + ay * ay + az * az)
+    vx, vy, vz = ax * inverse, ay * inverse, az * inverse
+    hx, hy, hz = r[6], r[7], r[8]
+    return vy * hz - vz * hy, vz * hx - vx * hz, vx * hy - vy * hx
 
 
 @_jitable
@@ -355,6 +393,12 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
             state[S_INITIALIZED] = 1.0
         return outcome
 
+    if dt_s != state[S_DECAY_DT]:
+        # The exponentials cost more than the rest of a step; dt rarely changes.
+        state[S_DECAY_DT] = dt_s
+        state[S_DECAY_ACCEL] = (1.0 - math.exp(-dt_s / params[P_ACCEL_TAU])
+                                if params[P_ACCEL_TAU] > 0.0 else 1.0)
+        state[S_DECAY_REST] = 1.0 - math.exp(-dt_s / params[P_REST_TAU])
     calibrating = state[S_CALIBRATING] != 0.0
     if calibrating:
         _calibrate(state, params, gx, gy, gz, ax, ay, az, dt_s)
@@ -378,13 +422,9 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
     wz = gz - state[S_OFF + 2]
     ex = ey = ez = 0.0
     if has_gravity and estimator != GYRO:
-        vx, vy, vz = _gravity_direction(state, params, ax, ay, az, dt_s)
-        # vh: column 3 of the DCM, the world z axis predicted in the body
-        # frame (Eqs. 5, 12); the error e = v x vh (Eq. 13).
-        hx, hy, hz = _to_body(state, 0.0, 0.0, 1.0)
-        ex = vy * hz - vz * hy
-        ey = vz * hx - vx * hz
-        ez = vx * hy - vy * hx
+        # The paper's full correction uses the raw accelerometer (Eq. 11).
+        low_pass = estimator == PI and params[P_ACCEL_TAU] > 0.0
+        ex, ey, ez = _error(state, params, _rotation(state), ax, ay, az, low_pass)
     state[S_ERR] = ex
     state[S_ERR + 1] = ey
     state[S_ERR + 2] = ez
@@ -424,17 +464,49 @@ def euler(state):
     return roll, pitch, yaw
 
 
-def run(state, params, gyro_rad_s, accel_m_s2, dt_s, out_wxyz):
-    """Run :func:`step` over sequences of samples, writing each orientation to ``out_wxyz``.
+@_jitable
+def check_input(state, params, gx, gy, gz, ax, ay, az, dt_s):
+    """Return ``USED`` if a sample may reach :func:`step`, else why not (a ``REJECTED`` code)."""
+    for v in (gx, gy, gz, ax, ay, az, dt_s):
+        if not math.isfinite(v):
+            return NON_FINITE
+    if max(abs(gx), abs(gy), abs(gz)) > params[P_MAX_GYRO]:
+        return GYRO_OUT_OF_RANGE
+    if max(abs(ax), abs(ay), abs(az)) > params[P_MAX_ACCEL]:
+        return ACCEL_OUT_OF_RANGE
+    if state[S_INITIALIZED] != 0.0:
+        # Before the first sample there is no previous time to be behind.
+        if dt_s <= 0.0:
+            return NON_POSITIVE_DT
+        if dt_s > params[P_MAX_DT]:
+            return GAP
+    return USED
+
+
+@_jitable
+def update(state, params, gx, gy, gz, ax, ay, az, dt_s):
+    """Check a sample and, if it may be used, :func:`step` with it; return the outcome code."""
+    outcome = check_input(state, params, gx, gy, gz, ax, ay, az, dt_s)
+    if outcome != USED:
+        return outcome
+    return step(state, params, gx, gy, gz, ax, ay, az, dt_s)
+
+
+def settings_changed(state):
+    """Drop what the state derived from the parameters (the cached low-pass gains)."""
+    state[S_DECAY_DT] = 0.0
+
+
+def run(state, params, gyro_rad_s, accel_m_s2, dt_s, out_wxyz, out_outcome):
+    """Run :func:`update` over sequences of samples.
 
     ``gyro_rad_s`` and ``accel_m_s2`` hold N triples, ``dt_s`` N intervals
-    (lists or arrays) and ``out_wxyz`` is an (N, 4) array; all samples must
-    be finite with ``dt_s > 0``.
+    (lists or arrays); the orientation after each sample goes to row k of
+    the (N, 4) array ``out_wxyz`` and its outcome code to ``out_outcome``.
     """
     for k in range(len(dt_s)):
         g = gyro_rad_s[k]
         a = accel_m_s2[k]
-        step(state, params, g[0], g[1], g[2], a[0], a[1], a[2], dt_s[k])
-        row = out_wxyz[k]
+        out_outcome[k] = update(state, params, g[0], g[1], g[2], a[0], a[1], a[2], dt_s[k])
         for i in range(4):
-            row[i] = state[i]
+            out_wxyz[k, i] = state[i]
