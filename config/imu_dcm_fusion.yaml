@@ -6,19 +6,29 @@
     # Where samples come from: sim (emulated MPU-6050, no hardware needed), mpu6050 (the chip
     # over I2C) or topic (sensor_msgs/Imu on imu/data_raw).  Read-only.
     source: sim
-    # frame_id of the published messages; in topic mode input with another frame_id is
-    # rejected.  Read-only.
+    # frame_id of the published messages.  Read-only.
     frame_id: imu_link
+    # Topic mode: input with another frame_id is rejected (counted on /diagnostics); empty
+    # accepts any frame_id.  Read-only.
+    expected_frame_id: imu_link
     # Publish imu/data and imu/rpy every n-th filter step, 1-1000 (the filter still runs on
     # every sample).  Live.
     publish_decimation: 1
     # Device sources: also publish the samples on imu/data_raw (REP 145).  Read-only.
     publish_raw: true
-    # A step between stamps above this (s) is not integrated: samples were lost.  Live.
-    max_sample_gap_s: 0.2
     # A stamp earlier than the previous one by more than this (s) resets the filter (bag loop,
-    # restarted sensor); smaller steps back are skipped as out of order.  Live.
+    # restarted sensor); smaller steps back are skipped as out of order.  Gaps forward are the
+    # filter's max_dt_s (below).  Live.
     time_jump_back_s: 1.0
+    # Topic mode: a stamp more than this (s) ahead of the node's clock is rejected and does not
+    # become the time reference; 0 = no check (publisher on an unsynchronised clock).  Live.
+    future_stamp_tolerance_s: 1.0
+    # An input rate above this (Hz) is reported as an overload (WARN on /diagnostics); 0 = no
+    # ceiling.  The executor thread's load is watched regardless.  Live.
+    max_input_rate_hz: 2000.0
+    # Device sources: calibrate the gyro offset again when a lost device comes back (it must be
+    # still then).  Live.
+    recalibrate_on_reconnect: false
     # Roll/pitch standard deviation (rad) in orientation_covariance; yaw always gets pi^2/3,
     # since a 6-axis IMU cannot observe heading.  Live.
     tilt_stddev_rad: 0.05
@@ -80,14 +90,15 @@
     # Below this accelerometer norm there is no gravity direction (free fall): gyro only, m/s^2.
     # Range 0 to 100.
     min_accel_m_s2: 1.0
-    # An accelerometer axis at or above this is clipped: gyro only, m/s^2; 0 = unknown. Range 0
-    # to 10000.
+    # An accelerometer axis at or above this is clipped: gyro only, m/s^2; 0 = unknown (the
+    # device sources then set 0.99 of the configured full scale). Range 0 to 10000.
     accel_saturation_m_s2: 0.0
     # Gyro readings above this are rejected as implausible, rad/s. Range 0 to 10000.
     max_gyro_rad_s: 100.0
     # Accelerometer readings above this are rejected as implausible, m/s^2. Range 0 to 100000.
     max_accel_m_s2: 1000.0
-    # A longer gap between samples is not integrated, s. Range 0 to 3600.
+    # A longer gap between samples is not integrated, s; the node's one gap rule: the sample
+    # after a gap re-anchors the time base and integration resumes from it. Range 0 to 3600.
     max_dt_s: 1.0
     # The MPU-6050 (sources mpu6050 and sim), all read-only.
     mpu6050:
@@ -103,9 +114,17 @@
       dlpf_cfg: 3
       # Output data rate (Hz): 1 kHz (8 kHz for dlpf_cfg 0) / (1 + divider), at most 1000.
       sample_rate_hz: 200.0
-    # Source sim, read-only.
+    # Source sim.
     sim:
-      # Emulated motion: swing (5 s at rest, then +-90 deg about x, y, z) or static.
+      # Emulated motion: swing (5 s at rest, then +-90 deg about x, y, z) or static.  Read-only.
       motion: swing
-      # Seed of the emulated sensor noise.
+      # Seed of the emulated sensor noise and faults.  Read-only.
       seed: 0
+      # What the emulated WHO_AM_I reads: 104 (0x68) is an MPU-6050; another value makes the
+      # node exit with code 4 (wrong device).  Read-only.
+      who_am_i: 104
+      # Fault injection: chance that an I2C transfer fails (EIO/EREMOTEIO), 0-1.  Live.
+      fault_error_probability: 0.0
+      # Fault injection: true takes the emulated chip off the bus, false plugs it back in
+      # (at power-on reset).  Live.
+      fault_disconnected: false

@@ -19,13 +19,14 @@ Sources (parameter ``source``, read-only):
 ``sim``
     An emulated MPU-6050 (:mod:`imu_dcm_fusion.emulator`) in real time,
     read through the very driver path of ``mpu6050``: the node works out of
-    the box without hardware.  The default.
+    the box without hardware.  The default.  ``sim.fault_*`` parameters
+    inject the faults of a long cable (bus errors, a device that drops
+    off the bus) at run time.
 ``mpu6050``
     The chip over I2C (:mod:`imu_dcm_fusion.mpu6050`); ``mpu6050.*``
     parameters configure it.
 ``topic``
-    ``sensor_msgs/Imu`` on ``imu/data_raw`` (sensor-data QoS); ``dt`` from
-    the header stamps.
+    ``sensor_msgs/Imu`` on ``imu/data_raw``; ``dt`` from the header stamps.
 
 Topics (relative, remappable): ``imu/data`` (``sensor_msgs/Imu``),
 ``imu/rpy`` (``geometry_msgs/Vector3Stamped``, roll, pitch, yaw in rad,
@@ -33,12 +34,43 @@ Eq. 16), ``imu/data_raw`` (published by the device sources, REP 145), and
 ``/diagnostics``.  Services: ``~/calibrate`` and ``~/reset``
 (``std_srvs/Trigger``).
 
+QoS: the subscription asks for the weakest policies (BEST_EFFORT,
+VOLATILE, KEEP_LAST ``input_queue_depth``), so a RELIABLE and a
+BEST_EFFORT publisher, volatile or transient-local, both match: a QoS
+mismatch can never silence the input.  Publishers are RELIABLE, VOLATILE,
+KEEP_LAST 10 (REP 2003), which reliable and best-effort subscribers both
+match; a subscriber asking for more (TRANSIENT_LOCAL, say) is counted on
+``/diagnostics`` with the policy that failed.
+
+Input rules (each refused sample is counted by reason on ``/diagnostics``
+with a throttled warning, never integrated; ``inputs = accepted +
+rejected total`` always holds): a ``frame_id`` other than
+``expected_frame_id``; a stamp with ``nanosec >= 1e9``; a stamp more than
+``future_stamp_tolerance_s`` ahead of the node's clock (topic mode); NaN
+or Inf in a rate or acceleration; readings beyond the filter's
+``max_gyro_rad_s`` / ``max_accel_m_s2``; a duplicate or out-of-order
+stamp; a step above the filter's ``max_dt_s`` (a gap: the sample
+re-anchors the time base and integration resumes from it).  A jump back
+by more than ``time_jump_back_s`` resets the filter (counted as a time
+reset).  Accepted with a caveat, and counted: an accelerometer without a
+gravity direction (free fall) or at full scale (the gyro alone is
+integrated until gravity returns); a gyro at full scale (device sources);
+a non-finite input covariance (published as unknown, all zeros).  The
+input's ``orientation`` and its covariance are not read.
+
+Exit codes: 0 clean shutdown; 1 an unexpected error (Python's code for an
+uncaught exception, with its traceback); 2 bad parameters or command line
+(a broken ``--params-file``, an unknown name, a wrong type, a value out of
+range), named with where it came from; 3 no MPU-6050 answering on the
+bus; 4 a device that answers with the wrong WHO_AM_I.
+
 Covariances (REP 145): orientation is diagonal with ``tilt_stddev_rad``
 squared on roll and pitch and ``pi^2 / 3`` on yaw, the variance of a
 heading uniform on the circle, since gravity says nothing about heading.
 In ``topic`` mode the rate and acceleration covariances are those of the
 input; the device sources fill them from ``gyro_stddev_rad_s`` and
-``accel_stddev_m_s2``.
+``accel_stddev_m_s2``.  Nothing is published before the first gravity
+direction sets roll and pitch.
 
 Threads: everything runs on one thread under an ``EventsExecutor`` driven
 by ``spin_once`` (its ``spin()`` busy-waits and ignores SIGINT in this
@@ -49,6 +81,7 @@ a second thread (the EventsExecutor cannot run coroutine callbacks); it
 talks to the filter's thread through a locked inbox.
 """
 
+import functools
 import math
 import sys
 import threading
@@ -58,10 +91,13 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 import rclpy
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data, QoSProfile
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile
+from rclpy.qos import ReliabilityPolicy
 from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
@@ -73,6 +109,12 @@ from imu_dcm_fusion.node_support import ParamSpec, UNKNOWN_YAW_VARIANCE_RAD2, Ve
 SOURCES = ('sim', 'mpu6050', 'topic')
 SIM_MOTIONS = ('swing', 'static')
 
+EXIT_OK = 0
+EXIT_INTERNAL = 1
+EXIT_BAD_PARAMETERS = 2
+EXIT_NO_DEVICE = 3
+EXIT_WRONG_DEVICE = 4
+
 # MPU-6050 datasheet (PS-MPU-6000A rev. 3.4): gyro total RMS noise
 # 0.05 deg/s at 100 Hz bandwidth, accel 400 ug/sqrt(Hz) over ~100 Hz.
 MPU6050_GYRO_STDDEV_RAD_S = math.radians(0.05)
@@ -81,18 +123,26 @@ MPU6050_ACCEL_STDDEV_M_S2 = 400e-6 * 9.80665 * math.sqrt(100.0)
 NODE_SPECS = (
     ParamSpec('source', 'sim', 'Where samples come from (restart to change).',
               read_only=True, choices=SOURCES),
-    ParamSpec('frame_id', 'imu_link', 'frame_id of the published messages; in topic mode '
-              'input with another frame_id is rejected.', read_only=True),
+    ParamSpec('frame_id', 'imu_link', 'frame_id of the published messages.', read_only=True),
+    ParamSpec('expected_frame_id', 'imu_link', 'Topic mode: input with another frame_id is '
+              'rejected; empty accepts any frame_id.', read_only=True),
     ParamSpec('publish_decimation', 1, 'Publish imu/data and imu/rpy every n-th filter '
               'step (the filter still runs on every sample).', value_range=(1, 1000)),
     ParamSpec('publish_raw', True, 'Device sources: also publish the samples on '
               'imu/data_raw (REP 145).', read_only=True),
-    ParamSpec('max_sample_gap_s', 0.2, 'A step between stamps above this is not integrated '
-              '(samples were lost); integration resumes from the next sample.',
-              value_range=(1e-4, 60.0)),
     ParamSpec('time_jump_back_s', 1.0, 'A stamp earlier than the previous one by more than '
               'this resets the filter (a bag loop, a restarted sensor); smaller steps back '
-              'are skipped as out of order.', value_range=(0.0, 3600.0)),
+              'are skipped as out of order.  Gaps forward are the filter\'s max_dt_s.',
+              value_range=(0.0, 3600.0)),
+    ParamSpec('future_stamp_tolerance_s', 1.0, 'Topic mode: a stamp further than this ahead '
+              'of the node\'s clock is rejected and does not become the time reference; '
+              '0 = no check (stamps from an unsynchronised clock).',
+              value_range=(0.0, 1e6)),
+    ParamSpec('max_input_rate_hz', 2000.0, 'An input rate above this is reported on '
+              '/diagnostics as an overload (WARN); 0 = no ceiling.  The executor thread\'s '
+              'load is watched regardless.', value_range=(0.0, 1e6)),
+    ParamSpec('recalibrate_on_reconnect', False, 'Device sources: calibrate the gyro offset '
+              'again when the device comes back after a loss (keep it still then).'),
     ParamSpec('tilt_stddev_rad', 0.05, 'Standard deviation reported for roll and pitch in '
               'orientation_covariance (yaw gets pi^2/3: unobservable without a '
               'magnetometer).', value_range=(0.0, math.pi)),
@@ -102,8 +152,8 @@ NODE_SPECS = (
     ParamSpec('accel_stddev_m_s2', MPU6050_ACCEL_STDDEV_M_S2, 'Device sources: accelerometer '
               'noise for linear_acceleration_covariance (datasheet value).',
               value_range=(0.0, 100.0)),
-    ParamSpec('input_queue_depth', 100, 'Topic mode: subscription queue depth (sensor-data '
-              'QoS otherwise); deep enough to ride out a scheduling hiccup at 1 kHz.',
+    ParamSpec('input_queue_depth', 100, 'Topic mode: subscription queue depth (BEST_EFFORT, '
+              'VOLATILE); deep enough to ride out a scheduling hiccup at 1 kHz.',
               read_only=True, value_range=(1, 10000)),
     ParamSpec('poll_period_s', 0.005, 'Device sources: FIFO poll period; each poll '
               'processes every frame that arrived.', read_only=True,
@@ -112,19 +162,38 @@ NODE_SPECS = (
               value_range=(0.1, 60.0)),
     ParamSpec('sim.motion', 'swing', 'Source sim: the emulated motion (swing: +-90 deg about '
               'x, y, z after 5 s at rest).', read_only=True, choices=SIM_MOTIONS),
-    ParamSpec('sim.seed', 0, 'Source sim: seed of the emulated sensor noise.',
+    ParamSpec('sim.seed', 0, 'Source sim: seed of the emulated sensor noise and faults.',
               read_only=True, value_range=(0, 2 ** 31 - 1)),
+    ParamSpec('sim.who_am_i', 0x68, 'Source sim: what the emulated chip\'s WHO_AM_I reads '
+              '(104 = 0x68, an MPU-6050; anything else tests the wrong-device exit).',
+              read_only=True, value_range=(0, 255)),
+    ParamSpec('sim.fault_error_probability', 0.0, 'Source sim: chance that an I2C transfer '
+              'fails (EIO or EREMOTEIO), from the start of streaming.',
+              value_range=(0.0, 1.0)),
+    ParamSpec('sim.fault_disconnected', False, 'Source sim: true takes the emulated device '
+              'off the bus (every transfer fails); false puts it back at power-on reset, '
+              'as a re-plugged chip.'),
 )
+SIM_FAULTS = ('sim.fault_error_probability', 'sim.fault_disconnected')
 
 # Extra time a ~/calibrate call waits beyond calibration_time for samples.
 CALIBRATION_MARGIN_S = 2.0
 # Idle wake-up of the executor loop in topic mode, so shutdown is noticed.
 IDLE_SPIN_S = 0.1
 WARN_THROTTLE_S = 5.0
+# A device that fails at start is tried this often, the waits doubling
+# from START_RETRY_S: a transfer error on a long cable is not a missing chip.
+START_ATTEMPTS = 3
+START_RETRY_S = 0.1
+NO_COVARIANCE = [0.0] * 9  # REP 145: unknown
 
 
 class StartupError(Exception):
-    """The node cannot run (bad parameters, no device); the message says why."""
+    """The node cannot run; the message says why, ``exit_code`` says it to scripts."""
+
+    def __init__(self, message, exit_code):
+        super().__init__(message)
+        self.exit_code = exit_code
 
 
 class _CalibrationJob:
@@ -141,10 +210,6 @@ class _CalibrationJob:
         self.done.set()
 
 
-def _stamp_s(stamp):
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
 def _format_vector(values, unit):
     return '[' + ', '.join(f'{v:.6f}' for v in values) + f'] {unit}'
 
@@ -155,6 +220,9 @@ class ImuDcmFusionNode(Node):
     Parameters
     ----------
     node_name : str
+    argv : sequence of str or None
+        The command line, to say which ``--params-file`` or ``-p`` a bad
+        parameter came from.
     **kwargs
         Passed to :class:`rclpy.node.Node`.
 
@@ -162,37 +230,49 @@ class ImuDcmFusionNode(Node):
     ------
     StartupError
         On parameters that cannot start the node or a device that does not
-        answer; the message is meant for the user.
+        answer; the message is meant for the user, ``exit_code`` for scripts.
 
     """
 
-    def __init__(self, node_name='imu_dcm_fusion', **kwargs):
+    def __init__(self, node_name='imu_dcm_fusion', argv=None, **kwargs):
         super().__init__(node_name, **kwargs)
+        self._argv = argv
         self._filter_fields = [s.name for s in self._filter_specs()]
         values = self._declare(NODE_SPECS + tuple(self._filter_specs())
                                + tuple(self._device_specs()))
         try:
             settings = support.settings_from_values(FilterSettings, values)
         except ValueError as error:
-            raise StartupError(f'bad filter parameter: {error}') from None
+            raise StartupError(f'bad filter parameter: {error}', EXIT_BAD_PARAMETERS) from None
         self._filter = DcmFilter(settings)
         self._source = values['source']
         if self._source not in SOURCES:
-            raise StartupError(f'source must be one of {", ".join(SOURCES)}, '
-                               f'got {self._source!r}')
+            raise StartupError(f'source must be one of {", ".join(SOURCES)}, got '
+                               f'{self._source!r}{self._origin("source")}', EXIT_BAD_PARAMETERS)
         self._frame_id = values['frame_id']
+        self._expected_frame_id = values['expected_frame_id']
         self._decimation = values['publish_decimation']
         self._decimation_count = 0
-        self._gate = support.StampGate(values['max_sample_gap_s'], values['time_jump_back_s'])
+        self._gate = support.StampGate(settings.max_dt_s, values['time_jump_back_s'])
+        self._future = support.FutureStampCheck(
+            values['future_stamp_tolerance_s'],
+            lambda: self.get_clock().now().nanoseconds * 1e-9)
+        self._max_input_rate_hz = values['max_input_rate_hz']
+        self._recalibrate_on_reconnect = values['recalibrate_on_reconnect']
 
         self._inputs = support.RateMeter()
         self._outputs = support.RateMeter()
-        self._rejected = support.RejectionCounter()
+        self._accepted = 0
+        self._rejected = support.ReasonCounter()
+        self._caveats = support.ReasonCounter()
+        self._incompatible_qos = support.ReasonCounter()
         self._warned_s = {}
         self._time_resets = 0
+        self._overloads = 0
         self._last_accel = (math.nan,) * 3
         self._status = self._filter.status
         self._diag_time_s = time.monotonic()
+        self._diag_thread_cpu_s = time.thread_time()
 
         self._calibration_lock = threading.Lock()
         self._calibration_inbox = []
@@ -205,18 +285,22 @@ class ImuDcmFusionNode(Node):
         self._set_covariances(values)
 
         reliable = QoSProfile(depth=10)
-        self._imu_pub = self.create_publisher(Imu, 'imu/data', reliable)
-        self._rpy_pub = self.create_publisher(Vector3Stamped, 'imu/rpy', reliable)
+        self._imu_pub = self._publisher(Imu, 'imu/data', reliable)
+        self._rpy_pub = self._publisher(Vector3Stamped, 'imu/rpy', reliable)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', reliable)
         self._raw_pub = None
         self._device = None
+        self._emulator = None
+        self._gyro_limit_rad_s = math.inf
         self._poll_period_s = None
         if self._source == 'topic':
-            qos = QoSProfile(history=qos_profile_sensor_data.history,
-                             depth=values['input_queue_depth'],
-                             reliability=qos_profile_sensor_data.reliability,
-                             durability=qos_profile_sensor_data.durability)
-            self.create_subscription(Imu, 'imu/data_raw', self._on_raw_msg, qos)
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=values['input_queue_depth'],
+                             reliability=ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.VOLATILE)
+            self.create_subscription(
+                Imu, 'imu/data_raw', self._on_raw_msg, qos,
+                event_callbacks=SubscriptionEventCallbacks(incompatible_qos=functools.partial(
+                    self._on_incompatible_qos, 'imu/data_raw')))
         else:
             self._open_device(values)
 
@@ -225,10 +309,16 @@ class ImuDcmFusionNode(Node):
         self.create_timer(values['diagnostics_period_s'], self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
+        settings = self._filter.settings
         self.get_logger().info(
             f'source {self._source}, estimator {settings.estimator.value}, kp {settings.kp}, '
             f'ki {settings.ki}, calibrating the gyro offset over {settings.calibration_time} s: '
             'keep the IMU still')
+
+    def _publisher(self, msg_type, topic, qos):
+        return self.create_publisher(
+            msg_type, topic, qos, event_callbacks=PublisherEventCallbacks(
+                incompatible_qos=functools.partial(self._on_incompatible_qos, topic)))
 
     # -- parameters ------------------------------------------------------------------
 
@@ -244,14 +334,29 @@ class ImuDcmFusionNode(Node):
             return []
         return support.dataclass_specs(Mpu6050Settings, prefix='mpu6050.', read_only=True)
 
+    def _origin(self, name):
+        origin = support.parameter_origin(name, self._argv)
+        return f' (from {origin})' if origin else ''
+
     def _declare(self, specs):
         self._param_names = [s.name for s in specs]
-        try:
-            params = self.declare_parameters(
-                '', [(s.name, s.default, s.descriptor()) for s in specs])
-        except Exception as error:  # rclpy raises one of several types for a bad override
-            raise StartupError(f'bad parameter: {error}') from None
-        return {p.name: p.value for p in params}
+        values = {}
+        for spec in specs:
+            # One at a time, so that the error names the parameter and its file.
+            try:
+                values[spec.name] = self.declare_parameter(
+                    spec.name, spec.default, spec.descriptor()).value
+            except Exception as error:  # rclpy raises one of several types for a bad override
+                raise StartupError(f'bad parameter {spec.name}{self._origin(spec.name)}: '
+                                   f'{error}', EXIT_BAD_PARAMETERS) from None
+        # rclpy silently keeps overrides of names never declared: a typo in a
+        # parameter file would leave the default in force without a word.
+        unknown = sorted(n for n in self._parameter_overrides if not self.has_parameter(n))
+        if unknown:
+            raise StartupError('unknown parameter ' + ', '.join(
+                f'{name!r}{self._origin(name)}' for name in unknown)
+                + ' (see config/imu_dcm_fusion.yaml for the names)', EXIT_BAD_PARAMETERS)
+        return values
 
     def _set_covariances(self, values):
         tilt_var = values['tilt_stddev_rad'] ** 2
@@ -267,30 +372,55 @@ class ImuDcmFusionNode(Node):
                                                 0.0, 0.0, accel_var]
 
     def _validate_parameters(self, params):
+        # rclpy has already checked types, ranges and read-only; the filter
+        # checks what its fields say together.
         changes = {p.name: p.value for p in params if p.name in self._filter_fields}
         if changes:
             try:
                 self._filter.settings.replace(**changes)
             except ValueError as error:
                 return SetParametersResult(successful=False, reason=str(error))
+        faults = [p.name for p in params if p.name in SIM_FAULTS]
+        if faults and self._emulator is None:
+            return SetParametersResult(successful=False, reason=', '.join(faults)
+                                       + f' apply to source sim only (source is {self._source})')
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params):
         changes = {p.name: p.value for p in params if p.name in self._filter_fields}
         if changes:
             self._filter.set_settings(self._filter.settings.replace(**changes))
+            self._gate.max_gap_s = self._filter.settings.max_dt_s
             self.get_logger().info('filter settings: ' + ', '.join(
                 f'{k}={v}' for k, v in sorted(changes.items())))
-        names = {p.name for p in params}
-        if 'publish_decimation' in names:
-            self._decimation = self.get_parameter('publish_decimation').value
-        if 'max_sample_gap_s' in names:
-            self._gate.max_gap_s = self.get_parameter('max_sample_gap_s').value
-        if 'time_jump_back_s' in names:
-            self._gate.jump_back_s = self.get_parameter('time_jump_back_s').value
-        if names & {'tilt_stddev_rad', 'gyro_stddev_rad_s', 'accel_stddev_m_s2'}:
+        values = {p.name: p.value for p in params}
+        if 'publish_decimation' in values:
+            self._decimation = values['publish_decimation']
+        if 'time_jump_back_s' in values:
+            self._gate.jump_back_s = values['time_jump_back_s']
+        if 'future_stamp_tolerance_s' in values:
+            self._future.tolerance_s = values['future_stamp_tolerance_s']
+            self._future.reset()
+        if 'max_input_rate_hz' in values:
+            self._max_input_rate_hz = values['max_input_rate_hz']
+        if 'recalibrate_on_reconnect' in values:
+            self._recalibrate_on_reconnect = values['recalibrate_on_reconnect']
+        self._apply_sim_faults(values)
+        if values.keys() & {'tilt_stddev_rad', 'gyro_stddev_rad_s', 'accel_stddev_m_s2'}:
             self._set_covariances({p.name: p.value
                                    for p in self.get_parameters(self._param_names)})
+
+    def _apply_sim_faults(self, values):
+        emulator = self._emulator
+        if 'sim.fault_error_probability' in values:
+            emulator.error_probability = values['sim.fault_error_probability']
+        if 'sim.fault_disconnected' in values:
+            if values['sim.fault_disconnected']:
+                emulator.disconnect()
+                self.get_logger().warn('sim: device taken off the bus (sim.fault_disconnected)')
+            else:
+                emulator.reconnect()
+                self.get_logger().info('sim: device back on the bus, at power-on reset')
 
     # -- sources ---------------------------------------------------------------------
 
@@ -298,12 +428,13 @@ class ImuDcmFusionNode(Node):
         try:
             from imu_dcm_fusion import mpu6050
         except ImportError as error:
-            raise StartupError(f'source {self._source} needs the MPU-6050 driver: {error}')
+            raise StartupError(f'source {self._source} needs the MPU-6050 driver: {error}',
+                               EXIT_NO_DEVICE) from None
         try:
             settings = support.settings_from_values(mpu6050.Mpu6050Settings, values,
                                                     prefix='mpu6050.')
         except ValueError as error:
-            raise StartupError(f'bad mpu6050 parameter: {error}') from None
+            raise StartupError(f'bad mpu6050 parameter: {error}', EXIT_BAD_PARAMETERS) from None
         where = f'I2C bus {settings.bus} at 0x{settings.address:02x}'
         try:
             if self._source == 'sim':
@@ -311,17 +442,23 @@ class ImuDcmFusionNode(Node):
                 motion = (simulator.SwingMotion() if values['sim.motion'] == 'swing'
                           else simulator.StaticMotion())
                 bus = emulator.Mpu6050Emulator.realtime(motion, address=settings.address,
-                                                        seed=values['sim.seed'])
+                                                        seed=values['sim.seed'],
+                                                        who_am_i=values['sim.who_am_i'])
                 device = mpu6050.Mpu6050(bus, settings, clock_s=bus.time_s)
                 where = f'an emulated MPU-6050 ({values["sim.motion"]} motion)'
             else:
                 device = mpu6050.Mpu6050.open(settings)
-            device.configure()
-            device.start_fifo()
-        except (OSError, mpu6050.Mpu6050Error) as error:
-            raise StartupError(f'no MPU-6050 on {where}: {error}') from None
+        except OSError as error:
+            raise StartupError(f'no MPU-6050 on {where}: {error}', EXIT_NO_DEVICE) from None
+        self._start_device(device, where, mpu6050)
         self._device = device
         self._device_where = where
+        self._device_reconnects = 0
+        self._device_lost_s = None
+        if self._source == 'sim':
+            self._emulator = bus
+            self._apply_sim_faults({name: values[name] for name in SIM_FAULTS})
+        self._use_full_scale(settings, values)
         self._poll_period_s = values['poll_period_s']
         self._next_poll_s = time.monotonic()
         if values['publish_raw']:
@@ -333,6 +470,34 @@ class ImuDcmFusionNode(Node):
                 self._imu_msg.linear_acceleration_covariance)
             self._raw_pub = self.create_publisher(Imu, 'imu/data_raw', QoSProfile(depth=10))
         self.get_logger().info(f'reading {where} at {settings.sample_rate_hz} Hz')
+
+    def _start_device(self, device, where, mpu6050):
+        """Configure the chip and start its FIFO, retrying transfer errors."""
+        for attempt in range(START_ATTEMPTS):
+            try:
+                device.configure()
+                device.start_fifo()
+                return
+            except mpu6050.DeviceIdError as error:
+                raise StartupError(f'wrong device on {where}: {error}',
+                                   EXIT_WRONG_DEVICE) from None
+            except mpu6050.Mpu6050Error as error:
+                if attempt + 1 == START_ATTEMPTS:
+                    raise StartupError(f'no MPU-6050 on {where} after {START_ATTEMPTS} '
+                                       f'attempts: {error}', EXIT_NO_DEVICE) from None
+                time.sleep(START_RETRY_S * 2 ** attempt)
+
+    def _use_full_scale(self, settings, values):
+        """Flag clipped readings: the chip's ranges are known here, not in topic mode."""
+        self._gyro_limit_rad_s, accel_limit_m_s2 = support.full_scale_limits(
+            settings.gyro_range_dps, settings.accel_range_g)
+        if values['accel_saturation_m_s2'] == 0.0:  # 0 = unknown: now it is known
+            self.set_parameters([Parameter('accel_saturation_m_s2', value=accel_limit_m_s2)])
+            self._filter.set_settings(self._filter.settings.replace(
+                accel_saturation_m_s2=accel_limit_m_s2))
+            self.get_logger().info(f'accel_saturation_m_s2 {accel_limit_m_s2:.4f} '
+                                   f'({support.FULL_SCALE_SHARE:g} of the '
+                                   f'{settings.accel_range_g} g range)')
 
     def spin_timeout_s(self):
         """Poll the device if due; return how long the executor may wait for events."""
@@ -348,13 +513,18 @@ class ImuDcmFusionNode(Node):
     def _poll_device(self):
         device = self._device
         batch = device.poll()
-        if batch.lost:
-            self._rejected['lost in the FIFO'] += batch.lost
+        if device.counters.reconnects != self._device_reconnects:
+            self._device_back()
         if not len(batch):
+            if self._device_lost_s is None and device.diagnostics()['state'] == 'recovering':
+                self._device_lost_s = time.monotonic()
+                self._warn('device lost', f'device lost: {device.last_error}; '
+                           're-initialising with back-off')
             return
         # Device times are on the driver's monotonic clock; shift them onto ROS time.
         offset_ns = self.get_clock().now().nanoseconds - round(device.clock_s() * 1e9)
         raw_pub = self._raw_pub
+        gyro_limit = self._gyro_limit_rad_s
         for t_s, gyro, accel in zip(batch.time_s.tolist(), batch.gyro_rad_s.tolist(),
                                     batch.accel_m_s2.tolist()):
             ns = round(t_s * 1e9) + offset_ns
@@ -367,58 +537,118 @@ class ImuDcmFusionNode(Node):
                 av.x, av.y, av.z = gyro
                 la.x, la.y, la.z = accel
                 raw_pub.publish(raw)
+            if max(abs(gyro[0]), abs(gyro[1]), abs(gyro[2])) >= gyro_limit:
+                self._caveat('gyro at full scale')
             self._process(t_s, stamp, gyro, accel)
+
+    def _device_back(self):
+        device = self._device
+        self._device_reconnects = device.counters.reconnects
+        lost_s = 0.0 if self._device_lost_s is None else time.monotonic() - self._device_lost_s
+        self._device_lost_s = None
+        message = f'device back after {lost_s:.1f} s: chip re-initialised'
+        if self._recalibrate_on_reconnect and self._filter.settings.calibration_time > 0.0:
+            self._filter.start_calibration()
+            message += (f'; calibrating the gyro offset over '
+                        f'{self._filter.settings.calibration_time} s: keep the IMU still')
+        self.get_logger().info(message)
 
     def _on_raw_msg(self, msg):
         self._inputs.total += 1
-        if msg.header.frame_id != self._frame_id:
-            self._reject(f'frame_id {msg.header.frame_id!r} is not {self._frame_id!r}')
+        header = msg.header
+        expected = self._expected_frame_id
+        if expected and header.frame_id != expected:
+            self._reject('wrong frame_id', f'{header.frame_id!r}, expected {expected!r}')
             return
-        w, a = msg.angular_velocity, msg.linear_acceleration
+        stamp = header.stamp
+        if stamp.nanosec >= 1_000_000_000:
+            self._reject('invalid stamp', f'nanosec {stamp.nanosec} >= 1e9')
+            return
+        t_s = stamp.sec + stamp.nanosec * 1e-9
+        if self._future.is_future(t_s):
+            self._reject('stamp in the future', f'{t_s:.3f} s is more than '
+                         f'{self._future.tolerance_s} s ahead of the node\'s clock')
+            return
         out = self._imu_msg
-        out.angular_velocity_covariance = msg.angular_velocity_covariance
-        out.linear_acceleration_covariance = msg.linear_acceleration_covariance
-        stamp = msg.header.stamp
-        self._process(_stamp_s(stamp), stamp, (w.x, w.y, w.z), (a.x, a.y, a.z))
+        cov = msg.angular_velocity_covariance
+        if not support.all_finite(cov):
+            self._caveat('non-finite covariance', 'angular_velocity_covariance: published '
+                         'as unknown')
+            cov = NO_COVARIANCE
+        out.angular_velocity_covariance = cov
+        cov = msg.linear_acceleration_covariance
+        if not support.all_finite(cov):
+            self._caveat('non-finite covariance', 'linear_acceleration_covariance: '
+                         'published as unknown')
+            cov = NO_COVARIANCE
+        out.linear_acceleration_covariance = cov
+        w, a = msg.angular_velocity, msg.linear_acceleration
+        self._process(t_s, stamp, (w.x, w.y, w.z), (a.x, a.y, a.z))
 
     # -- the filter step -------------------------------------------------------------
 
-    def _reject(self, reason):
-        self._rejected[reason] += 1
-        # rclpy's own throttle inspects the caller's frame on every call
-        # (~0.3 ms): too dear per sample at 1 kHz, so throttle here.
+    def _warn(self, key, message):
+        """Log ``message`` unless ``key`` was logged within the last WARN_THROTTLE_S.
+
+        rclpy's own throttle inspects the caller's frame on every call
+        (~0.3 ms): too dear per sample at 1 kHz, so throttle here.
+        """
         now_s = time.monotonic()
-        if now_s - self._warned_s.get(reason, -math.inf) >= WARN_THROTTLE_S:
-            self._warned_s[reason] = now_s
-            self.get_logger().warn(f'input rejected: {reason} '
-                                   f'({self._rejected[reason]} so far)')
+        if now_s - self._warned_s.get(key, -math.inf) >= WARN_THROTTLE_S:
+            self._warned_s[key] = now_s
+            self.get_logger().warn(message)
+
+    def _reject(self, reason, detail=''):
+        self._rejected[reason] += 1
+        if time.monotonic() - self._warned_s.get(reason, -math.inf) >= WARN_THROTTLE_S:
+            self._warn(reason, f'input rejected: {reason}' + (f': {detail}' if detail else '')
+                       + f' ({self._rejected[reason]} so far)')
+
+    def _caveat(self, reason, detail=''):
+        self._caveats[reason] += 1
+        if time.monotonic() - self._warned_s.get(reason, -math.inf) >= WARN_THROTTLE_S:
+            self._warn(reason, f'input used with a caveat: {reason}'
+                       + (f': {detail}' if detail else '') + f' ({self._caveats[reason]} so far)')
+
+    def _on_incompatible_qos(self, topic, info):
+        self._incompatible_qos[topic] += 1
+        self._warn('qos ' + topic, f'{topic}: a peer asks for a QoS this node does not offer '
+                   f'or offers one it cannot take ({QoSPolicyKind(info.last_policy_kind).name}):'
+                   ' nothing flows between them')
 
     def _process(self, t_s, stamp, gyro, accel):
         isfinite = math.isfinite
         if not (isfinite(gyro[0]) and isfinite(gyro[1]) and isfinite(gyro[2])
-                and isfinite(accel[0]) and isfinite(accel[1]) and isfinite(accel[2])
-                and isfinite(t_s)):
+                and isfinite(accel[0]) and isfinite(accel[1]) and isfinite(accel[2])):
             self._reject('non-finite input')
             return
         verdict, dt_s = self._gate.check(t_s)
-        if verdict is not Verdict.OK:
-            if verdict is Verdict.JUMP_BACK:
-                self._time_resets += 1
-                self._reject(verdict.value + ': filter reset')
-                self._filter.reset()
-            elif verdict is not Verdict.FIRST:
-                self._reject(verdict.value)
-                return
+        if verdict is Verdict.JUMP_BACK:
+            self._time_resets += 1
+            self._warn('time jumped back', f'time jumped back by more than '
+                       f'{self._gate.jump_back_s} s (to {t_s:.3f} s): filter reset')
+            self._filter.reset()
+            self._future.reset()
+        elif verdict is not Verdict.OK and verdict is not Verdict.FIRST:
+            self._reject(verdict.value)
+            return
         if self._calibration_inbox:
             self._begin_calibrations()
         estimate = self._filter.update(gyro, accel, dt_s)
         status = estimate.status
         if status.rejected:
-            self._reject(status.rejected)
+            if status.rejected not in support.GYRO_ONLY_REASONS:
+                self._reject(status.rejected)  # the filter's state is untouched
+                return
+            self._caveat('gyro only: ' + status.rejected)
+        self._gate.commit(t_s)
+        self._accepted += 1
         if self._calibrations_running and not status.calibrating:
             self._finish_calibrations(status)
         self._status = status
         self._last_accel = accel
+        if not status.initialized:
+            return  # no gravity direction yet: an orientation would be made up
         self._decimation_count += 1
         if self._decimation_count < self._decimation:
             return
@@ -444,6 +674,7 @@ class ImuDcmFusionNode(Node):
     def _on_reset(self, request, response):
         self._filter.reset()
         self._gate.reset()
+        self._future.reset()
         cal_s = self._filter.settings.calibration_time
         response.success = True
         response.message = ('orientation, gyro offset and integral cleared'
@@ -514,25 +745,52 @@ class ImuDcmFusionNode(Node):
 
     # -- diagnostics -----------------------------------------------------------------
 
-    def _publish_diagnostics(self):
+    def diagnostic_status(self):
+        """Return the ``DiagnosticStatus`` of the period since the previous call.
+
+        Level: ERROR while the device is lost; WARN for no input, an input
+        overload, a running or aborted calibration, no gravity direction
+        yet, rejected or caveated inputs, an incompatible QoS peer; else OK.
+        The message lists every problem.  Counters are totals since start;
+        ``inputs == accepted + rejected total``.
+        """
         now_s = time.monotonic()
         elapsed_s = now_s - self._diag_time_s
         self._diag_time_s = now_s
+        thread_cpu_s = time.thread_time()
+        thread_share = ((thread_cpu_s - self._diag_thread_cpu_s) / elapsed_s
+                        if elapsed_s > 0.0 else 0.0)
+        self._diag_thread_cpu_s = thread_cpu_s
         input_hz = self._inputs.rate_hz(elapsed_s)
         output_hz = self._outputs.rate_hz(elapsed_s)
-        fresh = self._rejected.new_since_report()
         status = self._status
         settings = self._filter.settings
-        level, summary = DiagnosticStatus.OK, 'running'
-        if input_hz == 0.0:
-            level, summary = DiagnosticStatus.WARN, 'no input samples'
-        elif status.calibrating:
-            level, summary = DiagnosticStatus.WARN, 'calibrating the gyro offset'
+        problems = []  # (level, text)
+        device_info = self._device.diagnostics() if self._device is not None else {}
+        if device_info.get('state') == 'recovering':
+            problems.append((DiagnosticStatus.ERROR, 'device lost: ' + device_info['last_error']
+                             + '; re-initialising with back-off'))
+        elif input_hz == 0.0:
+            problems.append((DiagnosticStatus.WARN, 'no input samples'))
+        overload = support.overload_reason(input_hz, self._max_input_rate_hz, thread_share)
+        if overload:
+            self._overloads += 1
+            problems.append((DiagnosticStatus.WARN, 'input overload: ' + overload))
+            self._warn('overload', 'input overload: ' + overload)
+        if status.calibrating:
+            problems.append((DiagnosticStatus.WARN, 'calibrating the gyro offset'))
         elif status.calibration is Calibration.MOVING:
-            level, summary = DiagnosticStatus.WARN, 'calibration aborted: the IMU moved'
-        elif fresh:
-            level, summary = DiagnosticStatus.WARN, 'inputs rejected: ' + ', '.join(
-                f'{reason} x{n}' for reason, n in sorted(fresh.items()))
+            problems.append((DiagnosticStatus.WARN, 'calibration aborted: the IMU moved'))
+        if not status.initialized and self._inputs.total:
+            problems.append((DiagnosticStatus.WARN, 'no gravity direction yet: not publishing'))
+        for title, counter in (('inputs rejected', self._rejected),
+                               ('inputs with a caveat', self._caveats),
+                               ('incompatible QoS', self._incompatible_qos)):
+            fresh = counter.new_since_report()
+            if fresh:
+                problems.append((DiagnosticStatus.WARN, f'{title}: ' + ', '.join(
+                    f'{reason} x{n}' for reason, n in sorted(fresh.items()))))
+        level = max((lvl for lvl, _ in problems), default=DiagnosticStatus.OK)
         values = {
             'source': self._source,
             'estimator': settings.estimator.value,
@@ -544,24 +802,33 @@ class ImuDcmFusionNode(Node):
             'PI integral (s)': _format_vector(status.integral, ''),
             'input rate (Hz)': f'{input_hz:.1f}',
             'output rate (Hz)': f'{output_hz:.1f}',
+            'executor thread CPU (%)': f'{100.0 * thread_share:.1f}',
             'inputs': self._inputs.total,
+            'accepted': self._accepted,
             'outputs': self._outputs.total,
-            'time resets': self._time_resets,
-            'accel norm (m/s^2)': f'{math.sqrt(sum(a * a for a in self._last_accel)):.3f}',
             'rejected total': sum(self._rejected.values()),
+            'time resets': self._time_resets,
+            'input overloads': self._overloads,
+            'accel norm (m/s^2)': f'{math.sqrt(sum(a * a for a in self._last_accel)):.3f}',
         }
         values.update({f'rejected: {reason}': n for reason, n in sorted(self._rejected.items())})
+        values.update({f'caveat: {reason}': n for reason, n in sorted(self._caveats.items())})
+        values.update({f'incompatible QoS: {topic}': n
+                       for topic, n in sorted(self._incompatible_qos.items())})
         hardware_id = self._frame_id
         if self._device is not None:
             hardware_id = self._device_where
-            for key, value in self._device.diagnostics().items():
-                values[f'device {key}'] = value
+            values.update({f'device {key}': value for key, value in device_info.items()})
+        return DiagnosticStatus(
+            level=level, name=f'{self.get_name()}: orientation filter',
+            message='; '.join(text for _, text in problems) or 'running',
+            hardware_id=hardware_id,
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+
+    def _publish_diagnostics(self):
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.status = [DiagnosticStatus(
-            level=level, name=f'{self.get_name()}: orientation filter', message=summary,
-            hardware_id=hardware_id,
-            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])]
+        msg.status = [self.diagnostic_status()]
         self._diag_pub.publish(msg)
 
     # -- lifecycle -------------------------------------------------------------------
@@ -599,16 +866,20 @@ def spin(node):
 
 
 def main(args=None):
-    """Entry point of ``ros2 run imu_dcm_fusion imu_dcm_fusion_node``; returns the exit code."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
+    """Entry point of ``ros2 run imu_dcm_fusion imu_dcm_fusion_node``; return the exit code."""
     try:
-        node = ImuDcmFusionNode()
+        rclpy.init(args=args)
+    except Exception as error:  # rcl's RCLError is not public; it means a bad command line
+        rclpy.logging.get_logger('imu_dcm_fusion').error(f'bad command line: {error}')
+        return EXIT_BAD_PARAMETERS
+    node = None
+    code = EXIT_OK
+    try:
+        node = ImuDcmFusionNode(argv=sys.argv if args is None else args)
         spin(node)
     except StartupError as error:
         rclpy.logging.get_logger('imu_dcm_fusion').error(str(error))
-        code = 1
+        code = error.exit_code
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

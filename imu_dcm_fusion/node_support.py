@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Helpers of the node that need no executor: parameter specs, the stamp gate, counters.
+"""Helpers of the node that need no executor: parameter specs, input rules, counters.
 
 Kept apart from :mod:`imu_dcm_fusion.node` so that the node is a thin
 adapter and these rules can be read (and tested) on their own.  Only the
@@ -203,6 +203,11 @@ class StampGate:
     * ``dt > max_gap_s``: samples were lost; the sample is not integrated
       but becomes the new reference, so integration resumes with it.
 
+    ``max_gap_s`` is the filter's ``max_dt_s``: one rule owns the gap.
+    An OK or FIRST sample becomes the reference only when the caller
+    :meth:`commit` s it (after the filter used it), so that a sample the
+    filter refuses does not shorten the next step.
+
     Parameters
     ----------
     max_gap_s : float
@@ -220,7 +225,7 @@ class StampGate:
         self._last_s = None
 
     def check(self, t_s):
-        """Classify a stamp and move the reference where the rules above say.
+        """Classify a stamp; re-anchor on a gap or a jump back, as the rules above say.
 
         Parameters
         ----------
@@ -235,11 +240,9 @@ class StampGate:
         """
         last = self._last_s
         if last is None:
-            self._last_s = t_s
             return Verdict.FIRST, 0.0
         dt = t_s - last
         if 0.0 < dt <= self.max_gap_s:
-            self._last_s = t_s
             return Verdict.OK, dt
         if dt == 0.0:
             return Verdict.DUPLICATE, 0.0
@@ -250,6 +253,190 @@ class StampGate:
             return Verdict.OUT_OF_ORDER, 0.0
         self._last_s = t_s
         return Verdict.JUMP_BACK, 0.0
+
+    def commit(self, t_s):
+        """Make ``t_s`` the reference of the next step."""
+        self._last_s = t_s
+
+
+class FutureStampCheck:
+    """Topic mode: refuse stamps further than ``tolerance_s`` ahead of the node's clock.
+
+    One stamp from the far future (a corrupted ``sec`` field, a publisher
+    with a wrong clock) would otherwise become the gate's reference, and
+    every good sample after it would look like a jump back in time.  The
+    clock is read only when a stamp passes the horizon of the previous
+    reading (a clock that advances only moves the horizon later), so the
+    check costs a comparison per sample.  A clock reading 0 (simulated
+    time before the first ``/clock``) is unknown: nothing is refused.
+
+    Parameters
+    ----------
+    tolerance_s : float
+        0 turns the check off.
+    clock_s : callable
+        Returns the node's time, s.
+
+    """
+
+    def __init__(self, tolerance_s, clock_s):
+        self.tolerance_s = tolerance_s
+        self._clock_s = clock_s
+        self.reset()
+
+    def reset(self):
+        """Forget the horizon (after the clock may have jumped back)."""
+        self._horizon_s = -math.inf
+
+    def is_future(self, t_s):
+        """Tell whether ``t_s`` lies beyond the clock plus the tolerance."""
+        if t_s <= self._horizon_s or self.tolerance_s <= 0.0:
+            return False
+        now_s = self._clock_s()
+        if now_s <= 0.0:
+            return False
+        self._horizon_s = now_s + self.tolerance_s
+        return t_s > self._horizon_s
+
+
+# The filter's status.rejected reasons after which it still integrated
+# the gyro (its accelerometer part alone was left out); every other
+# reason left the state untouched.
+GYRO_ONLY_REASONS = frozenset(('no gravity direction', 'accel saturated'))
+
+# A reading at or above this share of the sensor's full scale is clipped.
+FULL_SCALE_SHARE = 0.99
+
+
+def full_scale_limits(gyro_range_dps, accel_range_g, gravity_m_s2=9.80665):
+    """Return the readings above which an MPU-6050 output is clipped.
+
+    Parameters
+    ----------
+    gyro_range_dps : int
+        Gyro full scale, deg/s.
+    accel_range_g : int
+        Accelerometer full scale, standard g.
+    gravity_m_s2 : float
+
+    Returns
+    -------
+    tuple of (float, float)
+        Gyro limit in rad/s and accelerometer limit in m/s^2, each
+        :data:`FULL_SCALE_SHARE` of the full scale.
+
+    """
+    return (FULL_SCALE_SHARE * math.radians(gyro_range_dps),
+            FULL_SCALE_SHARE * accel_range_g * gravity_m_s2)
+
+
+def all_finite(values):
+    """Tell whether every number in ``values`` is finite (fast path for clean data)."""
+    if math.isfinite(sum(values)):
+        return True
+    # The sum also overflows on huge finite values: look at each.
+    return all(math.isfinite(v) for v in values)
+
+
+def overload_reason(input_hz, max_input_rate_hz, thread_cpu_share, max_cpu_share=0.9):
+    """Say why the input is more than the node can or should take, or return ''.
+
+    Parameters
+    ----------
+    input_hz : float
+        Samples handled per second over the last diagnostics period.
+    max_input_rate_hz : float
+        Configured ceiling; 0 = none.
+    thread_cpu_share : float
+        CPU time of the executor thread over the period, as a share of one
+        core.  Near 1 the thread cannot keep up and the middleware drops
+        what the queue cannot hold, even below the rate ceiling.
+    max_cpu_share : float
+
+    Returns
+    -------
+    str
+
+    """
+    reasons = []
+    if max_input_rate_hz > 0.0 and input_hz > max_input_rate_hz:
+        reasons.append(f'input rate {input_hz:.0f} Hz above max_input_rate_hz '
+                       f'{max_input_rate_hz:.0f} Hz')
+    if thread_cpu_share > max_cpu_share:
+        reasons.append(f'executor thread at {100.0 * thread_cpu_share:.0f} % of a core: '
+                       'samples may be dropped')
+    return '; '.join(reasons)
+
+
+def ros_args(argv):
+    """Return the ``--params-file`` paths and ``-p`` names of a command line.
+
+    Parameters
+    ----------
+    argv : sequence of str
+        The command line (``sys.argv``), ``--ros-args`` sections in it.
+
+    Returns
+    -------
+    tuple of (list of str, dict of str to str)
+        Parameter files in order, and ``{name: 'NAME:=VALUE'}`` of ``-p``.
+
+    """
+    files, params = [], {}
+    inside = False
+    args = list(argv or ())
+    for k, arg in enumerate(args):
+        if arg == '--ros-args':
+            inside = True
+        elif arg == '--':
+            inside = False
+        elif inside and k + 1 < len(args):
+            if arg == '--params-file':
+                files.append(args[k + 1])
+            elif arg in ('-p', '--param') and ':=' in args[k + 1]:
+                params[args[k + 1].split(':=', 1)[0]] = args[k + 1]
+    return files, params
+
+
+def _flatten(tree, prefix=''):
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            yield from _flatten(value, f'{prefix}{key}.')
+        else:
+            yield f'{prefix}{key}'
+
+
+def parameter_origin(name, argv):
+    """Say where a parameter override came from: ``-p`` or which ``--params-file``.
+
+    Parameters
+    ----------
+    name : str
+        A parameter name (``mpu6050.bus``).
+    argv : sequence of str
+
+    Returns
+    -------
+    str
+        ``"-p kp:=2"``, ``"--params-file /path/file.yaml"``, or ``''``.
+
+    """
+    import yaml  # rclpy itself reads parameter files with it
+    files, params = ros_args(argv)
+    if name in params:
+        return f'-p {params[name]}'
+    origin = ''
+    for path in files:
+        try:
+            with open(path) as f:
+                tree = yaml.safe_load(f) or {}
+        except (OSError, yaml.YAMLError):
+            continue
+        for node in tree.values() if isinstance(tree, dict) else ():
+            ros = node.get('ros__parameters') if isinstance(node, dict) else None
+            if isinstance(ros, dict) and name in set(_flatten(ros)):
+                origin = f'--params-file {path}'  # the last file wins, as in rcl
+    return origin
 
 
 class RateMeter:
@@ -266,15 +453,15 @@ class RateMeter:
         return count / elapsed_s if elapsed_s > 0.0 else 0.0
 
 
-class RejectionCounter(collections.Counter):
-    """Rejected inputs by reason, with the count at the previous report."""
+class ReasonCounter(collections.Counter):
+    """Events (rejected inputs, caveats) by reason, with the count at the previous report."""
 
     def __init__(self):
         super().__init__()
         self._reported = collections.Counter()
 
     def new_since_report(self):
-        """Return ``{reason: count}`` of the rejections since the previous call."""
+        """Return ``{reason: count}`` of the events since the previous call."""
         fresh = {reason: n - self._reported[reason] for reason, n in self.items()
                  if n > self._reported[reason]}
         self._reported = collections.Counter(self)

@@ -117,7 +117,9 @@ def test_recording_through_the_node_matches_the_offline_filter(start_node, peer)
     offline_score = metrics.score(q_off, sub)['inclination_rmse_deg']
     assert abs(node_score - offline_score) < 0.01, (node_score, offline_score)
     assert node_score < 5.0
-    assert np.max(metrics.total_error_rad(q_node, q_off)) < 1e-6
+    # The same code on the same samples: equal to rounding (an angle metric's acos would
+    # amplify the 1e-13 the kernel leaves in the norm).
+    assert np.max(np.abs(q_node - q_off)) < 1e-12
 
     # Angular velocity with the offset removed, the specific force as measured.
     offset = offline.status.gyro_offset_rad_s
@@ -251,19 +253,24 @@ def test_bad_stamps_and_inputs_are_counted_not_integrated(start_node, peer):
     assert len(yaws) == 7
     assert yaws == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.06, 0.0, 0.01], abs=1e-4)
 
+    reasons = ('duplicate stamp', 'stamp out of order', 'gap in stamps', 'non-finite input',
+               'wrong frame_id')
+
     def counted():
+        # The primers' count is not exact (an answer can be lost before the
+        # node's writer matched ours), so wait for the last message's effect.
         for array in peer.diagnostics[-2:]:
             values = {kv.key: kv.value for kv in array.status[0].values}
-            if values.get('inputs') == str(primers + len(messages)):
+            if values.get('time resets') == '1' and int(values['inputs']) >= primers + len(
+                    messages) and all(f'rejected: {r}' in values for r in reasons):
                 return values
         return None
     harness.wait_for(counted, 10.0, 'diagnostics counting every input')
     values = counted()
-    for reason in ('duplicate stamp', 'stamp out of order', 'gap in stamps',
-                   'non-finite input', "frame_id 'elsewhere' is not 'imu_link'",
-                   'time jumped back: filter reset'):
+    for reason in reasons:
         assert values[f'rejected: {reason}'] == '1', (reason, values)
     assert values['time resets'] == '1'
+    assert int(values['accepted']) + int(values['rejected total']) == int(values['inputs'])
     assert node.interrupt() == 0
 
 
@@ -287,17 +294,19 @@ def test_sim_source_converges_without_any_other_node(start_node, peer):
 
 
 def test_missing_device_exits_with_one_clear_error(start_node):
+    from imu_dcm_fusion.node import EXIT_NO_DEVICE
     node = start_node('source:=mpu6050', 'mpu6050.bus:=97')
-    assert node.wait(timeout_s=20.0) == 1
+    assert node.wait(timeout_s=20.0) == EXIT_NO_DEVICE
     log = node.log()
     errors = [line for line in log.splitlines() if 'ERROR' in line]
     assert len(errors) == 1 and 'no MPU-6050 on I2C bus 97' in errors[0], log
 
 
 def test_bad_parameter_at_start_exits_with_one_clear_error(start_node):
+    from imu_dcm_fusion.node import EXIT_BAD_PARAMETERS
     node = start_node('source:=topic', 'kp:=-2.0')
-    assert node.wait(timeout_s=20.0) == 1
-    assert 'kp' in node.log()
+    assert node.wait(timeout_s=20.0) == EXIT_BAD_PARAMETERS
+    assert 'bad parameter kp (from -p kp:=-2.0)' in node.log(), node.log()
 
 
 def test_config_and_launch_files():
