@@ -38,8 +38,10 @@
     # Device sources: accelerometer noise (m/s^2) for linear_acceleration_covariance
     # (datasheet: 400 ug/sqrt(Hz) over 100 Hz).  Live.
     accel_stddev_m_s2: 0.0392266
-    # Topic mode: depth of the sensor-data-QoS subscription queue.  Read-only.
-    input_queue_depth: 100
+    # Topic mode: depth of the subscription queue (BEST_EFFORT, VOLATILE, so that reliable and
+    # best-effort publishers both match): 1 s at 1 kHz, for a stall and its catch-up burst.
+    # Read-only.
+    input_queue_depth: 1000
     # Device sources: FIFO poll period (s); each poll processes every frame.  Read-only.
     poll_period_s: 0.005
     # Period of /diagnostics (s).  Read-only.

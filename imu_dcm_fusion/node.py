@@ -152,8 +152,9 @@ NODE_SPECS = (
     ParamSpec('accel_stddev_m_s2', MPU6050_ACCEL_STDDEV_M_S2, 'Device sources: accelerometer '
               'noise for linear_acceleration_covariance (datasheet value).',
               value_range=(0.0, 100.0)),
-    ParamSpec('input_queue_depth', 100, 'Topic mode: subscription queue depth (BEST_EFFORT, '
-              'VOLATILE); deep enough to ride out a scheduling hiccup at 1 kHz.',
+    ParamSpec('input_queue_depth', 1000, 'Topic mode: subscription queue depth (BEST_EFFORT, '
+              'VOLATILE): 1 s at 1 kHz, so that a stall of publisher or node and the '
+              'catch-up burst after it lose nothing.',
               read_only=True, value_range=(1, 10000)),
     ParamSpec('poll_period_s', 0.005, 'Device sources: FIFO poll period; each poll '
               'processes every frame that arrived.', read_only=True,
@@ -340,6 +341,10 @@ class ImuDcmFusionNode(Node):
 
     def _declare(self, specs):
         self._param_names = [s.name for s in specs]
+        errors = support.params_file_type_errors(self._argv, specs,
+                                                 self.get_fully_qualified_name())
+        if errors:
+            raise StartupError('bad parameter ' + '; '.join(errors), EXIT_BAD_PARAMETERS)
         values = {}
         for spec in specs:
             # One at a time, so that the error names the parameter and its file.

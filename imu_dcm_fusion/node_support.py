@@ -22,6 +22,7 @@ parameter descriptors touch ROS message types.
 import collections
 import dataclasses
 import enum
+import fnmatch
 import inspect
 import math
 import re
@@ -331,11 +332,8 @@ def full_scale_limits(gyro_range_dps, accel_range_g, gravity_m_s2=9.80665):
 
 
 def all_finite(values):
-    """Tell whether every number in ``values`` is finite (fast path for clean data)."""
-    if math.isfinite(sum(values)):
-        return True
-    # The sum also overflows on huge finite values: look at each.
-    return all(math.isfinite(v) for v in values)
+    """Tell whether every number in ``values`` (a sequence or a NumPy array) is finite."""
+    return all(map(math.isfinite, values))
 
 
 def overload_reason(input_hz, max_input_rate_hz, thread_cpu_share, max_cpu_share=0.9):
@@ -398,12 +396,27 @@ def ros_args(argv):
     return files, params
 
 
-def _flatten(tree, prefix=''):
+def _load_params_files(argv):
+    """Yield ``(path, node_key, {name: value})`` of each node section in the parameter files."""
+    import yaml  # rclpy itself reads parameter files with it
+    for path in ros_args(argv)[0]:
+        try:
+            with open(path) as f:
+                tree = yaml.safe_load(f) or {}
+        except (OSError, yaml.YAMLError):
+            continue  # rcl refuses these files before the node exists
+        for key, node in tree.items() if isinstance(tree, dict) else ():
+            ros = node.get('ros__parameters') if isinstance(node, dict) else None
+            if isinstance(ros, dict):
+                yield path, str(key), dict(_flatten_items(ros))
+
+
+def _flatten_items(tree, prefix=''):
     for key, value in tree.items():
         if isinstance(value, dict):
-            yield from _flatten(value, f'{prefix}{key}.')
+            yield from _flatten_items(value, f'{prefix}{key}.')
         else:
-            yield f'{prefix}{key}'
+            yield f'{prefix}{key}', value
 
 
 def parameter_origin(name, argv):
@@ -421,22 +434,56 @@ def parameter_origin(name, argv):
         ``"-p kp:=2"``, ``"--params-file /path/file.yaml"``, or ``''``.
 
     """
-    import yaml  # rclpy itself reads parameter files with it
-    files, params = ros_args(argv)
+    params = ros_args(argv)[1]
     if name in params:
         return f'-p {params[name]}'
     origin = ''
-    for path in files:
-        try:
-            with open(path) as f:
-                tree = yaml.safe_load(f) or {}
-        except (OSError, yaml.YAMLError):
-            continue
-        for node in tree.values() if isinstance(tree, dict) else ():
-            ros = node.get('ros__parameters') if isinstance(node, dict) else None
-            if isinstance(ros, dict) and name in set(_flatten(ros)):
-                origin = f'--params-file {path}'  # the last file wins, as in rcl
+    for path, _, values in _load_params_files(argv):
+        if name in values:
+            origin = f'--params-file {path}'  # the last file wins, as in rcl
     return origin
+
+
+def params_file_type_errors(argv, specs, node_fqn):
+    """Return messages for values of the wrong type in this node's parameter-file sections.
+
+    rcl merges several ``--params-file`` and drops, without a word, a later
+    value whose type differs from an earlier one, so the node checks the
+    files itself against its parameter types.
+
+    Parameters
+    ----------
+    argv : sequence of str
+    specs : iterable of ParamSpec
+    node_fqn : str
+        Fully qualified node name (``/imu_dcm_fusion``), matched against the
+        section keys with shell wildcards (``/**``).
+
+    Returns
+    -------
+    list of str
+
+    """
+    types = {spec.name: parameter_type(spec.default) for spec in specs}
+    errors = []
+    for path, key, values in _load_params_files(argv):
+        if not fnmatch.fnmatchcase(node_fqn, key if key.startswith('/') else '/' + key):
+            continue
+        for name, value in values.items():
+            try:
+                found = parameter_type(value)
+            except TypeError:
+                found = None
+            if name in types and found != types[name]:
+                errors.append(f'{name} (from --params-file {path}) is {value!r}, expected a '
+                              f'{TYPE_NAMES[types[name]]}')
+    return errors
+
+
+TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'bool (true/false)',
+              ParameterType.PARAMETER_INTEGER: 'integer',
+              ParameterType.PARAMETER_DOUBLE: 'float (with a decimal point)',
+              ParameterType.PARAMETER_STRING: 'string'}
 
 
 class RateMeter:

@@ -14,12 +14,16 @@
 
 """Run the installed node as ``ros2 run`` would, and talk to it from the test process.
 
-Used by ``test/test_node.py`` and ``benchmarks/bench_node.py``.  Nothing
-here sources a setup script: :func:`node_environment` sets the variables
-``install/setup.bash`` would set.
+Used by ``test/test_node.py``, ``test/test_node_faults.py`` and the node
+benchmarks.  Nothing here sources a setup script: :func:`node_environment`
+sets the variables ``install/setup.bash`` would set.  :func:`fuzz_handler`
+runs the node's message handler in this process (the test and
+``benchmarks/bench_soak.py fuzz``).
 """
 
+import math
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -51,6 +55,16 @@ def build_workspace(workspace):
     if result.returncode != 0:
         raise RuntimeError(f'colcon build failed:\n{result.stdout}\n{result.stderr}')
     return workspace / 'install'
+
+
+_INSTALLS = {}
+
+
+def shared_install(tmp_path_factory):
+    """Build once per test session, whichever test module asks first."""
+    if 'install' not in _INSTALLS:
+        _INSTALLS['install'] = build_workspace(tmp_path_factory.mktemp('ws'))
+    return _INSTALLS['install']
 
 
 def executable(install):
@@ -161,7 +175,7 @@ class Peer:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.parameter_client import AsyncParameterClient
-        from rclpy.qos import QoSProfile
+        from rclpy.qos import qos_profile_sensor_data, QoSProfile
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import Vector3Stamped
         from sensor_msgs.msg import Imu
@@ -175,7 +189,9 @@ class Peer:
         self.imu = []
         self.rpy = []
         self.diagnostics = []
-        self.raw = self.node.create_publisher(Imu, 'imu/data_raw', deep)
+        self.raw = self.node.create_publisher(Imu, 'imu/data_raw', deep)  # RELIABLE
+        self.raw_best_effort = self.node.create_publisher(Imu, 'imu/data_raw',
+                                                          qos_profile_sensor_data)
         self.imu_sub = self.node.create_subscription(Imu, 'imu/data', self.imu.append, deep)
         self.rpy_sub = self.node.create_subscription(
             Vector3Stamped, 'imu/rpy', self.rpy.append, deep)
@@ -199,7 +215,8 @@ class Peer:
     def wait_connected(self, timeout_s=20.0, raw=True):
         """Wait until the node under test matched our endpoints and offers its services."""
         if raw:
-            wait_for(lambda: self.raw.get_subscription_count() > 0, timeout_s,
+            wait_for(lambda: self.raw.get_subscription_count() > 0
+                     and self.raw_best_effort.get_subscription_count() > 0, timeout_s,
                      'the node to subscribe imu/data_raw')
         wait_for(lambda: self.imu_sub.get_publisher_count() > 0, timeout_s,
                  'the node to publish imu/data')
@@ -230,6 +247,27 @@ class Peer:
         time.sleep(0.2)  # for the answers still in flight
         return len(self.imu) - received
 
+    def diagnostic_values(self, last=1):
+        """Return the key/values of the newest of the ``last`` diagnostics, or None."""
+        for array in reversed(self.diagnostics[-last:]):
+            return {kv.key: kv.value for kv in array.status[0].values}
+        return None
+
+    def wait_diagnostics(self, predicate, timeout_s, what):
+        """Wait for a diagnostics status whose ``(status, values)`` pass ``predicate``."""
+        found = []
+
+        def check():
+            for array in self.diagnostics[-3:]:
+                status = array.status[0]
+                values = {kv.key: kv.value for kv in status.values}
+                if predicate(status, values):
+                    found[:] = [(status, values)]
+                    return True
+            return False
+        wait_for(check, timeout_s, what)
+        return found[0]
+
     def call(self, future, timeout_s=10.0):
         """Wait for a future completed by the spin thread; return its result."""
         done = threading.Event()
@@ -245,10 +283,27 @@ class Peer:
 
     def close(self):
         """Stop spinning and shut the context down."""
+        # The spin thread must be out of its wait set before the context goes.
         self.executor.shutdown(timeout_sec=1.0)
+        self._thread.join(timeout=2.0)
         self.node.destroy_node()
         self.context.try_shutdown()
-        self._thread.join(timeout=2.0)
+
+
+def send_paced(peer, messages, window=50, timeout_s=120.0):
+    """Publish with at most ``window`` messages in flight, so that nothing is dropped.
+
+    Every message must produce one ``imu/data`` output; returns those outputs.
+    """
+    base = len(peer.imu)
+    for k, msg in enumerate(messages):
+        if k - (len(peer.imu) - base) >= window:
+            wait_for(lambda: k - (len(peer.imu) - base) < window, timeout_s,
+                     f'imu/data to keep up (sent {k}, received {len(peer.imu) - base})')
+        peer.raw.publish(msg)
+    wait_for(lambda: len(peer.imu) - base >= len(messages), 10.0,
+             f'all {len(messages)} outputs (got {len(peer.imu) - base})')
+    return peer.imu[base:]
 
 
 def imu_message(t_ns, gyro_rad_s, accel_m_s2, frame_id='imu_link'):
@@ -267,3 +322,114 @@ def imu_message(t_ns, gyro_rad_s, accel_m_s2, frame_id='imu_link'):
 def stamp_ns(msg):
     """Return a header stamp in integer nanoseconds."""
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+# Values a cheap sensor, a broken driver or a corrupted message can put in a field.
+SPECIAL_FLOATS = (math.nan, math.inf, -math.inf, 1e308, -1e308, 1e-308, 5e-324, 0.0, -0.0,
+                  1e6, -1e6, 9.80665, 300.0)
+
+
+def random_imu_message(rng, t_ns, now_ns):
+    """Return a ``sensor_msgs/Imu`` mixing sane values with every kind of garbage.
+
+    Half of the messages are a plausible sample at ``t_ns``, so the filter's
+    accepted path runs between the bad ones; the rest draw each field from
+    :data:`SPECIAL_FLOATS` or a random magnitude, the frame_id and the stamp
+    from sane, random and hostile choices (far future, nanosec >= 1e9, back
+    in time, negative seconds).
+    """
+    from sensor_msgs.msg import Imu
+    msg = Imu()
+    sane = rng.random() < 0.5
+
+    def value(typical):
+        if sane or rng.random() < 0.3:
+            return typical + rng.gauss(0.0, 0.05)
+        if rng.random() < 0.5:
+            return rng.choice(SPECIAL_FLOATS)
+        return rng.choice((-1.0, 1.0)) * 10.0 ** rng.uniform(-320.0, 308.0)
+
+    w, a = msg.angular_velocity, msg.linear_acceleration
+    w.x, w.y, w.z = value(0.0), value(0.0), value(0.0)
+    a.x, a.y, a.z = value(0.0), value(0.0), value(9.80665)
+    o = msg.orientation
+    o.w, o.x, o.y, o.z = value(1.0), value(0.0), value(0.0), value(0.0)
+    for field in ('orientation_covariance', 'angular_velocity_covariance',
+                  'linear_acceleration_covariance'):
+        setattr(msg, field, [value(0.0) for _ in range(9)])
+    msg.header.frame_id = 'imu_link' if sane or rng.random() < 0.7 else rng.choice(
+        ('', 'base_link', 'IMU_LINK', 'imu_link ', '\u00e9t\u00e9', 'x' * 300))
+    if sane or rng.random() < 0.5:
+        stamp_ns = t_ns
+    else:
+        stamp_ns = rng.choice((
+            t_ns, t_ns - 1_000_000, t_ns - 10 ** 10, now_ns + 10 ** 15,
+            rng.randrange(-2 ** 31, 2 ** 31) * 10 ** 9, 0))
+    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    msg.header.stamp.sec = max(-2 ** 31, min(2 ** 31 - 1, sec))
+    msg.header.stamp.nanosec = nanosec if rng.random() > 0.02 else rng.randrange(
+        1_000_000_000, 2 ** 32)
+    return msg
+
+
+def fuzz_handler(count, seed=0, domain_id=0):
+    """Feed ``count`` random messages to the node's subscription callback, in this process.
+
+    The handler is the node's own ``_on_raw_msg``, the very callback its
+    ``imu/data_raw`` subscription runs; only DDS is left out.  Every
+    published ``imu/data`` is checked to be finite with a unit quaternion.
+
+    Returns
+    -------
+    dict
+        ``values`` (the /diagnostics key/values after the run), ``outputs``
+        checked, ``seconds`` spent in the handler.
+
+    Raises
+    ------
+    AssertionError
+        On a published message with a non-finite field or a non-unit quaternion.
+
+    """
+    import rclpy
+    from imu_dcm_fusion.node import ImuDcmFusionNode
+
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id,
+               args=['fuzz', '--ros-args', '-p', 'source:=topic', '-p', 'calibration_time:=0.1'])
+    node = ImuDcmFusionNode(context=context, argv=[])
+    checked = [0]
+    publish = node._imu_pub.publish
+
+    def check_and_publish(msg):
+        o = msg.orientation
+        fields = [o.w, o.x, o.y, o.z, msg.angular_velocity.x, msg.angular_velocity.y,
+                  msg.angular_velocity.z, msg.linear_acceleration.x, msg.linear_acceleration.y,
+                  msg.linear_acceleration.z, *msg.orientation_covariance,
+                  *msg.angular_velocity_covariance, *msg.linear_acceleration_covariance]
+        assert all(math.isfinite(v) for v in fields), msg
+        # The kernel normalises to ~4e-9 (one Newton step near unit norm).
+        assert abs(o.w * o.w + o.x * o.x + o.y * o.y + o.z * o.z - 1.0) < 1e-6, o
+        checked[0] += 1
+        publish(msg)
+
+    node._imu_pub.publish = check_and_publish
+    rng = random.Random(seed)
+    now_ns = time.time_ns()
+    t_ns = now_ns - 10 ** 9 * 3600  # an hour ago: sane stamps never reach the future rule
+    handle = node._on_raw_msg
+    elapsed_s = 0.0
+    try:
+        for _ in range(count):
+            t_ns += 1_000_000
+            msg = random_imu_message(rng, t_ns, now_ns)
+            start_s = time.perf_counter()
+            handle(msg)
+            elapsed_s += time.perf_counter() - start_s
+        status = node.diagnostic_status()
+    finally:
+        node.destroy_node()
+        context.try_shutdown()
+    return {'values': {kv.key: kv.value for kv in status.values}, 'level': status.level,
+            'outputs': checked[0], 'seconds': elapsed_s}

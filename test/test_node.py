@@ -34,7 +34,7 @@ GRAVITY = 9.80665
 
 @pytest.fixture(scope='session')
 def install(tmp_path_factory):
-    return harness.build_workspace(tmp_path_factory.mktemp('ws'))
+    return harness.shared_install(tmp_path_factory)
 
 
 @pytest.fixture(scope='session')
@@ -75,19 +75,6 @@ def inclination_deg(q_wxyz):
     return math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y)))))
 
 
-def send_paced(peer, messages, window=50, timeout_s=120.0):
-    """Publish with at most ``window`` messages in flight, so that nothing is dropped."""
-    base = len(peer.imu)
-    for k, msg in enumerate(messages):
-        if k - (len(peer.imu) - base) >= window:
-            harness.wait_for(lambda: k - (len(peer.imu) - base) < window, timeout_s,
-                             f'imu/data to keep up (sent {k}, received {len(peer.imu) - base})')
-        peer.raw.publish(msg)
-    harness.wait_for(lambda: len(peer.imu) - base >= len(messages), 10.0,
-                     f'all {len(messages)} outputs (got {len(peer.imu) - base})')
-    return peer.imu[base:]
-
-
 def test_recording_through_the_node_matches_the_offline_filter(start_node, peer):
     from imu_dcm_fusion import fusion, metrics, recording
     rec = recording.read_csv(require_data(TRIAL))
@@ -101,7 +88,8 @@ def test_recording_through_the_node_matches_the_offline_filter(start_node, peer)
     peer.wait_connected()
     peer.prime(0)
     assert peer.trigger(peer.reset).success
-    out = send_paced(peer, [harness.imu_message(t, g, a) for t, g, a in zip(t_ns, gyro, accel)])
+    out = harness.send_paced(peer, [harness.imu_message(t, g, a)
+                                    for t, g, a in zip(t_ns, gyro, accel)])
     assert [harness.stamp_ns(m) for m in out] == t_ns.tolist(), 'outputs lost or reordered'
     q_node = np.array([[m.orientation.w, m.orientation.x, m.orientation.y, m.orientation.z]
                        for m in out])
@@ -151,7 +139,7 @@ def test_gains_are_set_live_and_bad_values_are_rejected(start_node, peer):
     def roll_after_tilt(t0_ns):
         peer.prime(t0_ns - 10 ** 9)
         assert peer.trigger(peer.reset).success
-        send_paced(peer, flat_then_tilted(t0_ns, math.radians(30.0)))
+        harness.send_paced(peer, flat_then_tilted(t0_ns, math.radians(30.0)))
         return abs(math.degrees(peer.rpy[-1].vector.x))
 
     slow = roll_after_tilt(10 ** 9)

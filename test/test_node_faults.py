@@ -1,0 +1,326 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Faults the node must survive: hostile input, a flaky or vanishing I2C device, bad parameters.
+
+Each test but the fuzz run starts the installed node as a process (see
+``node_harness``); the fuzz run drives the node's own subscription callback
+in this process, which is the same code without DDS.
+"""
+
+import math
+import os
+import time
+
+import numpy as np
+import pytest
+
+import node_harness as harness
+
+rclpy = pytest.importorskip('rclpy')
+
+GRAVITY = 9.80665
+FLAT = (0.0, 0.0, GRAVITY)
+STILL = (0.0, 0.0, 0.0)
+MS = 1_000_000
+WARN, ERROR = b'\x01', b'\x02'
+
+
+@pytest.fixture(scope='session')
+def install(tmp_path_factory):
+    return harness.shared_install(tmp_path_factory)
+
+
+@pytest.fixture(scope='session')
+def domain_id():
+    return harness.domain_id_for(os.getpid())
+
+
+@pytest.fixture
+def start_node(install, domain_id, tmp_path):
+    """Start the installed node with the package's parameter file, extra files and overrides."""
+    started = []
+
+    def start(*overrides, params_files=()):
+        command = [str(harness.executable(install)), '--ros-args',
+                   '--params-file', str(harness.share_dir(install) / 'config/imu_dcm_fusion.yaml')]
+        for path in params_files:
+            command += ['--params-file', str(path)]
+        for override in overrides:
+            command += ['-p', override]
+        process = harness.NodeProcess(command, harness.node_environment(install, domain_id),
+                                      tmp_path / f'node{len(started)}.log')
+        started.append(process)
+        return process
+
+    yield start
+    for process in started:
+        process.stop()
+
+
+@pytest.fixture
+def peer(domain_id):
+    p = harness.Peer(domain_id)
+    yield p
+    p.close()
+
+
+def set_params(peer, **values):
+    from rclpy.parameter import Parameter
+    result = peer.call(peer.params.set_parameters(
+        [Parameter(name.replace('__', '.'), value=v) for name, v in values.items()]))
+    return result.results
+
+
+def roll_deg(msg):
+    o = msg.orientation
+    return math.degrees(math.atan2(2.0 * (o.y * o.z + o.w * o.x),
+                                   o.w * o.w - o.x * o.x - o.y * o.y + o.z * o.z))
+
+
+def test_fuzzed_messages_are_all_counted_and_outputs_stay_finite(domain_id):
+    result = harness.fuzz_handler(5000, seed=7, domain_id=(domain_id + 50) % 101 + 1)
+    values = result['values']
+    rejected = {k[len('rejected: '):]: int(v) for k, v in values.items()
+                if k.startswith('rejected: ')}
+    assert int(values['inputs']) == 5000
+    assert int(values['accepted']) + int(values['rejected total']) == 5000
+    assert sum(rejected.values()) == int(values['rejected total'])
+    for reason in ('non-finite input', 'gyro out of range', 'accel out of range',
+                   'wrong frame_id', 'invalid stamp', 'stamp in the future', 'duplicate stamp',
+                   'gap in stamps'):
+        assert rejected.get(reason, 0) > 0, (reason, rejected)
+    assert int(values['caveat: non-finite covariance']) > 0
+    assert int(values['time resets']) > 0
+    assert result['outputs'] > 1000  # the accepted path ran between the bad messages
+
+
+def test_hostile_inputs_are_counted_and_free_fall_recovers(start_node, peer):
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from sensor_msgs.msg import Imu
+    node = start_node('source:=topic', 'calibration_time:=0.0', 'kp:=5.0', 'ki:=0.0',
+                      'accel_time_constant_s:=0.0', 'accel_saturation_m_s2:=50.0',
+                      'diagnostics_period_s:=0.2')
+    # A subscriber asking for what a volatile publisher cannot give: reported, not silent.
+    peer.node.create_subscription(Imu, 'imu/data', lambda m: None,
+                                  QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    peer.wait_connected()
+    peer.prime(1 * MS)
+    assert peer.trigger(peer.reset).success
+    k = [0]
+    t0_ns = 10 * 10 ** 9
+
+    def t_next():
+        k[0] += 1
+        return t0_ns + k[0] * 10 * MS
+
+    def send(msg, publisher=peer.raw):
+        publisher.publish(msg)
+        time.sleep(0.002)
+
+    roll_spin = (1.0, 0.0, 0.0)  # 1 rad/s about x
+    for _ in range(20):
+        send(harness.imu_message(t_next(), STILL, FLAT))
+    for n in range(50):  # free fall while turning: gyro only, 0.5 rad of roll
+        send(harness.imu_message(t_next(), roll_spin, (0.0, 0.0, 0.0) if n % 2 else
+                                 (1e-300, -1e-300, 0.0)))
+    fell_ns = t0_ns + k[0] * 10 * MS
+    invalid = harness.imu_message(t_next(), STILL, FLAT)
+    invalid.header.stamp.nanosec = 2_000_000_000
+    for msg in (harness.imu_message(t_next(), (math.nan, 0.0, 0.0), FLAT),
+                harness.imu_message(t_next(), STILL, (0.0, math.inf, 0.0)),
+                harness.imu_message(t_next(), (200.0, 0.0, 0.0), FLAT),
+                harness.imu_message(t_next(), STILL, (0.0, 0.0, 5000.0)),
+                harness.imu_message(time.time_ns() + 10 ** 15, STILL, FLAT),
+                harness.imu_message(t_next(), STILL, FLAT, frame_id='base_link'),
+                invalid):
+        send(msg)
+    saturated_ns = t_next()
+    send(harness.imu_message(saturated_ns, STILL, (0.0, 0.0, 60.0)))
+    nan_orientation_ns = t_next()
+    msg = harness.imu_message(nan_orientation_ns, STILL, FLAT)
+    msg.orientation.w = math.nan  # not an input of the filter: ignored
+    send(msg)
+    nan_covariance_ns = t_next()
+    msg = harness.imu_message(nan_covariance_ns, STILL, FLAT)
+    msg.angular_velocity_covariance[4] = math.inf
+    send(msg)
+    # Gravity is back, from a BEST_EFFORT publisher this time: the tilt recovers.
+    best_effort = [t_next() for _ in range(200)]
+    for t in best_effort:
+        send(harness.imu_message(t, STILL, FLAT), peer.raw_best_effort)
+    harness.wait_for(lambda: any(harness.stamp_ns(m) == best_effort[-1] for m in peer.imu),
+                     10.0, 'the last best-effort sample to come back')
+    # A jump back in time: one reset, one warning, and the filter starts afresh.
+    for n in range(5):
+        send(harness.imu_message(t0_ns - 5 * 10 ** 9 + n * 10 * MS, STILL, FLAT))
+
+    sent = 20 + 50 + 7 + 3 + len(best_effort) + 5
+    status, values = peer.wait_diagnostics(
+        lambda s, v: v.get('time resets') == '1' and int(v['inputs']) >= sent, 10.0,
+        'diagnostics after the jump back')
+    by_stamp = {harness.stamp_ns(m): m for m in peer.imu}
+    assert values['caveat: gyro only: no gravity direction'] == '50'
+    assert values['caveat: gyro only: accel saturated'] == '1'
+    assert values['caveat: non-finite covariance'] == '1'
+    for reason in ('gyro out of range', 'accel out of range', 'stamp in the future',
+                   'wrong frame_id', 'invalid stamp'):
+        assert values[f'rejected: {reason}'] == '1', (reason, values)
+    assert values['rejected: non-finite input'] == '2'
+    assert int(values['accepted']) + int(values['rejected total']) == int(values['inputs'])
+    assert int(values['incompatible QoS: imu/data']) >= 1
+    # Free fall: the gyro alone turned the estimate by 0.5 rad; gravity brought it back.
+    assert roll_deg(by_stamp[fell_ns]) == pytest.approx(math.degrees(0.5), abs=1.0)
+    assert abs(roll_deg(by_stamp[best_effort[-1]])) < 1.0
+    assert all(t in by_stamp for t in best_effort), 'best-effort samples lost'
+    assert saturated_ns in by_stamp and nan_orientation_ns in by_stamp
+    assert math.isfinite(by_stamp[nan_orientation_ns].orientation.w)
+    assert list(by_stamp[nan_covariance_ns].angular_velocity_covariance) == [0.0] * 9
+    log = node.log()
+    assert log.count('time jumped back') == 1, log
+    assert node.interrupt() == 0
+
+
+def test_a_burst_is_reported_as_overload_and_survived(start_node, peer):
+    node = start_node('source:=topic', 'diagnostics_period_s:=0.2', 'max_input_rate_hz:=300.0')
+    peer.wait_connected()
+    peer.prime(1 * MS)
+    t_ns = 10 * 10 ** 9
+    end_s = time.monotonic() + 1.5
+    msg = harness.imu_message(t_ns, STILL, FLAT)
+    while time.monotonic() < end_s:  # as fast as this process can publish
+        t_ns += 100_000
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+        peer.raw_best_effort.publish(msg)
+    status, values = peer.wait_diagnostics(
+        lambda s, v: s.level == WARN and 'input overload' in s.message, 5.0,
+        'an overload warning')
+    assert int(values['input overloads']) >= 1
+    assert peer.trigger(peer.reset).success  # still serving
+    assert node.interrupt() == 0
+
+
+def test_rejected_parameter_sets_leave_the_filter_untouched(start_node, peer):
+    from rclpy.parameter import Parameter
+    from imu_dcm_fusion import fusion
+    node = start_node('source:=topic', 'calibration_time:=0.0')
+    peer.wait_connected()
+    peer.prime(1 * MS)
+    assert peer.trigger(peer.reset).success
+    rng = np.random.default_rng(3)
+    t_ns = [10 ** 9 + k * 10 * MS for k in range(400)]
+    gyro = rng.normal(0.0, 0.3, (400, 3))
+    accel = np.array(FLAT) + rng.normal(0.0, 0.5, (400, 3))
+    messages = [harness.imu_message(t, g, a) for t, g, a in zip(t_ns, gyro, accel)]
+    first = harness.send_paced(peer, messages[:200])
+
+    for values, reason in (({'kp': -1.0}, 'kp'), ({'ki': 'high'}, 'type'),
+                           ({'source': 'sim'}, 'read-only'),
+                           ({'estimator': 'magic'}, 'estimator must be'),
+                           ({'sim__fault_error_probability': 0.5}, 'source sim only'),
+                           ({'calibration_time': 1e9}, 'calibration_time'),
+                           ({'publish_decimation': 0}, 'publish_decimation'),
+                           ({'max_dt_s': 0.0}, 'max_dt_s')):
+        results = set_params(peer, **values)
+        assert not results[0].successful, values
+        assert reason in results[0].reason, (values, results[0].reason)
+    result = peer.call(peer.params.set_parameters_atomically(
+        [Parameter('kp', value=3.0), Parameter('max_dt_s', value=-1.0)]))
+    assert not result.result.successful
+    got = peer.call(peer.params.get_parameters(['kp', 'estimator', 'max_dt_s'])).values
+    assert (got[0].double_value, got[1].string_value, got[2].double_value) == (0.55, 'pi', 1.0)
+
+    second = harness.send_paced(peer, messages[200:])
+    q_node = np.array([[m.orientation.w, m.orientation.x, m.orientation.y, m.orientation.z]
+                       for m in first + second])
+    offline = fusion.DcmFilter(fusion.FilterSettings(calibration_time=0.0))
+    t_s = [t // 10 ** 9 + (t % 10 ** 9) * 1e-9 for t in t_ns]
+    dts = [0.0] + [b - a for a, b in zip(t_s, t_s[1:])]
+    q_off = np.array([offline.update(g, a, dt).quaternion_wxyz
+                      for g, a, dt in zip(gyro.tolist(), accel.tolist(), dts)])
+    assert np.max(np.abs(q_node - q_off)) < 1e-12
+    assert node.interrupt() == 0
+
+
+@pytest.mark.parametrize('content, named', [
+    ('/**:\n  ros__parameters:\n    kp: [1,\n', None),
+    ('/**:\n  ros__parameters:\n    kpp: 1.0\n', "'kpp'"),
+    ('/**:\n  ros__parameters:\n    kp: fast\n', 'kp'),
+    ('/**:\n  ros__parameters:\n    sim:\n      seeed: 1\n', "'sim.seeed'"),
+])
+def test_a_broken_params_file_fails_fast_naming_file_and_key(
+        start_node, tmp_path, content, named):
+    from imu_dcm_fusion.node import EXIT_BAD_PARAMETERS
+    path = tmp_path / 'broken.yaml'
+    path.write_text(content)
+    node = start_node('source:=topic', params_files=[path])
+    assert node.wait(timeout_s=20.0) == EXIT_BAD_PARAMETERS
+    log = node.log()
+    errors = [line for line in log.splitlines() if 'ERROR' in line and 'imu_dcm_fusion' in line]
+    assert errors and str(path) in errors[-1], log
+    if named:
+        assert named in errors[-1], log
+
+
+def test_wrong_who_am_i_exits_with_its_own_code_and_one_message(start_node):
+    from imu_dcm_fusion.node import EXIT_WRONG_DEVICE
+    node = start_node('sim.who_am_i:=112')
+    assert node.wait(timeout_s=20.0) == EXIT_WRONG_DEVICE
+    log = node.log()
+    errors = [line for line in log.splitlines() if 'ERROR' in line]
+    assert len(errors) == 1, log
+    assert 'WHO_AM_I' in errors[0] and '0x70' in errors[0] and 'MPU-6500' in errors[0]
+
+
+def test_i2c_faults_are_retried_a_lost_device_is_reported_and_comes_back(start_node, peer):
+    node = start_node('sim.motion:=static', 'calibration_time:=0.5', 'diagnostics_period_s:=0.2')
+    peer.wait_connected(raw=False)
+    harness.wait_for(lambda: len(peer.imu) >= 200, 20.0, 'a second of output')
+
+    def rate_hz(seconds):
+        start = len(peer.imu)
+        time.sleep(seconds)
+        return (len(peer.imu) - start) / seconds
+
+    # Transient errors: retried by the driver, the output keeps flowing.
+    assert set_params(peer, sim__fault_error_probability=0.02)[0].successful
+    assert rate_hz(1.5) > 120.0
+    status, values = peer.wait_diagnostics(lambda s, v: int(v['device i2c_errors']) > 0, 5.0,
+                                           'I2C errors on /diagnostics')
+    assert set_params(peer, sim__fault_error_probability=0.0)[0].successful
+
+    def lose_and_return():
+        assert set_params(peer, sim__fault_disconnected=True)[0].successful
+        status, values = peer.wait_diagnostics(
+            lambda s, v: s.level == ERROR and 'device lost' in s.message, 5.0, 'ERROR')
+        assert rate_hz(0.5) == 0.0
+        got = peer.call(peer.params.get_parameters(['kp'])).values  # services stay up
+        assert got[0].double_value == 0.55
+        assert set_params(peer, sim__fault_disconnected=False)[0].successful
+        harness.wait_for(lambda: 'device back after' in node.log(), 10.0, 'the device back')
+        assert rate_hz(1.0) > 100.0
+        return peer.wait_diagnostics(lambda s, v: s.level != ERROR, 5.0, 'no ERROR')[1]
+
+    values = lose_and_return()
+    assert int(values['device reconnects']) >= 1
+    assert values['calibration'] == 'done'  # kept: recalibrate_on_reconnect is false
+    back = node.log().split('device back after')[-1]
+    assert 'calibrating' not in back.splitlines()[0]
+
+    assert set_params(peer, recalibrate_on_reconnect=True)[0].successful
+    lose_and_return()
+    back = node.log().split('device back after')[-1]
+    assert 'calibrating the gyro offset' in back.splitlines()[0]
+    peer.wait_diagnostics(lambda s, v: v['calibration'] == 'done', 5.0, 'a new calibration')
+    assert node.interrupt() == 0
