@@ -49,7 +49,8 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'test'))
+REPO_ROOT = Path(__file__).resolve().parent.parent
+sys.path[:0] = [str(REPO_ROOT / 'test'), str(REPO_ROOT)]  # the harness; the package for fuzz
 import node_harness as harness  # noqa: E402
 
 CLOCK_TICKS_HZ = os.sysconf('SC_CLK_TCK')

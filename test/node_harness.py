@@ -363,7 +363,7 @@ def random_imu_message(rng, t_ns, now_ns):
         stamp_ns = t_ns
     else:
         stamp_ns = rng.choice((
-            t_ns, t_ns - 1_000_000, t_ns - 10 ** 10, now_ns + 10 ** 15,
+            t_ns, t_ns - 1_000_000, t_ns - 5_000_000, t_ns - 10 ** 10, now_ns + 10 ** 15,
             rng.randrange(-2 ** 31, 2 ** 31) * 10 ** 9, 0))
     sec, nanosec = divmod(stamp_ns, 1_000_000_000)
     msg.header.stamp.sec = max(-2 ** 31, min(2 ** 31 - 1, sec))

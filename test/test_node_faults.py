@@ -99,7 +99,7 @@ def test_fuzzed_messages_are_all_counted_and_outputs_stay_finite(domain_id):
     assert sum(rejected.values()) == int(values['rejected total'])
     for reason in ('non-finite input', 'gyro out of range', 'accel out of range',
                    'wrong frame_id', 'invalid stamp', 'stamp in the future', 'duplicate stamp',
-                   'gap in stamps'):
+                   'stamp out of order', 'gap in stamps'):
         assert rejected.get(reason, 0) > 0, (reason, rejected)
     assert int(values['caveat: non-finite covariance']) > 0
     assert int(values['time resets']) > 0
