@@ -31,9 +31,14 @@ def _error_quaternion(q_est, q_true):
 
 
 def inclination_error_rad(q_est, q_true):
-    """Inclination (heading-free) error per sample, rad, in [0, pi]."""
+    """Inclination (heading-free) error per sample, rad, in [0, pi].
+
+    BROAD's ``2 acos(sqrt(w^2 + z^2))``, computed as the equal
+    ``2 atan2(sqrt(x^2 + y^2), sqrt(w^2 + z^2))``: acos near 1 would turn a
+    quaternion norm off by 1e-12 into an error of 1e-6 rad.
+    """
     e = _error_quaternion(q_est, q_true)
-    return 2.0 * np.arccos(np.clip(np.hypot(e[..., 0], e[..., 3]), 0.0, 1.0))
+    return 2.0 * np.arctan2(np.hypot(e[..., 1], e[..., 2]), np.hypot(e[..., 0], e[..., 3]))
 
 
 def heading_error_rad(q_est, q_true):
@@ -43,9 +48,13 @@ def heading_error_rad(q_est, q_true):
 
 
 def total_error_rad(q_est, q_true):
-    """Total rotation angle between estimate and truth per sample, rad, in [0, pi]."""
+    """Total rotation angle between estimate and truth per sample, rad, in [0, pi].
+
+    BROAD's ``2 acos(|w|)``, computed as the equal, well-conditioned
+    ``2 atan2(|(x, y, z)|, |w|)``.
+    """
     e = _error_quaternion(q_est, q_true)
-    return 2.0 * np.arccos(np.clip(np.abs(e[..., 0]), 0.0, 1.0))
+    return 2.0 * np.arctan2(np.linalg.norm(e[..., 1:], axis=-1), np.abs(e[..., 0]))
 
 
 def rmse(values, mask=None):

@@ -44,7 +44,7 @@ filter_settings = st.builds(
 def check_estimate(estimate):
     q = np.array(estimate.quaternion_wxyz)
     assert np.all(np.isfinite(q))
-    assert abs(np.linalg.norm(q) - 1.0) < 1e-9
+    assert abs(np.linalg.norm(q) - 1.0) < 1e-12
     roll, pitch, yaw = estimate.euler_rad
     assert -math.pi <= roll <= math.pi and -math.pi <= yaw <= math.pi
     assert -math.pi / 2 <= pitch <= math.pi / 2
