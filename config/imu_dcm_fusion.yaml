@@ -125,8 +125,16 @@
       # What the emulated WHO_AM_I reads: 104 (0x68) is an MPU-6050; another value makes the
       # node exit with code 4 (wrong device).  Read-only.
       who_am_i: 104
+      # The emulated gyro's zero-rate offset about x, y, z (deg/s): a typical MPU-6050 (the
+      # datasheet allows +-20 deg/s), so the calibration has something to remove; its estimate
+      # is "gyro offset (rad/s)" on /diagnostics.  [0.0, 0.0, 0.0] for an ideal gyro.  Read-only.
+      gyro_offset_deg_s: [2.5, -1.8, 1.2]
       # Fault injection: chance that an I2C transfer fails (EIO/EREMOTEIO), 0-1.  Live.
       fault_error_probability: 0.0
       # Fault injection: true takes the emulated chip off the bus, false plugs it back in
       # (at power-on reset).  Live.
       fault_disconnected: false
+      # Fault injection: true pulls the emulated USB-I2C adapter (every transfer fails with
+      # ENODEV, the bus cannot be opened), false plugs it back (chip at power-on reset); the
+      # driver closes the dead bus and re-opens it.  Live.
+      fault_adapter_unplugged: false

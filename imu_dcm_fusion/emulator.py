@@ -41,9 +41,20 @@ test, the auxiliary I2C master, interrupts pins, the DMP.
 Faults: transient ``OSError`` (errno 121 EREMOTEIO or 5 EIO) with
 ``error_probability`` or :meth:`fail_next`; a FIFO read that fails may have
 consumed part of the data, as a transfer broken midway does;
-:meth:`disconnect` / :meth:`reconnect` (back at power-on reset: asleep);
-a wrong ``who_am_i``; :meth:`stick_fifo` (count frozen, no new frames,
-until a DEVICE_RESET).
+:meth:`disconnect` / :meth:`reconnect` (the chip off the bus, back at
+power-on reset: asleep); a wrong ``who_am_i``; :meth:`stick_fifo` (count
+frozen, no new frames, until a DEVICE_RESET); :meth:`unplug_adapter` /
+:meth:`plug_adapter` (the USB-I2C adapter gone, see below).
+
+The emulator is also the I2C adapter.  It is itself the bus handle opened
+at construction; :meth:`Mpu6050Emulator.open_bus` opens another, as
+``smbus2.SMBus(n)`` opens ``/dev/i2c-n`` again, and is what a driver's
+``bus_factory`` calls::
+
+    imu = Mpu6050(emu, settings, clock_s=emu.time_s, sleep_s=emu.advance,
+                  bus_factory=emu.open_bus)
+    emu.unplug_adapter()   # every call: ENODEV; open_bus(): ENOENT
+    emu.plug_adapter()     # handles opened before: EBADF for good; new ones work
 """
 
 import dataclasses
@@ -64,6 +75,9 @@ from imu_dcm_fusion.simulator import (MPU6050_ACCEL_NOISE_DENSITY_M_S2,
 DLPF_BANDWIDTH_HZ = {0: (260.0, 256.0), 1: (184.0, 188.0), 2: (94.0, 98.0), 3: (44.0, 42.0),
                      4: (21.0, 20.0), 5: (10.0, 10.0), 6: (5.0, 5.0), 7: (260.0, 256.0)}
 POWER_ON_RESET = {reg.PWR_MGMT_1: 0x40}
+# Errors of a bus handle whose adapter is gone: raised before any transfer
+# reaches the chip, so a FIFO read that fails with them consumed nothing.
+ADAPTER_ERRNOS = (errno.ENODEV, errno.EBADF)
 READ_ONLY = set(range(reg.INT_STATUS, reg.GYRO_XOUT_H + 6)) | {0x72, 0x73, reg.WHO_AM_I}
 CHUNK_SAMPLES = 1024
 
@@ -132,6 +146,8 @@ class Mpu6050Emulator:
         Bus calls made, failed ones included.
     errors_raised : int
         Bus calls that failed with an ``OSError``.
+    buses_opened : int
+        Handles returned by :meth:`open_bus`.
 
     """
 
@@ -151,6 +167,7 @@ class Mpu6050Emulator:
         self.error_errnos = (errno.EREMOTEIO, errno.EIO)
         self.calls = 0
         self.errors_raised = 0
+        self.buses_opened = 0
         noise_seed, fault_seed = np.random.SeedSequence(seed).spawn(2)
         self._rng = np.random.default_rng(noise_seed)
         self._fault_rng = np.random.default_rng(fault_seed)
@@ -159,6 +176,10 @@ class Mpu6050Emulator:
         self._now_s = 0.0
         self._fail_at = {}
         self._gone_errno = None
+        # Handles carry the generation they were opened in; unplugging the
+        # adapter starts a new one, so every older handle is stale.
+        self._adapter_plugged = True
+        self._adapter_generation = 0
         self._truth = []
         self._power_on_reset()
 
@@ -223,7 +244,7 @@ class Mpu6050Emulator:
 
     def _sync(self):
         """Produce every sample due up to now."""
-        if self._grid is None or self._gone_errno is not None:
+        if self._grid is None or self._gone_errno is not None or not self._adapter_plugged:
             return
         g = self._grid
         k_last = math.floor((self.time_s() - g['origin_s']) / g['period_s'] + 1e-9)
@@ -321,6 +342,52 @@ class Mpu6050Emulator:
         self._gone_errno = None
         self._power_on_reset()
 
+    def unplug_adapter(self):
+        """Pull the USB-I2C adapter: every handle fails with ENODEV, :meth:`open_bus` with ENOENT.
+
+        The adapter powers the chip (a sensor on the adapter's 3.3 V pin):
+        it stops sampling, and comes back at power-on reset with
+        :meth:`plug_adapter`.
+        """
+        self._sync()
+        self._adapter_plugged = False
+        self._adapter_generation += 1
+
+    def plug_adapter(self):
+        """Plug the adapter back: only handles opened from now on work; older ones: EBADF."""
+        self._adapter_plugged = True
+        self._power_on_reset()
+
+    def open_bus(self):
+        """Open a new handle on the adapter, as ``smbus2.SMBus(n)`` does; the bus factory.
+
+        Raises
+        ------
+        OSError
+            ENOENT while the adapter is unplugged (no ``/dev/i2c-n``).
+
+        """
+        if not self._adapter_plugged:
+            raise OSError(errno.ENOENT, os.strerror(errno.ENOENT))
+        self.buses_opened += 1
+        return EmulatedBus(self, self._adapter_generation)
+
+    def _adapter_errno(self, generation):
+        """Return the errno of a call on a handle of ``generation``, or None if it works."""
+        if not self._adapter_plugged:
+            return errno.ENODEV
+        if generation != self._adapter_generation:
+            return errno.EBADF
+        return None
+
+    def _check_adapter(self, generation):
+        """Fail a call the adapter cannot carry; it never reaches the chip."""
+        code = self._adapter_errno(generation)
+        if code is not None:
+            self.calls += 1
+            self.errors_raised += 1
+            raise OSError(code, os.strerror(code))
+
     def stick_fifo(self):
         """Freeze the FIFO: its count never changes and no frames enter, until DEVICE_RESET."""
         self._sync()
@@ -370,8 +437,26 @@ class Mpu6050Emulator:
 
     def read_i2c_block_data(self, i2c_addr, register, length, force=None):
         """Burst-read ``length`` bytes from ``register`` on (FIFO_R_W: from the FIFO)."""
+        return self._read_block(0, i2c_addr, register, length)
+
+    def write_byte_data(self, i2c_addr, register, value, force=None):
+        """Write one register (smbus2 signature), with the chip's side effects."""
+        self._write_byte(0, i2c_addr, register, value)
+
+    def close(self):
+        """Close the handle opened at construction (nothing to release).
+
+        Raises ``OSError`` once the adapter was unplugged, as every call on
+        a stale handle does.
+        """
+        code = self._adapter_errno(0)
+        if code is not None:
+            raise OSError(code, os.strerror(code))
+
+    def _read_block(self, generation, i2c_addr, register, length):
         if not 1 <= length <= 32:
             raise ValueError('Desired block length over 32 bytes')
+        self._check_adapter(generation)
         try:
             self._check_call(i2c_addr)
         except OSError:
@@ -386,8 +471,8 @@ class Mpu6050Emulator:
             self._regs[reg.INT_STATUS] = 0
         return values
 
-    def write_byte_data(self, i2c_addr, register, value, force=None):
-        """Write one register (smbus2 signature), with the chip's side effects."""
+    def _write_byte(self, generation, i2c_addr, register, value):
+        self._check_adapter(generation)
         self._check_call(i2c_addr)
         value &= 0xFF
         if register in READ_ONLY:
@@ -413,5 +498,46 @@ class Mpu6050Emulator:
         if register in (reg.SMPLRT_DIV, reg.CONFIG) and self._grid is not None:
             self._start_grid(self.time_s())
 
+
+class EmulatedBus:
+    """A handle on the emulator's adapter from :meth:`Mpu6050Emulator.open_bus`.
+
+    Has the smbus2 bus methods.  It works until the adapter is unplugged;
+    then every call, ``close`` included, fails with ENODEV while the
+    adapter is away and EBADF once it is back (a stale descriptor).  After
+    ``close`` every call fails as on a stale handle.
+
+    Attributes
+    ----------
+    closed : bool
+
+    """
+
+    def __init__(self, emulator, generation):
+        """Bind to ``emulator``'s adapter as plugged in ``generation``."""
+        self._emulator = emulator
+        self._generation = generation
+        self.closed = False
+
+    def _live_generation(self):
+        # A closed handle belongs to no generation: every call fails, EBADF.
+        return -1 if self.closed else self._generation
+
+    def read_byte_data(self, i2c_addr, register, force=None):
+        """Read one register (smbus2 signature)."""
+        return self.read_i2c_block_data(i2c_addr, register, 1, force)[0]
+
+    def read_i2c_block_data(self, i2c_addr, register, length, force=None):
+        """Burst-read ``length`` bytes from ``register`` on (smbus2 signature)."""
+        return self._emulator._read_block(self._live_generation(), i2c_addr, register, length)
+
+    def write_byte_data(self, i2c_addr, register, value, force=None):
+        """Write one register (smbus2 signature)."""
+        self._emulator._write_byte(self._live_generation(), i2c_addr, register, value)
+
     def close(self):
-        """Close the bus (nothing to release)."""
+        """Close the handle; raises ``OSError`` if its adapter went away, closed even then."""
+        code = None if self.closed else self._emulator._adapter_errno(self._generation)
+        self.closed = True
+        if code is not None:
+            raise OSError(code, os.strerror(code))

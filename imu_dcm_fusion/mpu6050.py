@@ -18,10 +18,10 @@ Public API (stable; no ROS in here)::
 
     settings = Mpu6050Settings(bus=1, address=0x68, gyro_range_dps=250,
                                accel_range_g=2, dlpf_cfg=3, sample_rate_hz=200.0)
-    imu = Mpu6050(smbus2.SMBus(settings.bus), settings,
-                  clock_s=time.monotonic, sleep_s=time.sleep)
-    imu.configure()            # WHO_AM_I check, reset, wake (PLL), DLPF, divider, ranges
-    imu.start_fifo()           # accel + gyro into the FIFO, time base anchored on clock_s()
+    imu = Mpu6050.open(settings)  # smbus2.SMBus(settings.bus), re-opened if it is lost
+    imu.start()                # configure() and start_fifo(), retrying transfer errors
+    #   configure():           WHO_AM_I check, reset, wake (PLL), DLPF, divider, ranges
+    #   start_fifo():          accel + gyro into the FIFO, time base anchored on clock_s()
     batch = imu.poll()         # every few ms: all new samples, errors handled (see below)
     for t_s, gyro_rad_s, accel_m_s2 in batch: ...
     imu.diagnostics()          # dict: state, counters, last error, settings
@@ -36,6 +36,9 @@ gives the delay before the next attempt.
 The bus is anything with the smbus2 ``SMBus`` methods ``read_byte_data``,
 ``write_byte_data``, ``read_i2c_block_data`` and ``close``: a real
 ``smbus2.SMBus(bus)`` or :class:`imu_dcm_fusion.emulator.Mpu6050Emulator`.
+``Mpu6050(bus, settings)`` keeps that one bus for good;
+``Mpu6050(bus, settings, bus_factory=...)`` (what :meth:`Mpu6050.open`
+builds) can replace it with a new one when its adapter vanishes.
 
 Decisions
 ---------
@@ -67,10 +70,19 @@ Decisions
   repeated byte, the signature of reading an empty FIFO, or a long-run
   frame rate far from the sample rate) is a fault that needs a device
   reset.
+* Two kinds of bus error.  EREMOTEIO (no ACK), EIO and ENXIO come from
+  the chip on a working bus (absent, flaky): retried on the same bus.
+  ENODEV and EBADF mean the descriptor is dead (a USB-I2C adapter
+  unplugged); nothing on it can work again, so with a ``bus_factory`` the
+  bus is closed at once (close errors ignored) and the next
+  re-initialisation opens a new one (ENOENT there: ``/dev/i2c-N`` is not
+  back yet, tried again after the back-off).  Without a factory they are
+  retried like the others.
 """
 
 import dataclasses
 import errno as errno_codes
+import functools
 import math
 import time
 
@@ -133,6 +145,15 @@ FIFO_FRAMES_MAX = FIFO_SIZE_BYTES // FRAME_BYTES
 FRAMES_PER_READ = 32 // FRAME_BYTES
 BURST_BYTES = 14
 MAX_SAMPLE_RATE_HZ = 1000.0
+
+# A dead descriptor (the adapter went away) and a missing device node on
+# re-opening: only a new bus can work.  See "Two kinds of bus error" above.
+BUS_LOST_ERRNOS = frozenset((errno_codes.ENODEV, errno_codes.EBADF, errno_codes.ENOENT))
+
+# Start-up: a device that fails is tried this often, the waits doubling
+# from START_RETRY_S: a transfer error on a long cable is not a missing chip.
+START_ATTEMPTS = 3
+START_RETRY_S = 0.1
 
 # RM-MPU-6000A: wait 100 ms after DEVICE_RESET; PS-MPU-6000A: gyro
 # start-up time 30 ms.
@@ -258,8 +279,9 @@ class Mpu6050Error(Exception):
     register : int or None
         Register of the failed transfer.
     errno : int or None
-        ``errno`` of the underlying ``OSError`` (121 remote I/O, 5 EIO, 6
-        ENXIO), None for faults seen in the data.
+        ``errno`` of the underlying ``OSError`` (chip: 121 remote I/O, 5
+        EIO, 6 ENXIO; bus lost: 19 ENODEV, 9 EBADF, 2 ENOENT), None for
+        faults seen in the data.
 
     """
 
@@ -291,6 +313,8 @@ class Mpu6050Counters:
         Failed bus transfers.
     reconnects : int
         Successful :meth:`Mpu6050.reinitialise` calls.
+    bus_reopens : int
+        Buses opened from the ``bus_factory`` after the adapter vanished.
     overflows : int
         FIFO overflows detected.
     fifo_resets : int
@@ -305,6 +329,7 @@ class Mpu6050Counters:
     samples: int = 0
     i2c_errors: int = 0
     reconnects: int = 0
+    bus_reopens: int = 0
     overflows: int = 0
     fifo_resets: int = 0
     fifo_faults: int = 0
@@ -354,6 +379,11 @@ class SampleBatch:
         return zip(self.time_s.tolist(), self.gyro_rad_s, self.accel_m_s2)
 
 
+def _describe(exc):
+    """Return ``[Errno N] text`` of an ``OSError``."""
+    return f'[Errno {exc.errno}] {exc.strerror or errno_codes.errorcode.get(exc.errno, "")}'
+
+
 def _empty_batch(lost=0):
     return SampleBatch(np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 3)),
                        np.zeros((0, 3)), lost)
@@ -385,6 +415,26 @@ class Backoff:
         self._next_s = self.initial_s
 
 
+class _LostBus:
+    """Stands in for a bus closed after its adapter vanished, until a new one is opened.
+
+    Every transfer fails with EBADF, as on a closed descriptor, so that a
+    direct :meth:`Mpu6050.read_fifo` reports it the ordinary way.
+    """
+
+    def _closed(self, *args, **kwargs):
+        raise OSError(errno_codes.EBADF, 'bus closed after its adapter vanished; '
+                      'the next re-initialisation opens a new one')
+
+    read_byte_data = read_i2c_block_data = write_byte_data = _closed
+
+    def close(self):
+        """Do nothing: the lost bus is closed already."""
+
+
+_LOST_BUS = _LostBus()
+
+
 class Mpu6050:
     """MPU-6050 over an smbus2-like bus; see the module docstring for the API.
 
@@ -403,13 +453,19 @@ class Mpu6050:
         retrying the FIFO and re-initialises the device.
     backoff : Backoff or None
         Delays between :meth:`poll`'s re-initialisation attempts.
+    bus_factory : callable or None
+        Returns a new open bus (``functools.partial(smbus2.SMBus, 1)``).
+        With it, a bus failing with ENODEV or EBADF is closed and the next
+        :meth:`configure` (so :meth:`reinitialise`) opens a new one.  None:
+        ``bus`` is kept whatever fails.
 
     """
 
     def __init__(self, bus, settings=None, clock_s=time.monotonic, sleep_s=time.sleep,
-                 errors_before_reinit=3, backoff=None):
+                 errors_before_reinit=3, backoff=None, bus_factory=None):
         """Wrap the bus; nothing is sent until :meth:`configure`."""
         self.bus = bus
+        self.bus_factory = bus_factory
         self.settings = settings if settings is not None else Mpu6050Settings()
         self.clock_s = clock_s
         self.sleep_s = sleep_s
@@ -431,12 +487,22 @@ class Mpu6050:
 
     @classmethod
     def open(cls, settings=None, **kwargs):
-        """Open ``smbus2.SMBus(settings.bus)`` and return a driver over it (not configured)."""
+        """Open ``smbus2.SMBus(settings.bus)``; return a driver that re-opens it when lost.
+
+        Not configured yet.  Raises ``OSError`` if ``/dev/i2c-<bus>`` cannot
+        be opened.
+        """
         import smbus2
         settings = settings if settings is not None else Mpu6050Settings()
-        return cls(smbus2.SMBus(settings.bus), settings, **kwargs)
+        factory = functools.partial(smbus2.SMBus, settings.bus)
+        return cls(factory(), settings, bus_factory=factory, **kwargs)
 
     # -- bus access: every OSError becomes an Mpu6050Error ---------------------------
+
+    @property
+    def bus_lost(self):
+        """Whether the bus was closed after its adapter vanished and awaits re-opening."""
+        return self.bus is _LOST_BUS
 
     def _fail(self, action, register, exc):
         self.counters.i2c_errors += 1
@@ -445,10 +511,29 @@ class Mpu6050:
         err = Mpu6050Error(
             f'I2C {action} {name} (0x{register:02X}) of the MPU-6050 at '
             f'0x{self.settings.address:02X} on bus {self.settings.bus} failed: '
-            f'[Errno {exc.errno}] {exc.strerror or errno_codes.errorcode.get(exc.errno, "")}',
-            register=register, errno=exc.errno)
+            f'{_describe(exc)}', register=register, errno=exc.errno)
         self.last_error = str(err)
+        if exc.errno in BUS_LOST_ERRNOS and self.bus_factory is not None:
+            self._drop_bus()
         return err
+
+    def _drop_bus(self):
+        """Close a bus whose descriptor died; ``configure`` opens the next one."""
+        try:
+            self.bus.close()
+        except OSError:
+            pass  # the descriptor is gone either way; recovery must not stop here
+        self.bus = _LOST_BUS
+
+    def _reopen_bus(self):
+        try:
+            self.bus = self.bus_factory()
+        except OSError as exc:
+            err = Mpu6050Error(f're-opening I2C bus {self.settings.bus} failed: '
+                               f'{_describe(exc)}', errno=exc.errno)
+            self.last_error = str(err)
+            raise err from exc
+        self.counters.bus_reopens += 1
 
     def _read(self, register, length):
         try:
@@ -495,8 +580,11 @@ class Mpu6050:
         """Identify, reset and configure the chip; it then samples but the FIFO is off.
 
         WHO_AM_I is read before anything is written, so that another device
-        at 0x68 (an RTC, say) is never written to.
+        at 0x68 (an RTC, say) is never written to.  A bus lost with its
+        adapter is first opened again from the ``bus_factory``.
         """
+        if self.bus_lost:
+            self._reopen_bus()
         self.check_who_am_i()
         self._write(PWR_MGMT_1, PWR_MGMT_1_DEVICE_RESET)
         self.sleep_s(RESET_WAIT_S)
@@ -512,6 +600,31 @@ class Mpu6050:
                                f'{list(values.values())}', register=SMPLRT_DIV)
         self.sleep_s(STARTUP_WAIT_S)
         self._state = 'configured'
+
+    def start(self, attempts=START_ATTEMPTS, first_wait_s=START_RETRY_S):
+        """Configure and start the FIFO, retrying transfer errors; for start-up.
+
+        Waits ``first_wait_s``, doubling, between the ``attempts`` (with
+        ``sleep_s``).  A :class:`DeviceIdError` is raised at once: a wrong
+        chip stays wrong.
+
+        Raises
+        ------
+        Mpu6050Error
+            The last attempt's error.
+
+        """
+        for attempt in range(attempts):
+            try:
+                self.configure()
+                self.start_fifo()
+                return
+            except DeviceIdError:
+                raise
+            except Mpu6050Error:
+                if attempt + 1 == attempts:
+                    raise
+                self.sleep_s(first_wait_s * 2 ** attempt)
 
     def start_fifo(self):
         """Reset the FIFO, stream accel + gyro into it and anchor the time base."""
@@ -552,6 +665,7 @@ class Mpu6050:
     def reinitialise(self):
         """Reset and configure the chip again and, if it was streaming, restart the FIFO.
 
+        A bus lost with its adapter is opened anew first (:meth:`configure`).
         Raises :class:`Mpu6050Error` if the device still fails; retry after
         :meth:`Backoff.next_delay_s`.  Samples missed meanwhile are counted
         as lost and skipped in the index.
@@ -677,7 +791,8 @@ class Mpu6050:
         poll (one reading FIFO_COUNT costs nothing); after
         ``errors_before_reinit`` consecutive errors, or a stuck FIFO, the
         device is re-initialised, retried with :class:`Backoff` delays while
-        it keeps failing.  Meanwhile polls return empty batches; see
+        it keeps failing.  A lost bus (see ``bus_factory``) is re-initialised
+        at once, with a new bus.  Meanwhile polls return empty batches; see
         :meth:`diagnostics` for the state and the last error.
 
         Returns
@@ -697,7 +812,9 @@ class Mpu6050:
         try:
             return self.read_fifo()
         except Mpu6050Error as err:
-            if err.errno is None or self._consecutive_errors >= self.errors_before_reinit:
+            # A lost bus never heals: no point in retrying the FIFO on it.
+            if (err.errno is None or self.bus_lost
+                    or self._consecutive_errors >= self.errors_before_reinit):
                 self._state = 'recovering'
                 self._retry_at_s = self.clock_s() + self.backoff.next_delay_s()
             return _empty_batch()

@@ -19,12 +19,15 @@ Sources (parameter ``source``, read-only):
 ``sim``
     An emulated MPU-6050 (:mod:`imu_dcm_fusion.emulator`) in real time,
     read through the very driver path of ``mpu6050``: the node works out of
-    the box without hardware.  The default.  ``sim.fault_*`` parameters
-    inject the faults of a long cable (bus errors, a device that drops
-    off the bus) at run time.
+    the box without hardware.  The default.  Its gyro has a zero-rate
+    offset (``sim.gyro_offset_deg_s``) for the calibration to remove.
+    ``sim.fault_*`` parameters inject the faults of a long cable (bus
+    errors, a device that drops off the bus) and of a USB-I2C adapter
+    pulled out at run time.
 ``mpu6050``
     The chip over I2C (:mod:`imu_dcm_fusion.mpu6050`); ``mpu6050.*``
-    parameters configure it.
+    parameters configure it.  A bus whose adapter vanished is re-opened
+    by the driver's back-off.
 ``topic``
     ``sensor_msgs/Imu`` on ``imu/data_raw``; ``dt`` from the header stamps.
 
@@ -171,21 +174,25 @@ NODE_SPECS = (
     ParamSpec('sim.fault_error_probability', 0.0, 'Source sim: chance that an I2C transfer '
               'fails (EIO or EREMOTEIO), from the start of streaming.',
               value_range=(0.0, 1.0)),
+    ParamSpec('sim.gyro_offset_deg_s', [2.5, -1.8, 1.2], 'Source sim: the emulated gyro\'s '
+              'zero-rate offset about x, y, z, deg/s (a typical MPU-6050; the datasheet '
+              'allows +-20), which the calibration estimates.', read_only=True),
     ParamSpec('sim.fault_disconnected', False, 'Source sim: true takes the emulated device '
               'off the bus (every transfer fails); false puts it back at power-on reset, '
               'as a re-plugged chip.'),
+    ParamSpec('sim.fault_adapter_unplugged', False, 'Source sim: true pulls the emulated '
+              'USB-I2C adapter (every transfer fails with ENODEV, the bus cannot be '
+              'opened); false plugs it back, chip at power-on reset: only a re-opened bus '
+              'works.'),
 )
-SIM_FAULTS = ('sim.fault_error_probability', 'sim.fault_disconnected')
+SIM_FAULTS = ('sim.fault_error_probability', 'sim.fault_disconnected',
+              'sim.fault_adapter_unplugged')
 
 # Extra time a ~/calibrate call waits beyond calibration_time for samples.
 CALIBRATION_MARGIN_S = 2.0
 # Idle wake-up of the executor loop in topic mode, so shutdown is noticed.
 IDLE_SPIN_S = 0.1
 WARN_THROTTLE_S = 5.0
-# A device that fails at start is tried this often, the waits doubling
-# from START_RETRY_S: a transfer error on a long cable is not a missing chip.
-START_ATTEMPTS = 3
-START_RETRY_S = 0.1
 NO_COVARIANCE = [0.0] * 9  # REP 145: unknown
 
 
@@ -410,7 +417,8 @@ class ImuDcmFusionNode(Node):
             self._max_input_rate_hz = values['max_input_rate_hz']
         if 'recalibrate_on_reconnect' in values:
             self._recalibrate_on_reconnect = values['recalibrate_on_reconnect']
-        self._apply_sim_faults(values)
+        if self._emulator is not None:  # _validate_parameters refused faults otherwise
+            self._apply_sim_faults(values)
         if values.keys() & {'tilt_stddev_rad', 'gyro_stddev_rad_s', 'accel_stddev_m_s2'}:
             self._set_covariances({p.name: p.value
                                    for p in self.get_parameters(self._param_names)})
@@ -419,13 +427,27 @@ class ImuDcmFusionNode(Node):
         emulator = self._emulator
         if 'sim.fault_error_probability' in values:
             emulator.error_probability = values['sim.fault_error_probability']
-        if 'sim.fault_disconnected' in values:
-            if values['sim.fault_disconnected']:
+        # On changes only: putting back a device that is there would reset
+        # the chip under the driver (at start, just after it was configured).
+        disconnected = values.get('sim.fault_disconnected', self._sim_disconnected)
+        if disconnected != self._sim_disconnected:
+            self._sim_disconnected = disconnected
+            if disconnected:
                 emulator.disconnect()
                 self.get_logger().warn('sim: device taken off the bus (sim.fault_disconnected)')
             else:
                 emulator.reconnect()
                 self.get_logger().info('sim: device back on the bus, at power-on reset')
+        unplugged = values.get('sim.fault_adapter_unplugged', self._sim_unplugged)
+        if unplugged != self._sim_unplugged:
+            self._sim_unplugged = unplugged
+            if unplugged:
+                emulator.unplug_adapter()
+                self.get_logger().warn('sim: I2C adapter unplugged (sim.fault_adapter_unplugged)')
+            else:
+                emulator.plug_adapter()
+                self.get_logger().info('sim: I2C adapter plugged back in, chip at power-on '
+                                       'reset')
 
     # -- sources ---------------------------------------------------------------------
 
@@ -443,25 +465,31 @@ class ImuDcmFusionNode(Node):
         where = f'I2C bus {settings.bus} at 0x{settings.address:02x}'
         try:
             if self._source == 'sim':
-                from imu_dcm_fusion import emulator, simulator
-                motion = (simulator.SwingMotion() if values['sim.motion'] == 'swing'
-                          else simulator.StaticMotion())
-                bus = emulator.Mpu6050Emulator.realtime(motion, address=settings.address,
-                                                        seed=values['sim.seed'],
-                                                        who_am_i=values['sim.who_am_i'])
-                device = mpu6050.Mpu6050(bus, settings, clock_s=bus.time_s)
+                emulated = self._emulate(settings, values)
+                # The emulator opens buses as smbus2.SMBus does: the same
+                # re-opening path as the real chip.
+                device = mpu6050.Mpu6050(emulated, settings, clock_s=emulated.time_s,
+                                         bus_factory=emulated.open_bus)
                 where = f'an emulated MPU-6050 ({values["sim.motion"]} motion)'
             else:
                 device = mpu6050.Mpu6050.open(settings)
         except OSError as error:
             raise StartupError(f'no MPU-6050 on {where}: {error}', EXIT_NO_DEVICE) from None
-        self._start_device(device, where, mpu6050)
+        try:
+            device.start()
+        except mpu6050.DeviceIdError as error:
+            raise StartupError(f'wrong device on {where}: {error}', EXIT_WRONG_DEVICE) from None
+        except mpu6050.Mpu6050Error as error:
+            raise StartupError(f'no MPU-6050 on {where} after {mpu6050.START_ATTEMPTS} '
+                               f'attempts: {error}', EXIT_NO_DEVICE) from None
         self._device = device
         self._device_where = where
         self._device_reconnects = 0
+        self._device_bus_reopens = 0
         self._device_lost_s = None
         if self._source == 'sim':
-            self._emulator = bus
+            self._emulator = emulated
+            self._sim_disconnected = self._sim_unplugged = False
             self._apply_sim_faults({name: values[name] for name in SIM_FAULTS})
         self._use_full_scale(settings, values)
         self._poll_period_s = values['poll_period_s']
@@ -476,21 +504,20 @@ class ImuDcmFusionNode(Node):
             self._raw_pub = self.create_publisher(Imu, 'imu/data_raw', QoSProfile(depth=10))
         self.get_logger().info(f'reading {where} at {settings.sample_rate_hz} Hz')
 
-    def _start_device(self, device, where, mpu6050):
-        """Configure the chip and start its FIFO, retrying transfer errors."""
-        for attempt in range(START_ATTEMPTS):
-            try:
-                device.configure()
-                device.start_fifo()
-                return
-            except mpu6050.DeviceIdError as error:
-                raise StartupError(f'wrong device on {where}: {error}',
-                                   EXIT_WRONG_DEVICE) from None
-            except mpu6050.Mpu6050Error as error:
-                if attempt + 1 == START_ATTEMPTS:
-                    raise StartupError(f'no MPU-6050 on {where} after {START_ATTEMPTS} '
-                                       f'attempts: {error}', EXIT_NO_DEVICE) from None
-                time.sleep(START_RETRY_S * 2 ** attempt)
+    def _emulate(self, settings, values):
+        """Return the real-time emulated MPU-6050 of source sim."""
+        from imu_dcm_fusion import emulator, simulator
+        offset_deg_s = list(values['sim.gyro_offset_deg_s'])
+        if len(offset_deg_s) != 3 or not support.all_finite(offset_deg_s):
+            raise StartupError(f'bad parameter sim.gyro_offset_deg_s'
+                               f'{self._origin("sim.gyro_offset_deg_s")}: need 3 finite '
+                               f'values (x, y, z), got {offset_deg_s}', EXIT_BAD_PARAMETERS)
+        motion = (simulator.SwingMotion() if values['sim.motion'] == 'swing'
+                  else simulator.StaticMotion())
+        return emulator.Mpu6050Emulator.realtime(
+            motion, address=settings.address, seed=values['sim.seed'],
+            who_am_i=values['sim.who_am_i'],
+            gyro_bias_rad_s=[math.radians(v) for v in offset_deg_s])
 
     def _use_full_scale(self, settings, values):
         """Flag clipped readings: the chip's ranges are known here, not in topic mode."""
@@ -552,6 +579,9 @@ class ImuDcmFusionNode(Node):
         lost_s = 0.0 if self._device_lost_s is None else time.monotonic() - self._device_lost_s
         self._device_lost_s = None
         message = f'device back after {lost_s:.1f} s: chip re-initialised'
+        if device.counters.bus_reopens != self._device_bus_reopens:
+            self._device_bus_reopens = device.counters.bus_reopens
+            message += f' on a re-opened I2C bus {device.settings.bus}'
         if self._recalibrate_on_reconnect and self._filter.settings.calibration_time > 0.0:
             self._filter.start_calibration()
             message += (f'; calibrating the gyro offset over '

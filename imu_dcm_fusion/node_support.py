@@ -43,7 +43,7 @@ class ParamSpec:
     Attributes
     ----------
     name : str
-    default : bool, int, float or str
+    default : bool, int, float, str or list of float
     description : str
     read_only : bool
         True where a change needs a restart (the source, the device).
@@ -88,6 +88,10 @@ def parameter_type(value):
         return ParameterType.PARAMETER_DOUBLE
     if isinstance(value, str):
         return ParameterType.PARAMETER_STRING
+    # Only float lists: the node has no other array parameter, and an int
+    # in a params file's list (1 for 1.0) is the mistake to name.
+    if isinstance(value, list) and value and all(isinstance(v, float) for v in value):
+        return ParameterType.PARAMETER_DOUBLE_ARRAY
     raise TypeError(f'no ROS parameter type for {value!r}')
 
 
@@ -483,7 +487,8 @@ def params_file_type_errors(argv, specs, node_fqn):
 TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'bool (true/false)',
               ParameterType.PARAMETER_INTEGER: 'integer',
               ParameterType.PARAMETER_DOUBLE: 'float (with a decimal point)',
-              ParameterType.PARAMETER_STRING: 'string'}
+              ParameterType.PARAMETER_STRING: 'string',
+              ParameterType.PARAMETER_DOUBLE_ARRAY: 'list of floats (with decimal points)'}
 
 
 class RateMeter:

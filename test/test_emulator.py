@@ -332,3 +332,38 @@ def test_realtime_mode_follows_the_monotonic_clock():
     assert 12 * math.floor(0.03 * 1000) - 24 <= count <= 12 * math.ceil(elapsed_s * 1000) + 24
     with pytest.raises(RuntimeError):
         emu.advance(0.1)
+
+
+def test_unplugged_adapter_fails_every_handle_and_only_a_new_one_works():
+    emu = Mpu6050Emulator()
+    wake(emu)
+    old = emu.open_bus()
+    emu.advance(0.0105)
+    emu.unplug_adapter()
+    for handle in (emu, old):
+        for call in (lambda: handle.read_byte_data(A, 0x75),
+                     lambda: handle.write_byte_data(A, 0x6B, 1),
+                     lambda: handle.read_i2c_block_data(A, 0x74, 12)):
+            with pytest.raises(OSError) as info:
+                call()
+            assert info.value.errno == errno.ENODEV
+    with pytest.raises(OSError) as info:
+        emu.open_bus()
+    assert info.value.errno == errno.ENOENT  # no /dev/i2c-n while unplugged
+    emu.advance(1.0)
+    emu.plug_adapter()
+    for handle in (emu, old):  # stale descriptors, for good
+        for call in (lambda: handle.read_byte_data(A, 0x75), handle.close):
+            with pytest.raises(OSError) as info:
+                call()
+            assert info.value.errno == errno.EBADF
+    new = emu.open_bus()
+    assert new.read_byte_data(A, 0x6B) == 0x40  # the chip is back at power-on reset
+    assert new.read_byte_data(A, 0x75) == 0x68
+    assert len(emu.truth().time_s) == 10  # nothing sampled while unpowered
+    assert emu.buses_opened == 2 and emu.errors_raised == 8  # close is no bus call
+    new.close()
+    assert new.closed
+    with pytest.raises(OSError) as info:
+        new.read_byte_data(A, 0x75)
+    assert info.value.errno == errno.EBADF

@@ -446,6 +446,136 @@ def test_disconnect_recovers_with_backoff_and_skips_lost_samples():
     assert np.all(np.diff(rows)[np.diff(index) == 1] == 1)
 
 
+def unplug_after(emu, calls):
+    """Pull the adapter once ``calls`` more bus calls have reached the chip."""
+    original = emu._check_call
+    target = emu.calls + calls
+
+    def check_call(addr):
+        original(addr)
+        if emu.calls == target:
+            emu.unplug_adapter()
+
+    emu._check_call = check_call
+
+
+def test_vanished_adapter_recovers_through_the_bus_factory():
+    settings = Mpu6050Settings(sample_rate_hz=200.0)
+    emu = Mpu6050Emulator(SwingMotion(), seed=8)
+    opened = []
+
+    def factory():
+        bus = emu.open_bus()
+        opened.append(bus)
+        return bus
+
+    imu = Mpu6050(factory(), settings, clock_s=emu.time_s, sleep_s=emu.advance,
+                  bus_factory=factory)
+    imu.configure()
+    imu.start_fifo()
+    batches = []
+    for _ in range(200):
+        emu.advance(0.005)
+        batches.append(imu.poll())
+    # Gone in the middle of a FIFO read: count and two 2-frame chunks of ten frames.
+    emu.advance(0.05)
+    unplug_after(emu, 3)
+    calls_before = emu.calls
+    assert len(imu.poll()) == 0
+    for _ in range(600):  # 3 s unplugged
+        emu.advance(0.005)
+        assert len(imu.poll()) == 0
+    d = imu.diagnostics()
+    assert d['state'] == 'recovering' and imu.bus_lost
+    assert 're-opening I2C bus 1 failed: [Errno 2]' in d['last_error']
+    # One failed transfer, then none: a dead descriptor is not retried, the
+    # back-off attempts only try to open the bus.
+    assert emu.calls - calls_before == 4 and imu.counters.i2c_errors == 1
+    assert opened[0].closed and len(opened) == 1
+    emu.plug_adapter()
+    for _ in range(1200):
+        emu.advance(0.005)
+        batches.append(imu.poll())
+    c = imu.counters
+    assert imu.diagnostics()['state'] == 'streaming'
+    assert (c.bus_reopens, c.reconnects, c.i2c_errors) == (1, 1, 1)
+    assert imu.diagnostics()['bus_reopens'] == 1
+    assert len(opened) == 2 and imu.bus is opened[1]
+    with pytest.raises(OSError) as info:  # the old handle stays dead
+        opened[0].read_byte_data(0x68, 0x75)
+    assert info.value.errno == errno.EBADF
+    index, t_s, gyro, accel = collect(batches)
+    rows = match_truth(emu, settings, t_s, gyro, accel)  # no torn or shifted sample
+    gap = np.flatnonzero(np.diff(index) > 1)
+    assert len(gap) == 1
+    skipped = index[gap[0] + 1] - index[gap[0]] - 1
+    assert skipped == c.lost_samples
+    lost_time_s = t_s[gap[0] + 1] - t_s[gap[0]] - settings.sample_period_s
+    assert skipped == pytest.approx(lost_time_s * 200.0, abs=1) and skipped > 3.0 * 200.0
+    assert np.all(np.diff(rows)[np.diff(index) == 1] == 1)
+    assert len(batches[-1]) >= 1
+
+
+def test_vanished_adapter_without_a_factory_is_retried_on_the_dead_bus():
+    emu, imu = make(seed=9)
+    emu.advance(0.05)
+    imu.poll()
+    emu.unplug_adapter()
+    emu.plug_adapter()
+    for _ in range(600):
+        emu.advance(0.005)
+        assert len(imu.poll()) == 0
+    d = imu.diagnostics()
+    assert d['state'] == 'recovering' and 'Errno 9' in d['last_error']
+    assert imu.bus is emu and d['bus_reopens'] == 0  # today's policy: nothing to re-open
+
+
+def test_open_wraps_smbus2_in_a_bus_factory(monkeypatch):
+    import smbus2
+    opened = []
+
+    class FakeSMBus(RecordingBus):
+        def __init__(self, bus):
+            super().__init__()
+            opened.append(bus)
+
+    monkeypatch.setattr(smbus2, 'SMBus', FakeSMBus)
+    imu = Mpu6050.open(Mpu6050Settings(bus=3))
+    assert opened == [3] and isinstance(imu.bus, FakeSMBus)
+    another = imu.bus_factory()
+    assert opened == [3, 3] and another is not imu.bus
+
+
+def test_start_retries_transfer_errors_and_reopens_a_lost_bus():
+    emu = Mpu6050Emulator(seed=10)
+    waits = []
+
+    def sleep_s(seconds):
+        waits.append(seconds)
+        emu.advance(seconds)
+
+    imu = Mpu6050(emu, clock_s=emu.time_s, sleep_s=sleep_s, bus_factory=emu.open_bus)
+    emu.fail_next(1, errno.EREMOTEIO)
+    emu.fail_next(1, errno.ENODEV, after_calls=1)  # the second attempt loses the bus
+    imu.start(attempts=3, first_wait_s=0.1)
+    # Both failures hit WHO_AM_I: two retry waits, then the successful attempt's
+    # reset and start-up waits.
+    assert imu.streaming and waits == [0.1, 0.2, 0.1, 0.05]
+    assert (imu.counters.i2c_errors, imu.counters.bus_reopens) == (2, 1)
+    emu.advance(0.05)
+    assert len(imu.poll()) == 10
+
+    emu = Mpu6050Emulator()
+    imu = Mpu6050(emu, clock_s=emu.time_s, sleep_s=emu.advance)
+    emu.fail_next(3, errno.EIO)
+    with pytest.raises(Mpu6050Error, match='Errno 5'):
+        imu.start(attempts=3)
+    assert emu.calls == 3
+    imu = Mpu6050(Mpu6050Emulator(who_am_i=0x71), sleep_s=lambda s: pytest.fail('retried'))
+    with pytest.raises(DeviceIdError):
+        imu.start()
+
+
 def test_stuck_fifo_with_zero_count_is_a_fault_then_recovered_by_reset():
     settings = Mpu6050Settings(sample_rate_hz=200.0)
     emu, imu = make(settings, seed=4)

@@ -263,6 +263,9 @@ def test_bad_stamps_and_inputs_are_counted_not_integrated(start_node, peer):
 
 
 def test_sim_source_converges_without_any_other_node(start_node, peer):
+    # How late the peer starts receiving depends on discovery, so nothing here
+    # assumes which part of the motion the first message shows; the level
+    # check at rest is the static motion's, below.
     node = start_node()  # the config file's default source: sim
     peer.wait_connected(raw=False)
     harness.wait_for(lambda: len(peer.imu) >= 600, 20.0, '3 s of output at 200 Hz')
@@ -271,13 +274,51 @@ def test_sim_source_converges_without_any_other_node(start_node, peer):
     rate_hz = (len(stamps) - 1) / (stamps[-1] - stamps[0])
     assert rate_hz == pytest.approx(200.0, rel=0.05)
     assert np.all(np.diff(stamps) > 0)
-    # The swing motion rests flat for 5 s: after the 1 s calibration the tilt is ~0.
-    tilt = [inclination_deg((m.orientation.w, m.orientation.x, m.orientation.y,
-                             m.orientation.z)) for m in messages[300:]]
-    assert max(tilt) < 1.0
-    # Then it swings +-90 deg about x: the estimate follows.
+    # After 5 s at rest it swings +-90 deg about x: the estimate follows.
     harness.wait_for(lambda: any(abs(v.vector.x) > math.radians(45) for v in peer.rpy[-50:]),
                      20.0, 'roll to follow the swing')
+    assert 'device lost' not in node.log(), node.log()
+    assert node.interrupt() == 0
+
+
+def parse_vector(text):
+    """Return the numbers of a /diagnostics vector such as ``[0.1, -0.2, 0.3]``."""
+    return [float(v) for v in text.strip().strip('[]').split(',')]
+
+
+def test_sim_gyro_offset_is_calibrated_and_the_tilt_stays_level(start_node, peer):
+    import yaml
+    config = yaml.safe_load((REPO_ROOT / 'config' / 'imu_dcm_fusion.yaml').read_text())
+    offset_rad_s = np.radians(config['/**']['ros__parameters']['sim']['gyro_offset_deg_s'])
+    assert np.all(np.abs(offset_rad_s) > math.radians(1.0))  # something to calibrate
+    node = start_node('sim.motion:=static', 'diagnostics_period_s:=0.2')
+    peer.wait_connected(raw=False)
+
+    def calibrated():
+        for array in peer.diagnostics:
+            values = {kv.key: kv.value for kv in array.status[0].values}
+            if values['calibration'] == 'done':
+                return array
+        return None
+    harness.wait_for(calibrated, 20.0, 'a finished calibration on /diagnostics')
+    done_ns = harness.stamp_ns(calibrated())
+
+    def after_calibration():
+        return [m for m in peer.imu if harness.stamp_ns(m) > done_ns]
+    harness.wait_for(lambda: len(after_calibration()) >= 400, 20.0,
+                     '2 s of output after the calibration')
+    values = peer.diagnostic_values()
+    # The 1 s window's mean: gyro noise 0.005 deg/s/sqrt(Hz) over 42 Hz is
+    # 0.03 deg/s per sample, 0.002 deg/s averaged over 200 samples.
+    assert parse_vector(values['gyro offset (rad/s)']) == pytest.approx(
+        offset_rad_s.tolist(), abs=math.radians(0.02))
+    tilt_deg = [inclination_deg((m.orientation.w, m.orientation.x, m.orientation.y,
+                                 m.orientation.z)) for m in after_calibration()]
+    assert max(tilt_deg) < 1.0
+    # With the offset removed the published rate at rest is the noise alone.
+    rates = np.array([[m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z]
+                      for m in after_calibration()])
+    assert np.all(np.abs(rates.mean(axis=0)) < math.radians(0.02))
     assert node.interrupt() == 0
 
 

@@ -258,6 +258,8 @@ def test_rejected_parameter_sets_leave_the_filter_untouched(start_node, peer):
     ('/**:\n  ros__parameters:\n    kpp: 1.0\n', "'kpp'"),
     ('/**:\n  ros__parameters:\n    kp: fast\n', 'kp'),
     ('/**:\n  ros__parameters:\n    sim:\n      seeed: 1\n', "'sim.seeed'"),
+    ('/**:\n  ros__parameters:\n    sim:\n      gyro_offset_deg_s: [2, -1, 1]\n',
+     'sim.gyro_offset_deg_s'),
 ])
 def test_a_broken_params_file_fails_fast_naming_file_and_key(
         start_node, tmp_path, content, named):
@@ -300,15 +302,17 @@ def test_i2c_faults_are_retried_a_lost_device_is_reported_and_comes_back(start_n
                                            'I2C errors on /diagnostics')
     assert set_params(peer, sim__fault_error_probability=0.0)[0].successful
 
-    def lose_and_return():
-        assert set_params(peer, sim__fault_disconnected=True)[0].successful
+    def lose_and_return(fault='sim__fault_disconnected', reported='device lost'):
+        backs = node.log().count('device back after')
+        assert set_params(peer, **{fault: True})[0].successful
         status, values = peer.wait_diagnostics(
-            lambda s, v: s.level == ERROR and 'device lost' in s.message, 5.0, 'ERROR')
+            lambda s, v: s.level == ERROR and reported in s.message, 5.0, 'ERROR')
         assert rate_hz(0.5) == 0.0
         got = peer.call(peer.params.get_parameters(['kp'])).values  # services stay up
         assert got[0].double_value == 0.55
-        assert set_params(peer, sim__fault_disconnected=False)[0].successful
-        harness.wait_for(lambda: 'device back after' in node.log(), 10.0, 'the device back')
+        assert set_params(peer, **{fault: False})[0].successful
+        harness.wait_for(lambda: node.log().count('device back after') > backs, 10.0,
+                         'the device back')
         assert rate_hz(1.0) > 100.0
         return peer.wait_diagnostics(lambda s, v: s.level != ERROR, 5.0, 'no ERROR')[1]
 
@@ -323,4 +327,13 @@ def test_i2c_faults_are_retried_a_lost_device_is_reported_and_comes_back(start_n
     back = node.log().split('device back after')[-1]
     assert 'calibrating the gyro offset' in back.splitlines()[0]
     peer.wait_diagnostics(lambda s, v: v['calibration'] == 'done', 5.0, 'a new calibration')
+
+    # The USB-I2C adapter pulled: the chip-level retries cannot help; the
+    # driver closes the dead bus and opens a new one once it is back.
+    assert values['device bus_reopens'] == '0'
+    values = lose_and_return('sim__fault_adapter_unplugged',
+                             're-opening I2C bus 1 failed: [Errno 2]')
+    assert values['device bus_reopens'] == '1'
+    back = node.log().split('device back after')[-1]
+    assert 'on a re-opened I2C bus 1' in back.splitlines()[0]
     assert node.interrupt() == 0
