@@ -293,6 +293,7 @@ class ImuDcmFusionNode(Node):
         self._set_covariances(values)
 
         reliable = QoSProfile(depth=10)
+        self._subscribers = {}
         self._imu_pub = self._publisher(Imu, 'imu/data', reliable)
         self._rpy_pub = self._publisher(Vector3Stamped, 'imu/rpy', reliable)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', reliable)
@@ -324,9 +325,21 @@ class ImuDcmFusionNode(Node):
             'keep the IMU still')
 
     def _publisher(self, msg_type, topic, qos):
+        """Create a publisher whose ``topic`` key in ``_subscribers`` counts its readers.
+
+        Converting and writing a message nobody reads costs about as much
+        as the filter step; the matched event keeps the count without a
+        middleware call per sample.
+        """
+        self._subscribers[topic] = 0
+
+        def on_matched(info):
+            self._subscribers[topic] = info.current_count
+
         return self.create_publisher(
             msg_type, topic, qos, event_callbacks=PublisherEventCallbacks(
-                incompatible_qos=functools.partial(self._on_incompatible_qos, topic)))
+                incompatible_qos=functools.partial(self._on_incompatible_qos, topic),
+                matched=on_matched))
 
     # -- parameters ------------------------------------------------------------------
 
@@ -688,20 +701,22 @@ class ImuDcmFusionNode(Node):
         if self._decimation_count < self._decimation:
             return
         self._decimation_count = 0
-        m = self._imu_msg
-        m.header.stamp = stamp
-        o = m.orientation
-        o.w, o.x, o.y, o.z = estimate.quaternion_wxyz
-        off = status.gyro_offset_rad_s
-        av, la = m.angular_velocity, m.linear_acceleration
-        av.x, av.y, av.z = gyro[0] - off[0], gyro[1] - off[1], gyro[2] - off[2]
-        la.x, la.y, la.z = accel
-        self._imu_pub.publish(m)
-        r = self._rpy_msg
-        r.header.stamp = stamp
-        v = r.vector
-        v.x, v.y, v.z = estimate.euler_rad
-        self._rpy_pub.publish(r)
+        if self._subscribers['imu/data']:
+            m = self._imu_msg
+            m.header.stamp = stamp
+            o = m.orientation
+            o.w, o.x, o.y, o.z = estimate.quaternion_wxyz
+            off = status.gyro_offset_rad_s
+            av, la = m.angular_velocity, m.linear_acceleration
+            av.x, av.y, av.z = gyro[0] - off[0], gyro[1] - off[1], gyro[2] - off[2]
+            la.x, la.y, la.z = accel
+            self._imu_pub.publish(m)
+        if self._subscribers['imu/rpy']:
+            r = self._rpy_msg
+            r.header.stamp = stamp
+            v = r.vector
+            v.x, v.y, v.z = estimate.euler_rad
+            self._rpy_pub.publish(r)
         self._outputs.total += 1
 
     # -- services --------------------------------------------------------------------

@@ -409,12 +409,13 @@ def fuzz_handler(count, seed=0, domain_id=0):
                   msg.linear_acceleration.z, *msg.orientation_covariance,
                   *msg.angular_velocity_covariance, *msg.linear_acceleration_covariance]
         assert all(math.isfinite(v) for v in fields), msg
-        # The kernel normalises to ~4e-9 (one Newton step near unit norm).
-        assert abs(o.w * o.w + o.x * o.x + o.y * o.y + o.z * o.z - 1.0) < 1e-6, o
+        assert abs(o.w * o.w + o.x * o.x + o.y * o.y + o.z * o.z - 1.0) < 1e-12, o
         checked[0] += 1
         publish(msg)
 
     node._imu_pub.publish = check_and_publish
+    # No DDS reader here: stand in for one, since the node skips outputs nobody reads.
+    node._subscribers['imu/data'] = 1
     rng = random.Random(seed)
     now_ns = time.time_ns()
     t_ns = now_ns - 10 ** 9 * 3600  # an hour ago: sane stamps never reach the future rule
