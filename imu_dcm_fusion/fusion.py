@@ -77,6 +77,9 @@ REASONS = {
     kernel.GAP: 'gap',
 }
 """Reason reported in ``FilterStatus.rejected`` for each kernel outcome code."""
+GYRO_ONLY_REASONS = frozenset(REASONS[code] for code in REASONS
+                              if kernel.USED < code < kernel.REJECTED)
+"""Reasons after which the gyro was still integrated (only the accelerometer was left out)."""
 _ESTIMATOR_CODES = {Estimator.GYRO: kernel.GYRO, Estimator.ACCEL: kernel.ACCEL,
                     Estimator.FULL: kernel.FULL, Estimator.PI: kernel.PI}
 _PATH_CODES = {DcmPath.IMP: kernel.IMP, DcmPath.COMP: kernel.COMP}

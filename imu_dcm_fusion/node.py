@@ -106,7 +106,7 @@ from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
 from imu_dcm_fusion import node_support as support
-from imu_dcm_fusion.fusion import Calibration, DcmFilter, FilterSettings
+from imu_dcm_fusion.fusion import Calibration, DcmFilter, FilterSettings, GYRO_ONLY_REASONS
 from imu_dcm_fusion.node_support import ParamSpec, UNKNOWN_YAW_VARIANCE_RAD2, Verdict
 
 SOURCES = ('sim', 'mpu6050', 'topic')
@@ -685,7 +685,7 @@ class ImuDcmFusionNode(Node):
         estimate = self._filter.update(gyro, accel, dt_s)
         status = estimate.status
         if status.rejected:
-            if status.rejected not in support.GYRO_ONLY_REASONS:
+            if status.rejected not in GYRO_ONLY_REASONS:
                 self._reject(status.rejected)  # the filter's state is untouched
                 return
             self._caveat('gyro only: ' + status.rejected)

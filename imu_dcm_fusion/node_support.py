@@ -304,11 +304,6 @@ class FutureStampCheck:
         return t_s > self._horizon_s
 
 
-# The filter's status.rejected reasons after which it still integrated
-# the gyro (its accelerometer part alone was left out); every other
-# reason left the state untouched.
-GYRO_ONLY_REASONS = frozenset(('no gravity direction', 'accel saturated'))
-
 # A reading at or above this share of the sensor's full scale is clipped.
 FULL_SCALE_SHARE = 0.99
 
