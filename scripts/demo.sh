@@ -21,8 +21,12 @@ export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$((RANDOM % 100 + 1))}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 
 node="$repo/install/imu_dcm_fusion/lib/imu_dcm_fusion/imu_dcm_fusion_node"
-"$node" --ros-args -p source:=sim \
-  --params-file "$repo/install/imu_dcm_fusion/share/imu_dcm_fusion/config/imu_dcm_fusion.yaml" &
+offset='[2.5, -1.8, 1.2]'
+echo "emulated MPU-6050: rests 5 s, then swings +-90 deg about x, y, z; its gyro reads a"
+echo "zero-rate offset of $offset deg/s, which the calibration must find (roll, pitch, yaw in deg)"
+"$node" --ros-args \
+  --params-file "$repo/install/imu_dcm_fusion/share/imu_dcm_fusion/config/imu_dcm_fusion.yaml" \
+  -p source:=sim -p "sim.gyro_offset_deg_s:=$offset" &
 node_pid=$!
 trap 'kill -INT "$node_pid" 2>/dev/null || true; wait "$node_pid" 2>/dev/null || true' EXIT
 python "$repo/scripts/watch_orientation.py" --seconds "${SECONDS_TO_RUN:-30}"

@@ -15,8 +15,8 @@
 """Print the node's orientation and filter state once a second (the demo's console view).
 
 Subscribes to ``imu/rpy`` and ``/diagnostics`` for ``--seconds`` and prints
-roll, pitch and yaw in degrees with the calibration state and gyro offset;
-exits 1 if no orientation arrived.
+roll, pitch and yaw in degrees with the calibration state and the gyro
+offset the filter removes (deg/s); exits 1 if no orientation arrived.
 """
 
 import argparse
@@ -28,6 +28,14 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.qos import qos_profile_sensor_data
+
+
+def offset_deg_s(text):
+    """Turn the diagnostics' ``[x, y, z]`` offset in rad/s into deg/s text ('?' if absent)."""
+    if not text:
+        return '?'
+    values = [math.degrees(float(v)) for v in text.strip(' []').split(',')]
+    return ', '.join(f'{v:6.3f}' for v in values)
 
 
 def main():
@@ -44,15 +52,15 @@ def main():
         lambda msg: latest.update({kv.key: kv.value for s in msg.status for kv in s.values}), 10)
     start = time.monotonic()
     next_print = start + 1.0
-    print(f'{"t s":>5} {"roll":>8} {"pitch":>8} {"yaw":>8}  calibration  gyro offset rad/s')
+    print(f'{"t s":>5} {"roll":>8} {"pitch":>8} {"yaw":>8}  calibration  gyro offset deg/s')
     while time.monotonic() - start < args.seconds:
         rclpy.spin_once(node, timeout_sec=0.05)
         if time.monotonic() >= next_print and 'rpy' in latest:
             v = latest['rpy']
             print(f'{time.monotonic() - start:5.1f} {math.degrees(v.x):8.2f} '
                   f'{math.degrees(v.y):8.2f} {math.degrees(v.z):8.2f}  '
-                  f'{latest.get("calibration", "?"):<11}  {latest.get("gyro offset (rad/s)", "?")}',
-                  flush=True)
+                  f'{latest.get("calibration", "?"):<11}  '
+                  f'{offset_deg_s(latest.get("gyro offset (rad/s)"))}', flush=True)
             next_print += 1.0
     node.destroy_node()
     rclpy.try_shutdown()
