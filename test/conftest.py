@@ -57,3 +57,56 @@ def broad_recordings(broad_files):
     """Return the BROAD trials, read once per test session."""
     from imu_dcm_fusion import recording
     return [recording.read_csv(path) for path in broad_files]
+
+
+# -- fixtures of the tests that run the installed node (test_node*.py) -------------
+
+
+@pytest.fixture(scope='session')
+def install(tmp_path_factory):
+    """Return the install prefix of the package, built once per session with colcon."""
+    import node_harness
+    return node_harness.shared_install(tmp_path_factory)
+
+
+@pytest.fixture(scope='session')
+def domain_id():
+    """Return this test run's own ROS_DOMAIN_ID, so parallel runs never cross-talk."""
+    import node_harness
+    return node_harness.domain_id_for(os.getpid())
+
+
+@pytest.fixture
+def start_node(install, domain_id, tmp_path):
+    """Start the installed node with the package's parameter file, extra files and overrides.
+
+    The processes are stopped by their PID when the test ends.
+    """
+    import node_harness
+    started = []
+
+    def start(*overrides, params_files=()):
+        command = [str(node_harness.executable(install)), '--ros-args', '--params-file',
+                   str(node_harness.share_dir(install) / 'config/imu_dcm_fusion.yaml')]
+        for path in params_files:
+            command += ['--params-file', str(path)]
+        for override in overrides:
+            command += ['-p', override]
+        process = node_harness.NodeProcess(
+            command, node_harness.node_environment(install, domain_id),
+            tmp_path / f'node{len(started)}.log')
+        started.append(process)
+        return process
+
+    yield start
+    for process in started:
+        process.stop()
+
+
+@pytest.fixture
+def peer(domain_id):
+    """Return a node in this process that feeds and watches the node under test."""
+    import node_harness
+    p = node_harness.Peer(domain_id)
+    yield p
+    p.close()

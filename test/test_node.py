@@ -16,7 +16,6 @@
 
 import ast
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -30,43 +29,6 @@ rclpy = pytest.importorskip('rclpy')
 TRIAL = 'broad/01_undisturbed_slow_rotation_A.csv.gz'
 TRIAL_SECONDS = 60.0
 GRAVITY = 9.80665
-
-
-@pytest.fixture(scope='session')
-def install(tmp_path_factory):
-    return harness.shared_install(tmp_path_factory)
-
-
-@pytest.fixture(scope='session')
-def domain_id():
-    return harness.domain_id_for(os.getpid())
-
-
-@pytest.fixture
-def start_node(install, domain_id, tmp_path):
-    """Start the installed node with the package's parameter file plus overrides."""
-    started = []
-
-    def start(*overrides):
-        command = [str(harness.executable(install)), '--ros-args',
-                   '--params-file', str(harness.share_dir(install) / 'config/imu_dcm_fusion.yaml')]
-        for override in overrides:
-            command += ['-p', override]
-        process = harness.NodeProcess(command, harness.node_environment(install, domain_id),
-                                      tmp_path / f'node{len(started)}.log')
-        started.append(process)
-        return process
-
-    yield start
-    for process in started:
-        process.stop()
-
-
-@pytest.fixture
-def peer(domain_id):
-    p = harness.Peer(domain_id)
-    yield p
-    p.close()
 
 
 def inclination_deg(q_wxyz):

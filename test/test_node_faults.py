@@ -20,7 +20,6 @@ in this process, which is the same code without DDS.
 """
 
 import math
-import os
 import time
 
 import numpy as np
@@ -35,45 +34,6 @@ FLAT = (0.0, 0.0, GRAVITY)
 STILL = (0.0, 0.0, 0.0)
 MS = 1_000_000
 WARN, ERROR = b'\x01', b'\x02'
-
-
-@pytest.fixture(scope='session')
-def install(tmp_path_factory):
-    return harness.shared_install(tmp_path_factory)
-
-
-@pytest.fixture(scope='session')
-def domain_id():
-    return harness.domain_id_for(os.getpid())
-
-
-@pytest.fixture
-def start_node(install, domain_id, tmp_path):
-    """Start the installed node with the package's parameter file, extra files and overrides."""
-    started = []
-
-    def start(*overrides, params_files=()):
-        command = [str(harness.executable(install)), '--ros-args',
-                   '--params-file', str(harness.share_dir(install) / 'config/imu_dcm_fusion.yaml')]
-        for path in params_files:
-            command += ['--params-file', str(path)]
-        for override in overrides:
-            command += ['-p', override]
-        process = harness.NodeProcess(command, harness.node_environment(install, domain_id),
-                                      tmp_path / f'node{len(started)}.log')
-        started.append(process)
-        return process
-
-    yield start
-    for process in started:
-        process.stop()
-
-
-@pytest.fixture
-def peer(domain_id):
-    p = harness.Peer(domain_id)
-    yield p
-    p.close()
 
 
 def set_params(peer, **values):
