@@ -30,17 +30,8 @@ import time
 
 import numpy as np
 
-from imu_dcm_fusion import fusion, recording, simulator
-
-
-def load(path, samples):
-    if path:
-        rec = recording.read_csv(path)
-    else:
-        motion = simulator.SwingMotion()
-        rec = simulator.simulate(motion, 200.0, motion.duration_s, seed=0)
-    n = min(samples, len(rec))
-    return rec.gyro_rad_s[:n], rec.accel_m_s2[:n], float(np.median(rec.dt_s))
+from bench_batch import load
+from imu_dcm_fusion import fusion, simulator
 
 
 def ours(gyro, accel, dt_s):
@@ -95,9 +86,8 @@ def main():
     parser.add_argument('--samples', type=int, default=20000)
     parser.add_argument('--repeats', type=int, default=3)
     args = parser.parse_args()
-    gyro, accel, dt_s = load(args.recording, args.samples)
-    # Contiguous rows of plain arrays, as a node hands them over.
-    gyro, accel = np.ascontiguousarray(gyro), np.ascontiguousarray(accel)
+    gyro, accel, dt, _ = load(args.recording, args.samples)
+    dt_s = float(dt[0])
     results = {name: cost_us(f, gyro, accel, dt_s, args.repeats) for name, f in PEERS.items()}
     reference = results['imu_dcm_fusion DcmFilter.update']
     print(f'{len(gyro)} samples, best of {args.repeats}, CPU time per sample')
