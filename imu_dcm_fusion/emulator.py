@@ -34,7 +34,8 @@ sensor registers that a burst read sees from one sampling instant, the
 FIFO with its FIFO_EN flags, 1024-byte limit (the oldest bytes are dropped),
 FIFO_OFLOW_INT and DATA_RDY_INT (cleared by reading INT_STATUS), the
 latched FIFO count, and an empty FIFO returning its last byte.  White noise
-at the datasheet densities over the DLPF bandwidth, and a gyro bias.  Not
+at the datasheet densities over the DLPF bandwidth, a gyro bias, and a
+sample clock off its nominal rate (``sample_clock_error``).  Not
 modelled: the low-pass filter's delay and smoothing of the signal, self
 test, the auxiliary I2C master, interrupts pins, the DMP.
 
@@ -137,6 +138,11 @@ class Mpu6050Emulator:
         Keep every sample for :meth:`truth` (memory grows with time).
     gravity_m_s2 : float
         Gravity of the motion; the counts stay per standard g, as on the chip.
+    sample_clock_error : float
+        Relative rate error of the chip's sample clock against emulated
+        (host) time: +0.01 samples 1 % fast, every period ``1 / 1.01`` of
+        nominal.  The datasheet allows about +-1 %; :meth:`truth` holds
+        the true instants.
 
     Attributes
     ----------
@@ -153,7 +159,8 @@ class Mpu6050Emulator:
 
     def __init__(self, motion=None, address=0x68, seed=0, gyro_bias_rad_s=(0.0, 0.0, 0.0),
                  noise=True, temperature_c=25.0, who_am_i=reg.WHO_AM_I_MPU6050, clock_s=None,
-                 record_truth=True, gravity_m_s2=STANDARD_GRAVITY_M_S2):
+                 record_truth=True, gravity_m_s2=STANDARD_GRAVITY_M_S2,
+                 sample_clock_error=0.0):
         """Create the emulator at power-on reset (asleep) at emulated time 0."""
         self.motion = motion if motion is not None else StaticMotion()
         self.address = address
@@ -163,6 +170,10 @@ class Mpu6050Emulator:
         self.who_am_i = who_am_i
         self.record_truth = record_truth
         self.gravity_m_s2 = gravity_m_s2
+        if not -0.5 < sample_clock_error < 0.5:
+            raise ValueError(f'sample_clock_error must be in (-0.5, 0.5), '
+                             f'got {sample_clock_error!r}')
+        self.sample_clock_error = sample_clock_error
         self.error_probability = 0.0
         self.error_errnos = (errno.EREMOTEIO, errno.EIO)
         self.calls = 0
@@ -224,7 +235,8 @@ class Mpu6050Emulator:
     def _start_grid(self, now_s):
         """(Re)start the sample clock: first sample one period after ``now_s``."""
         dlpf = self._regs[reg.CONFIG] & reg.CONFIG_DLPF_MASK
-        period = (1 + self._regs[reg.SMPLRT_DIV]) / reg.gyro_output_rate_hz(dlpf)
+        period = ((1 + self._regs[reg.SMPLRT_DIV]) / reg.gyro_output_rate_hz(dlpf)
+                  / (1.0 + self.sample_clock_error))
         self._grid = {'origin_s': now_s, 'period_s': period, 'next_k': 1, 'dlpf': dlpf}
         self._cache = None
 

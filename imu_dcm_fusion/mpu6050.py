@@ -24,7 +24,7 @@ Public API (stable; no ROS in here)::
     #   start_fifo():          accel + gyro into the FIFO, time base anchored on clock_s()
     batch = imu.poll()         # every few ms: all new samples, errors handled (see below)
     for t_s, gyro_rad_s, accel_m_s2 in batch: ...
-    imu.diagnostics()          # dict: state, counters, last error, settings
+    imu.diagnostics()          # dict: state, counters, last error, settings, clock
     imu.close()
 
 ``read_fifo()`` is ``poll()`` without the recovery policy: it raises
@@ -57,11 +57,44 @@ Decisions
   read in bursts of at most two frames (24 bytes) with
   ``read_i2c_block_data``, which every SMBus adapter and the emulator
   support; smbus2 limits that call to 32 bytes.
-* Time stamps come from the sample rate, not from when Python ran:
-  ``t = t0 + index * period``.  ``t0`` is anchored on ``clock_s()`` when the
-  FIFO is (re)started, so that the first sample after the anchor ``t_a`` is
-  stamped ``t_a + period / 2`` (the true instant lies in
-  ``(t_a, t_a + period]``).  The chip's clock tolerance is not corrected.
+* Time stamps come from the sample count, not from when Python ran, on a
+  period that follows the host clock.  The chip's sample clock is its own
+  oscillator, off by up to about +-1 % and drifting with temperature: with
+  the nominal period the stamps would drift from ``clock_s()`` by up to
+  36 s an hour.  So each new sample is stamped one *step* after the
+  previous one, and the step is steered by a clock servo:
+
+  - Anchor.  When the FIFO is (re)started at ``t_a`` the next sample is
+    stamped ``t_a + step / 2`` (its true instant lies in
+    ``(t_a, t_a + period]``).  Re-anchoring (start, overflow, reconnect)
+    is the only time a stamp may jump.
+  - Measurement.  ``clock_s()`` read just after FIFO_COUNT is never
+    earlier than the newest sample counted; read latency and stalls only
+    delay it.  So ``offset = t_count - stamp(newest)`` lies above the true
+    phase error, and its minimum over a window of ``CLOCK_WINDOW_S``
+    (the lower envelope) measures the phase error, plus the smallest
+    sample-to-poll delay of the window (a small fraction of a period
+    when polls are not locked to the samples).
+  - Servo.  Once per window a proportional-integral loop (as in NTP or
+    PTP servos) updates the period estimate from the phase error and
+    slews the phase out through the step: ``step = period_est + Kp *
+    phase / n`` with ``n`` the samples of a window.  The gains place both
+    poles of the loop at ``1 - CLOCK_WINDOW_S / CLOCK_TIME_CONSTANT_S``
+    (critically damped; no ringing).  The period estimate is kept within
+    +-3 % of nominal and the slew within +-1 %, so stamps always increase.
+    The step changes only once per window: by at most 0.2 % of a period
+    while pulling in a 1 % error, by about 10^-5 of one once locked.
+  - Convergence.  A chip 1 % off (1 kHz, polls 1-12 ms apart, emulated)
+    gives a stamp error peaking near 40 ms some 10 s after the start,
+    below 1 ms after about 70 s, and about 15 us once locked.  A rate
+    drifting (with temperature) by ``r`` (relative) per second is
+    followed with a lag of ``r * CLOCK_TIME_CONSTANT_S ** 2`` (the
+    integrator's steady state; 1e-4 a minute: 0.2 ms).  The period
+    estimate survives re-anchoring (it is the same oscillator).
+
+  ``diagnostics()`` reports ``sample_rate_est_hz`` (``1 / period_est``)
+  and ``clock_offset_s`` (the last window's lower-envelope ``offset``:
+  host time minus stamp).
 * Overflow (INT_STATUS FIFO_OFLOW_INT, or a count above 85 frames) leaves
   the FIFO misaligned, so it is reset, never read; so is the FIFO after
   an I2C error in the middle of a read.  The samples lost are estimated
@@ -154,6 +187,14 @@ BUS_LOST_ERRNOS = frozenset((errno_codes.ENODEV, errno_codes.EBADF, errno_codes.
 # from START_RETRY_S: a transfer error on a long cable is not a missing chip.
 START_ATTEMPTS = 3
 START_RETRY_S = 0.1
+
+# Clock servo (see "Time stamps" above).  Windows of a second hold enough
+# polls for their lower envelope to find the phase; ten windows for the
+# time constant keep a window's envelope noise out of the step.
+CLOCK_WINDOW_S = 1.0
+CLOCK_TIME_CONSTANT_S = 10.0
+CLOCK_MAX_RATE_ERROR = 0.03
+CLOCK_MAX_SLEW = 0.01
 
 # RM-MPU-6000A: wait 100 ms after DEVICE_RESET; PS-MPU-6000A: gyro
 # start-up time 30 ms.
@@ -479,9 +520,17 @@ class Mpu6050:
         self._consecutive_errors = 0
         self._needs_fifo_reset = False
         self._next_index = 0
-        self._t0_s = 0.0
         self._pending_lost = 0
         self._last_count_s = 0.0
+        # Clock servo: stamp(i) = _ref_stamp_s + (i - _ref_index) * _step_s.
+        self._period_est_s = self.settings.sample_period_s
+        self._step_s = self._period_est_s
+        self._ref_index = -1
+        self._ref_stamp_s = 0.0
+        self._servo_start_s = 0.0
+        self._servo_index = 0
+        self._envelope_s = math.inf
+        self._clock_offset_s = 0.0
         self._window_start_s = 0.0
         self._window_index = 0
 
@@ -648,19 +697,56 @@ class Mpu6050:
 
     def _anchor(self, t_anchor_s, count_lost):
         """Stamp the next sample ``t_anchor_s + period / 2``, skipping those lost since."""
-        period = self.settings.sample_period_s
+        period = self._period_est_s
         if count_lost:
             lost = max(0, math.floor((t_anchor_s - self._time_of(self._next_index)) / period) + 1)
             self._next_index += lost
             self._pending_lost += lost
             self.counters.lost_samples += lost
-        self._t0_s = t_anchor_s + 0.5 * period - self._next_index * period
+        # The phase slew belonged to the old anchor; the period is the chip's.
+        self._step_s = period
+        self._ref_index = self._next_index - 1
+        self._ref_stamp_s = t_anchor_s - 0.5 * period
+        self._servo_start_s = t_anchor_s
+        self._servo_index = self._next_index
+        self._envelope_s = math.inf
         self._last_count_s = t_anchor_s
         self._window_start_s = t_anchor_s
         self._window_index = self._next_index
 
     def _time_of(self, index):
-        return self._t0_s + index * self.settings.sample_period_s
+        return self._ref_stamp_s + (index - self._ref_index) * self._step_s
+
+    def _track_clock(self, t_count_s, newest_index):
+        """Feed the servo the offset of a poll; once a window, steer the step.
+
+        Called after the new samples are stamped, and re-based on the
+        newest, so the step changes only between batches and no stamp
+        given out moves.
+        """
+        self._envelope_s = min(self._envelope_s, t_count_s - self._time_of(newest_index))
+        samples = newest_index + 1 - self._servo_index
+        if t_count_s - self._servo_start_s < CLOCK_WINDOW_S or samples < 2:
+            return
+        phase_s = self._envelope_s
+        # Critically damped PI loop, both poles at a = 1 - window / tau:
+        # Kp = 2 (1 - a), Ki = (1 - a)^2 (module docstring).
+        # Scaled by the window's real length; capped so that polls stalled for
+        # long never make one envelope steer the loop dead-beat.
+        g = min(0.5, (t_count_s - self._servo_start_s) / CLOCK_TIME_CONSTANT_S)
+        nominal = self.settings.sample_period_s
+        lo, hi = nominal * (1 - CLOCK_MAX_RATE_ERROR), nominal * (1 + CLOCK_MAX_RATE_ERROR)
+        self._period_est_s = min(hi, max(lo, self._period_est_s + g * g * phase_s / samples))
+        slew = min(CLOCK_MAX_SLEW * nominal, max(-CLOCK_MAX_SLEW * nominal,
+                                                 2 * g * phase_s / samples))
+        # Re-base on the newest sample so that its stamp, already given out, stays.
+        self._ref_stamp_s = self._time_of(newest_index)
+        self._ref_index = newest_index
+        self._step_s = self._period_est_s + slew
+        self._clock_offset_s = phase_s
+        self._servo_start_s = t_count_s
+        self._servo_index = newest_index + 1
+        self._envelope_s = math.inf
 
     def reinitialise(self):
         """Reset and configure the chip again and, if it was streaming, restart the FIFO.
@@ -764,10 +850,13 @@ class Mpu6050:
         self._check_rate(t_count_s, frames)
         counts = raw.view('>i2').astype(float)
         index = np.arange(self._next_index, self._next_index + frames)
+        t_s = self._time_of(index)
+        if frames:
+            self._track_clock(t_count_s, index[-1])
         self._next_index += frames
         self.counters.samples += frames
         s = self.settings
-        return SampleBatch(index, self._time_of(index), counts[:, 3:6] * s.gyro_scale_rad_s,
+        return SampleBatch(index, t_s, counts[:, 3:6] * s.gyro_scale_rad_s,
                            counts[:, 0:3] * s.accel_scale_m_s2, self._take_lost())
 
     def _check_rate(self, t_s, frames):
@@ -820,13 +909,15 @@ class Mpu6050:
             return _empty_batch()
 
     def diagnostics(self):
-        """State, counters and settings as a flat dict (for /diagnostics)."""
+        """State, counters, settings and the clock servo as a flat dict (for /diagnostics)."""
         info = {'state': self._state, 'last_error': self.last_error or '',
                 'address': f'0x{self.settings.address:02X}', 'bus': self.settings.bus,
                 'sample_rate_hz': self.settings.sample_rate_hz,
                 'gyro_range_dps': self.settings.gyro_range_dps,
                 'accel_range_g': self.settings.accel_range_g,
-                'dlpf_cfg': self.settings.dlpf_cfg}
+                'dlpf_cfg': self.settings.dlpf_cfg,
+                'sample_rate_est_hz': 1.0 / self._period_est_s,
+                'clock_offset_s': self._clock_offset_s}
         info.update(dataclasses.asdict(self.counters))
         return info
 

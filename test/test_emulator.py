@@ -75,6 +75,22 @@ def test_sample_rate_follows_divider_and_dlpf(dlpf, div, rate_hz):
     np.testing.assert_allclose(np.diff(truth.time_s), 1.0 / rate_hz, rtol=1e-9)
 
 
+@pytest.mark.parametrize('clock_error', [0.01, -0.01])
+def test_sample_clock_error_scales_the_sampling_rate(clock_error):
+    emu = Mpu6050Emulator(sample_clock_error=clock_error)
+    wake(emu, div=4, dlpf=3)  # 200 Hz nominal
+    emu.advance(10.0)
+    truth = emu.truth()
+    np.testing.assert_allclose(np.diff(truth.time_s), 0.005 / (1 + clock_error), rtol=1e-9)
+    assert len(truth.time_s) == math.floor(10.0 * 200.0 * (1 + clock_error))
+
+
+@pytest.mark.parametrize('clock_error', [0.5, -0.5, float('nan')])
+def test_sample_clock_error_out_of_range_is_refused(clock_error):
+    with pytest.raises(ValueError, match='sample_clock_error'):
+        Mpu6050Emulator(sample_clock_error=clock_error)
+
+
 def test_fifo_frame_layout_follows_fifo_en_in_register_order():
     emu = Mpu6050Emulator(StaticMotion(), noise=False, temperature_c=36.53 + 1.0)
     wake(emu, div=9, fifo_en=0xF8)  # temperature too: 14-byte frames

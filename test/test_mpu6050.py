@@ -266,7 +266,7 @@ def test_fifo_frames_scale_negative_values_and_saturate():
 
 # -- FIFO streaming ----------------------------------------------------------------------
 
-def test_sixty_seconds_at_1khz_arrive_complete_in_order_with_exact_times():
+def test_sixty_seconds_at_1khz_arrive_complete_in_order_within_half_a_period():
     settings = Mpu6050Settings(sample_rate_hz=1000.0, dlpf_cfg=1)
     bias = (0.02, -0.01, 0.005)
     cpu_start = time.process_time()
@@ -287,10 +287,11 @@ def test_sixty_seconds_at_1khz_arrive_complete_in_order_with_exact_times():
     produced = truth.time_s[truth.in_fifo]
     assert len(index) == len(produced) >= 60000
     np.testing.assert_array_equal(index, np.arange(len(index)))
+    # An exact chip clock: the servo only trims the start-up phase, so the
+    # steps stay within 0.1 % of the period.
     period = 1e-3
-    np.testing.assert_allclose(np.diff(t_s), period, rtol=0, atol=1e-9)
-    offset = t_s - produced
-    assert np.ptp(offset) < 1e-9 and abs(offset[0]) <= period / 2 + 1e-9
+    np.testing.assert_allclose(np.diff(t_s), period, rtol=1e-3, atol=0)
+    assert np.max(np.abs(t_s - produced)) <= period / 2 + 1e-9
     rows = match_truth(emu, settings, t_s, gyro, accel)
     np.testing.assert_array_equal(rows, np.flatnonzero(truth.in_fifo))
     # Against the noise-free truth: bias + 6 sigma of white noise + half an LSB.
@@ -303,6 +304,73 @@ def test_sixty_seconds_at_1khz_arrive_complete_in_order_with_exact_times():
     c = imu.counters
     assert (c.samples, c.lost_samples, c.overflows, c.i2c_errors) == (len(index), 0, 0, 0)
     assert cpu_s < 20.0
+
+
+@pytest.mark.parametrize('clock_error', [0.01, -0.01])
+def test_stamps_follow_the_host_clock_of_an_off_rate_chip(clock_error):
+    # Ten minutes at 1 kHz of a chip 1 % fast or slow, polled 1-12 ms apart:
+    # nominal-period stamps would end 6 s off.
+    settings = Mpu6050Settings(sample_rate_hz=1000.0, dlpf_cfg=1)
+    emu, imu = make(settings, noise=False, sample_clock_error=clock_error, seed=5)
+    rng = np.random.default_rng(2)
+    batches = []
+    while emu.time_s() < 600.0:
+        emu.advance(rng.uniform(0.001, 0.012))
+        batches.append(imu.read_fifo())
+    index, t_s, _, _ = collect(batches)
+    truth = emu.truth()
+    produced = truth.time_s[truth.in_fifo]
+    assert len(index) == len(produced) >= 590000
+    np.testing.assert_array_equal(index, np.arange(len(index)))
+    period = settings.sample_period_s
+    error = np.abs(t_s - produced)
+    # Start-up transient (module docstring: about 40 ms), then locked within
+    # a period from 90 s on, and within a tenth of one over the last minute.
+    assert np.max(error) < 0.05
+    assert np.max(error[produced > 90.0]) < period
+    assert np.max(error[produced > 540.0]) < 0.1 * period
+    step = np.diff(t_s)
+    assert np.all(step > 0)
+    # The step changes slowly: never by more than 0.5 % of a period from
+    # one sample to the next, and by 0.01 % once locked.
+    change = np.abs(np.diff(step))
+    assert np.max(change) < 5e-3 * period
+    assert np.max(change[produced[2:] > 120.0]) < 1e-4 * period
+    d = imu.diagnostics()
+    assert d['sample_rate_est_hz'] == pytest.approx(1000.0 * (1 + clock_error), rel=1e-5)
+    assert abs(d['clock_offset_s']) < 0.1 * period
+
+
+def test_rate_estimate_is_bounded_to_three_percent():
+    settings = Mpu6050Settings(sample_rate_hz=200.0)
+    emu, imu = make(settings, noise=False, sample_clock_error=0.045)
+    batches = []
+    while emu.time_s() < 60.0:
+        emu.advance(0.004)
+        batches.append(imu.poll())
+    _, t_s, _, _ = collect(batches)
+    assert np.all(np.diff(t_s) > 0)
+    assert imu.diagnostics()['sample_rate_est_hz'] == pytest.approx(200.0 / 0.97, rel=1e-9)
+    assert imu.counters.fifo_faults == 0
+
+
+def test_period_estimate_survives_an_overflow_and_stamps_jump_only_there():
+    settings = Mpu6050Settings(sample_rate_hz=200.0)
+    emu, imu = make(settings, noise=False, sample_clock_error=-0.01)
+    batches = []
+    for _ in range(12000):  # 60 s
+        emu.advance(0.005)
+        batches.append(imu.read_fifo())
+    rate_before = imu.diagnostics()['sample_rate_est_hz']
+    emu.advance(1.0)  # overflows the FIFO
+    assert len(imu.read_fifo()) == 0 and imu.counters.overflows == 1
+    for _ in range(200):
+        emu.advance(0.005)
+        batches.append(imu.read_fifo())
+    assert imu.diagnostics()['sample_rate_est_hz'] == pytest.approx(rate_before, rel=1e-4)
+    index, t_s, gyro, accel = collect(batches)
+    after = index >= index[-200]
+    match_truth(emu, settings, t_s[after], gyro[after], accel[after])
 
 
 def test_overflow_is_detected_counted_and_recovered():
@@ -644,6 +712,7 @@ def test_diagnostics_report_counters_and_settings():
     assert d['samples'] == n == 10
     assert (d['state'], d['address'], d['sample_rate_hz']) == ('streaming', '0x68', 100.0)
     assert d['i2c_errors'] == d['overflows'] == d['lost_samples'] == 0
+    assert (d['sample_rate_est_hz'], d['clock_offset_s']) == (100.0, 0.0)
 
 
 class FifoBus(RecordingBus):
