@@ -112,11 +112,11 @@ ACCEL_OUT_OF_RANGE = 5    # above P_MAX_ACCEL
 NON_POSITIVE_DT = 6       # repeated or backward time
 GAP = 7                   # dt above P_MAX_DT
 
-# Below this |norm^2 - 1| a second-order series normalises as well as sqrt
-# does: its relative error, 5/16 of the cube, stays under 3e-16.  A step of
-# sigma raises norm^2 by |sigma|^2 / 4, so this covers steps below 6.3e-3
-# rad (1.8 rad/s at 285 Hz); faster turns take the square root.
-_SERIES_NORM2_TOL = 1e-5
+# Below this |norm^2 - 1| a third-order series normalises as well as sqrt
+# does: its relative error, 35/128 of the fourth power, stays under 3e-17.
+# A step of sigma raises norm^2 by |sigma|^2 / 4, so this covers steps
+# below 0.02 rad (5.7 rad/s at 285 Hz); faster turns take the square root.
+_SERIES_NORM2_TOL = 1e-4
 
 # A motion check against a mean of a single sample would only see noise.
 _CAL_MIN_SAMPLES = 4
@@ -295,10 +295,10 @@ def _integrate(state, sx, sy, sz, path):
     nz = w * dz + x * dy - y * dx + z * dw
     excess = nw * nw + nx * nx + ny * ny + nz * nz - 1.0
     if abs(excess) < _SERIES_NORM2_TOL:
-        # Eq. 9 near unit norm: the series of 1/sqrt(1 + excess) to second
+        # Eq. 9 near unit norm: the series of 1/sqrt(1 + excess) to third
         # order keeps a square root and a division off the sample-to-sample
         # dependency chain, which bounds the batch throughput.
-        inverse = 1.0 + excess * (0.375 * excess - 0.5)
+        inverse = 1.0 + excess * (-0.5 + excess * (0.375 - 0.3125 * excess))
     else:
         inverse = 1.0 / math.sqrt(1.0 + excess)
     state[S_QW] = nw * inverse
