@@ -27,9 +27,18 @@ Barraza-Madrigal et al. (2014):
    z-y-x composition of ``sigma`` (Eq. 4);
 6. roll, pitch and yaw from the DCM (Eq. 16).
 
+Beyond the paper, each a setting (``FilterSettings.paper()`` turns them
+off): ``v`` from the accelerometer low-passed in the estimated earth frame
+(``accel_time_constant_s``), the gyro offset re-estimated whenever the
+sensor is at rest (``rest_*``), and the integral bounded and paused at rest
+(``integral_limit_rad_s``).  The per-sample arithmetic lives in
+:mod:`imu_dcm_fusion.kernel`; this module validates settings and wraps the
+state.
+
 Usage::
 
-    f = DcmFilter(FilterSettings(kp=0.1))
+    f = DcmFilter()                        # the defaults; FilterSettings.paper() for the paper's
+    f.set_settings(f.settings.replace(kp=0.8))
     estimate = f.update(gyro_rad_s, accel_m_s2, dt_s)
     estimate.quaternion_wxyz, estimate.euler_rad, estimate.status
 """
