@@ -89,14 +89,19 @@ def pyvqf_batch(gyro, accel, dt):
     PyVQF(float(dt[0])).updateBatch(gyro, accel)
 
 
-def throughput(function, gyro, accel, dt, repeats):
-    """Return samples per second, from the best wall time of ``repeats`` runs."""
+def best_time_s(function, args, repeats, clock=time.perf_counter):
+    """Return the shortest time of ``repeats`` calls of ``function(*args)`` on ``clock``."""
     best = float('inf')
     for _ in range(repeats):
-        start = time.perf_counter()
-        function(gyro, accel, dt)
-        best = min(best, time.perf_counter() - start)
-    return len(dt) / best
+        start = clock()
+        function(*args)
+        best = min(best, clock() - start)
+    return best
+
+
+def throughput(function, gyro, accel, dt, repeats):
+    """Return samples per second, from the best wall time of ``repeats`` runs."""
+    return len(dt) / best_time_s(function, (gyro, accel, dt), repeats)
 
 
 def main():

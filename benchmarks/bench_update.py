@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 
-from bench_batch import load
+from bench_batch import best_time_s, load
 from imu_dcm_fusion import fusion, simulator
 
 
@@ -71,15 +71,6 @@ PEERS = {'imu_dcm_fusion DcmFilter.update': ours, 'ahrs Mahony.updateIMU': ahrs_
          'x-io Fusion (imufusion)': xio_fusion, 'VQF update (vqf)': vqf_update}
 
 
-def cost_us(function, gyro, accel, dt_s, repeats):
-    best = float('inf')
-    for _ in range(repeats):
-        start = time.process_time()
-        function(gyro, accel, dt_s)
-        best = min(best, time.process_time() - start)
-    return best / len(gyro) * 1e6
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('recording', nargs='?', help='recording CSV (default: simulated)')
@@ -88,7 +79,9 @@ def main():
     args = parser.parse_args()
     gyro, accel, dt, _ = load(args.recording, args.samples)
     dt_s = float(dt[0])
-    results = {name: cost_us(f, gyro, accel, dt_s, args.repeats) for name, f in PEERS.items()}
+    # CPU time, not wall time: the per-sample cost, whatever else the machine does.
+    results = {name: best_time_s(f, (gyro, accel, dt_s), args.repeats, time.process_time)
+               / len(gyro) * 1e6 for name, f in PEERS.items()}
     reference = results['imu_dcm_fusion DcmFilter.update']
     print(f'{len(gyro)} samples, best of {args.repeats}, CPU time per sample')
     print(f'{"filter":<34} {"us/sample":>10} {"vs ours":>8}')

@@ -442,25 +442,21 @@ class ImuDcmFusionNode(Node):
             emulator.error_probability = values['sim.fault_error_probability']
         # On changes only: putting back a device that is there would reset
         # the chip under the driver (at start, just after it was configured).
-        disconnected = values.get('sim.fault_disconnected', self._sim_disconnected)
-        if disconnected != self._sim_disconnected:
-            self._sim_disconnected = disconnected
-            if disconnected:
-                emulator.disconnect()
-                self.get_logger().warn('sim: device taken off the bus (sim.fault_disconnected)')
+        for name, take, restore, taken, restored in (
+                ('sim.fault_disconnected', emulator.disconnect, emulator.reconnect,
+                 'device taken off the bus', 'device back on the bus, at power-on reset'),
+                ('sim.fault_adapter_unplugged', emulator.unplug_adapter, emulator.plug_adapter,
+                 'I2C adapter unplugged', 'I2C adapter plugged back in, chip at power-on reset')):
+            active = values.get(name, self._sim_faults[name])
+            if active == self._sim_faults[name]:
+                continue
+            self._sim_faults[name] = active
+            if active:
+                take()
+                self.get_logger().warn(f'sim: {taken} ({name})')
             else:
-                emulator.reconnect()
-                self.get_logger().info('sim: device back on the bus, at power-on reset')
-        unplugged = values.get('sim.fault_adapter_unplugged', self._sim_unplugged)
-        if unplugged != self._sim_unplugged:
-            self._sim_unplugged = unplugged
-            if unplugged:
-                emulator.unplug_adapter()
-                self.get_logger().warn('sim: I2C adapter unplugged (sim.fault_adapter_unplugged)')
-            else:
-                emulator.plug_adapter()
-                self.get_logger().info('sim: I2C adapter plugged back in, chip at power-on '
-                                       'reset')
+                restore()
+                self.get_logger().info(f'sim: {restored}')
 
     # -- sources ---------------------------------------------------------------------
 
@@ -502,7 +498,8 @@ class ImuDcmFusionNode(Node):
         self._device_lost_s = None
         if self._source == 'sim':
             self._emulator = emulated
-            self._sim_disconnected = self._sim_unplugged = False
+            self._sim_faults = {'sim.fault_disconnected': False,
+                                'sim.fault_adapter_unplugged': False}
             self._apply_sim_faults({name: values[name] for name in SIM_FAULTS})
         self._use_full_scale(settings, values)
         self._poll_period_s = values['poll_period_s']
