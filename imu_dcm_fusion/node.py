@@ -47,8 +47,9 @@ match; a subscriber asking for more (TRANSIENT_LOCAL, say) is counted on
 
 Input rules (each refused sample is counted by reason on ``/diagnostics``
 with a throttled warning, never integrated; ``inputs = accepted +
-rejected total`` always holds): a ``frame_id`` other than
-``expected_frame_id``; a stamp with ``nanosec >= 1e9``; a stamp more than
+rejected total`` always holds): bytes that are not a CDR
+``sensor_msgs/Imu`` (the subscription is raw, see :mod:`imu_dcm_fusion.cdr`);
+a ``frame_id`` other than ``expected_frame_id``; a stamp with ``nanosec >= 1e9``; a stamp more than
 ``future_stamp_tolerance_s`` ahead of the node's clock (topic mode); NaN
 or Inf in a rate or acceleration; readings beyond the filter's
 ``max_gyro_rad_s`` / ``max_accel_m_s2``; a duplicate or out-of-order
@@ -90,7 +91,6 @@ import sys
 import threading
 import time
 
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 import rclpy
@@ -105,6 +105,7 @@ from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
+from imu_dcm_fusion import cdr
 from imu_dcm_fusion import node_support as support
 from imu_dcm_fusion.fusion import Calibration, DcmFilter, FilterSettings, GYRO_ONLY_REASONS
 from imu_dcm_fusion.node_support import ParamSpec, UNKNOWN_YAW_VARIANCE_RAD2, Verdict
@@ -193,7 +194,9 @@ CALIBRATION_MARGIN_S = 2.0
 # Idle wake-up of the executor loop in topic mode, so shutdown is noticed.
 IDLE_SPIN_S = 0.1
 WARN_THROTTLE_S = 5.0
-NO_COVARIANCE = [0.0] * 9  # REP 145: unknown
+NO_COVARIANCE = (0.0,) * 9  # REP 145: unknown
+# imu/data_raw of the device sources: identity, covariance -1 (REP 145: no orientation).
+NO_ORIENTATION = (0.0, 0.0, 0.0, 1.0, -1.0) + (0.0,) * 8
 
 
 class StartupError(Exception):
@@ -286,10 +289,10 @@ class ImuDcmFusionNode(Node):
         self._calibration_inbox = []
         self._calibrations_running = []
 
-        self._imu_msg = Imu()
-        self._imu_msg.header.frame_id = self._frame_id
-        self._rpy_msg = Vector3Stamped()
-        self._rpy_msg.header.frame_id = self._frame_id
+        self._imu_codec = cdr.StampedFloat64Codec(cdr.IMU_FLOAT64_COUNT, self._frame_id)
+        self._rpy_codec = cdr.StampedFloat64Codec(cdr.VECTOR3_STAMPED_FLOAT64_COUNT,
+                                                  self._frame_id)
+        self._expected_frame_id_bytes = self._expected_frame_id.encode('utf-8')
         self._set_covariances(values)
 
         reliable = QoSProfile(depth=10)
@@ -307,7 +310,7 @@ class ImuDcmFusionNode(Node):
                              reliability=ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.VOLATILE)
             self.create_subscription(
-                Imu, 'imu/data_raw', self._on_raw_msg, qos,
+                Imu, 'imu/data_raw', self._on_raw_msg, qos, raw=True,
                 event_callbacks=SubscriptionEventCallbacks(incompatible_qos=functools.partial(
                     self._on_incompatible_qos, 'imu/data_raw')))
         else:
@@ -384,17 +387,14 @@ class ImuDcmFusionNode(Node):
         return values
 
     def _set_covariances(self, values):
-        tilt_var = values['tilt_stddev_rad'] ** 2
-        m = self._imu_msg
-        m.orientation_covariance = [tilt_var, 0.0, 0.0, 0.0, tilt_var, 0.0,
-                                    0.0, 0.0, UNKNOWN_YAW_VARIANCE_RAD2]
-        if self._source != 'topic':
-            gyro_var = values['gyro_stddev_rad_s'] ** 2
-            accel_var = values['accel_stddev_m_s2'] ** 2
-            m.angular_velocity_covariance = [gyro_var, 0.0, 0.0, 0.0, gyro_var, 0.0,
-                                             0.0, 0.0, gyro_var]
-            m.linear_acceleration_covariance = [accel_var, 0.0, 0.0, 0.0, accel_var, 0.0,
-                                                0.0, 0.0, accel_var]
+        # Topic mode passes the input's rate and acceleration covariances on.
+        self._orientation_covariance = support.diagonal_covariance(
+            values['tilt_stddev_rad'] ** 2, values['tilt_stddev_rad'] ** 2,
+            UNKNOWN_YAW_VARIANCE_RAD2)
+        self._gyro_covariance = support.diagonal_covariance(
+            *(values['gyro_stddev_rad_s'] ** 2,) * 3)
+        self._accel_covariance = support.diagonal_covariance(
+            *(values['accel_stddev_m_s2'] ** 2,) * 3)
 
     def _validate_parameters(self, params):
         # rclpy has already checked types, ranges and read-only; the filter
@@ -505,12 +505,6 @@ class ImuDcmFusionNode(Node):
         self._poll_period_s = values['poll_period_s']
         self._next_poll_s = time.monotonic()
         if values['publish_raw']:
-            self._raw_msg = Imu()
-            self._raw_msg.header.frame_id = self._frame_id
-            self._raw_msg.orientation_covariance[0] = -1.0  # REP 145: no orientation
-            self._raw_msg.angular_velocity_covariance = self._imu_msg.angular_velocity_covariance
-            self._raw_msg.linear_acceleration_covariance = (
-                self._imu_msg.linear_acceleration_covariance)
             self._raw_pub = self.create_publisher(Imu, 'imu/data_raw', QoSProfile(depth=10))
         self.get_logger().info(f'reading {where} at {settings.sample_rate_hz} Hz')
 
@@ -567,21 +561,17 @@ class ImuDcmFusionNode(Node):
         offset_ns = self.get_clock().now().nanoseconds - round(device.clock_s() * 1e9)
         raw_pub = self._raw_pub
         gyro_limit = self._gyro_limit_rad_s
+        gyro_cov, accel_cov = self._gyro_covariance, self._accel_covariance
         for t_s, gyro, accel in zip(batch.time_s.tolist(), batch.gyro_rad_s.tolist(),
                                     batch.accel_m_s2.tolist()):
-            ns = round(t_s * 1e9) + offset_ns
-            stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+            sec, nanosec = divmod(round(t_s * 1e9) + offset_ns, 1_000_000_000)
             self._inputs.total += 1
             if raw_pub is not None:
-                raw = self._raw_msg
-                raw.header.stamp = stamp
-                av, la = raw.angular_velocity, raw.linear_acceleration
-                av.x, av.y, av.z = gyro
-                la.x, la.y, la.z = accel
-                raw_pub.publish(raw)
+                raw_pub.publish(self._imu_codec.encode(sec, nanosec, (
+                    *NO_ORIENTATION, *gyro, *gyro_cov, *accel, *accel_cov)))
             if max(abs(gyro[0]), abs(gyro[1]), abs(gyro[2])) >= gyro_limit:
                 self._caveat('gyro at full scale')
-            self._process(t_s, stamp, gyro, accel)
+            self._process(t_s, sec, nanosec, gyro, accel, gyro_cov, accel_cov)
 
     def _device_back(self):
         device = self._device
@@ -598,37 +588,39 @@ class ImuDcmFusionNode(Node):
                         f'{self._filter.settings.calibration_time} s: keep the IMU still')
         self.get_logger().info(message)
 
-    def _on_raw_msg(self, msg):
+    def _on_raw_msg(self, data):
+        """Take one ``imu/data_raw`` message in its CDR bytes (a raw subscription)."""
         self._inputs.total += 1
-        header = msg.header
-        expected = self._expected_frame_id
-        if expected and header.frame_id != expected:
-            self._reject('wrong frame_id', f'{header.frame_id!r}, expected {expected!r}')
+        try:
+            sec, nanosec, frame_id, values = self._imu_codec.decode(data)
+        except cdr.MalformedMessage as error:
+            self._reject('malformed message', str(error))
             return
-        stamp = header.stamp
-        if stamp.nanosec >= 1_000_000_000:
-            self._reject('invalid stamp', f'nanosec {stamp.nanosec} >= 1e9')
+        expected = self._expected_frame_id_bytes
+        if expected and frame_id != expected:
+            self._reject('wrong frame_id', f'{frame_id.decode("utf-8", "replace")!r}, '
+                         f'expected {self._expected_frame_id!r}')
             return
-        t_s = stamp.sec + stamp.nanosec * 1e-9
+        if nanosec >= 1_000_000_000:
+            self._reject('invalid stamp', f'nanosec {nanosec} >= 1e9')
+            return
+        t_s = sec + nanosec * 1e-9
         if self._future.is_future(t_s):
             self._reject('stamp in the future', f'{t_s:.3f} s is more than '
                          f'{self._future.tolerance_s} s ahead of the node\'s clock')
             return
-        out = self._imu_msg
-        cov = msg.angular_velocity_covariance
-        if not support.all_finite(cov):
+        gyro_cov = values[cdr.IMU_ANGULAR_VELOCITY_COVARIANCE]
+        if not support.all_finite(gyro_cov):
             self._caveat('non-finite covariance', 'angular_velocity_covariance: published '
                          'as unknown')
-            cov = NO_COVARIANCE
-        out.angular_velocity_covariance = cov
-        cov = msg.linear_acceleration_covariance
-        if not support.all_finite(cov):
+            gyro_cov = NO_COVARIANCE
+        accel_cov = values[cdr.IMU_LINEAR_ACCELERATION_COVARIANCE]
+        if not support.all_finite(accel_cov):
             self._caveat('non-finite covariance', 'linear_acceleration_covariance: '
                          'published as unknown')
-            cov = NO_COVARIANCE
-        out.linear_acceleration_covariance = cov
-        w, a = msg.angular_velocity, msg.linear_acceleration
-        self._process(t_s, stamp, (w.x, w.y, w.z), (a.x, a.y, a.z))
+            accel_cov = NO_COVARIANCE
+        self._process(t_s, sec, nanosec, values[cdr.IMU_ANGULAR_VELOCITY],
+                      values[cdr.IMU_LINEAR_ACCELERATION], gyro_cov, accel_cov)
 
     # -- the filter step -------------------------------------------------------------
 
@@ -661,7 +653,7 @@ class ImuDcmFusionNode(Node):
                    f'or offers one it cannot take ({QoSPolicyKind(info.last_policy_kind).name}):'
                    ' nothing flows between them')
 
-    def _process(self, t_s, stamp, gyro, accel):
+    def _process(self, t_s, sec, nanosec, gyro, accel, gyro_cov, accel_cov):
         isfinite = math.isfinite
         if not (isfinite(gyro[0]) and isfinite(gyro[1]) and isfinite(gyro[2])
                 and isfinite(accel[0]) and isfinite(accel[1]) and isfinite(accel[2])):
@@ -699,21 +691,14 @@ class ImuDcmFusionNode(Node):
             return
         self._decimation_count = 0
         if self._subscribers['imu/data']:
-            m = self._imu_msg
-            m.header.stamp = stamp
-            o = m.orientation
-            o.w, o.x, o.y, o.z = estimate.quaternion_wxyz
+            w, x, y, z = estimate.quaternion_wxyz
             off = status.gyro_offset_rad_s
-            av, la = m.angular_velocity, m.linear_acceleration
-            av.x, av.y, av.z = gyro[0] - off[0], gyro[1] - off[1], gyro[2] - off[2]
-            la.x, la.y, la.z = accel
-            self._imu_pub.publish(m)
+            self._imu_pub.publish(self._imu_codec.encode(sec, nanosec, (
+                x, y, z, w, *self._orientation_covariance,
+                gyro[0] - off[0], gyro[1] - off[1], gyro[2] - off[2], *gyro_cov,
+                *accel, *accel_cov)))
         if self._subscribers['imu/rpy']:
-            r = self._rpy_msg
-            r.header.stamp = stamp
-            v = r.vector
-            v.x, v.y, v.z = estimate.euler_rad
-            self._rpy_pub.publish(r)
+            self._rpy_pub.publish(self._rpy_codec.encode(sec, nanosec, estimate.euler_rad))
         self._outputs.total += 1
 
     # -- services --------------------------------------------------------------------

@@ -330,6 +330,11 @@ def full_scale_limits(gyro_range_dps, accel_range_g, gravity_m_s2=9.80665):
             FULL_SCALE_SHARE * accel_range_g * gravity_m_s2)
 
 
+def diagonal_covariance(xx, yy, zz):
+    """Return a row-major 3x3 covariance (a 9-tuple) with the given variances on the diagonal."""
+    return (xx, 0.0, 0.0, 0.0, yy, 0.0, 0.0, 0.0, zz)
+
+
 def all_finite(values):
     """Tell whether every number in ``values`` (a sequence or a NumPy array) is finite."""
     return all(map(math.isfinite, values))

@@ -372,12 +372,39 @@ def random_imu_message(rng, t_ns, now_ns):
     return msg
 
 
+def corrupt_cdr(rng, data):
+    """Return ``data`` (CDR bytes) or, for about one call in ten, a damaged copy.
+
+    The damage is what a foreign or broken writer can put on the wire: a
+    truncation, another encapsulation, a frame_id length running past the
+    end or missing its NUL, or random bytes overwritten.
+    """
+    if rng.random() >= 0.1:
+        return data
+    damaged = bytearray(data)
+    kind = rng.randrange(5)
+    if kind == 0:
+        return bytes(damaged[:rng.randrange(len(damaged))])
+    if kind == 1:
+        damaged[1] = rng.choice((0x02, 0x03, 0x06, 0x07, 0x10, 0x11, 0xff))
+    elif kind == 2:
+        damaged[12:16] = rng.randrange(2 ** 32).to_bytes(4, 'little')
+    elif kind == 3:
+        damaged[15 + int.from_bytes(damaged[12:16], 'little')] = ord('x')  # the frame_id's NUL
+    else:
+        for _ in range(rng.randrange(1, 8)):
+            damaged[rng.randrange(len(damaged))] = rng.randrange(256)
+    return bytes(damaged)
+
+
 def fuzz_handler(count, seed=0, domain_id=0):
     """Feed ``count`` random messages to the node's subscription callback, in this process.
 
     The handler is the node's own ``_on_raw_msg``, the very callback its
-    ``imu/data_raw`` subscription runs; only DDS is left out.  Every
-    published ``imu/data`` is checked to be finite with a unit quaternion.
+    raw ``imu/data_raw`` subscription runs, given rclpy's serialisation of
+    :func:`random_imu_message`, damaged by :func:`corrupt_cdr` now and
+    then; only DDS is left out.  Every published ``imu/data`` is
+    deserialised by rclpy and checked to be finite with a unit quaternion.
 
     Returns
     -------
@@ -392,6 +419,8 @@ def fuzz_handler(count, seed=0, domain_id=0):
 
     """
     import rclpy
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import Imu
     from imu_dcm_fusion.node import ImuDcmFusionNode
 
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -402,7 +431,8 @@ def fuzz_handler(count, seed=0, domain_id=0):
     checked = [0]
     publish = node._imu_pub.publish
 
-    def check_and_publish(msg):
+    def check_and_publish(data):
+        msg = deserialize_message(data, Imu)
         o = msg.orientation
         fields = [o.w, o.x, o.y, o.z, msg.angular_velocity.x, msg.angular_velocity.y,
                   msg.angular_velocity.z, msg.linear_acceleration.x, msg.linear_acceleration.y,
@@ -411,7 +441,7 @@ def fuzz_handler(count, seed=0, domain_id=0):
         assert all(math.isfinite(v) for v in fields), msg
         assert abs(o.w * o.w + o.x * o.x + o.y * o.y + o.z * o.z - 1.0) < 1e-12, o
         checked[0] += 1
-        publish(msg)
+        publish(data)
 
     node._imu_pub.publish = check_and_publish
     # No DDS reader here: stand in for one, since the node skips outputs nobody reads.
@@ -424,9 +454,9 @@ def fuzz_handler(count, seed=0, domain_id=0):
     try:
         for _ in range(count):
             t_ns += 1_000_000
-            msg = random_imu_message(rng, t_ns, now_ns)
+            data = corrupt_cdr(rng, serialize_message(random_imu_message(rng, t_ns, now_ns)))
             start_s = time.perf_counter()
-            handle(msg)
+            handle(data)
             elapsed_s += time.perf_counter() - start_s
         status = node.diagnostic_status()
     finally:

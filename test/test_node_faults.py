@@ -57,9 +57,9 @@ def test_fuzzed_messages_are_all_counted_and_outputs_stay_finite(domain_id):
     assert int(values['inputs']) == 5000
     assert int(values['accepted']) + int(values['rejected total']) == 5000
     assert sum(rejected.values()) == int(values['rejected total'])
-    for reason in ('non-finite input', 'gyro out of range', 'accel out of range',
-                   'wrong frame_id', 'invalid stamp', 'stamp in the future', 'duplicate stamp',
-                   'stamp out of order', 'gap in stamps'):
+    for reason in ('malformed message', 'non-finite input', 'gyro out of range',
+                   'accel out of range', 'wrong frame_id', 'invalid stamp', 'stamp in the future',
+                   'duplicate stamp', 'stamp out of order', 'gap in stamps'):
         assert rejected.get(reason, 0) > 0, (reason, rejected)
     assert int(values['caveat: non-finite covariance']) > 0
     assert int(values['time resets']) > 0
