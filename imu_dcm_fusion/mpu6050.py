@@ -105,7 +105,8 @@ Decisions
   reset.
 * Two kinds of bus error.  EREMOTEIO (no ACK), EIO and ENXIO come from
   the chip on a working bus (absent, flaky): retried on the same bus.
-  ENODEV and EBADF mean the descriptor is dead (a USB-I2C adapter
+  ENODEV, EBADF and ESHUTDOWN (what some USB-I2C drivers return once
+  their device is gone) mean the descriptor is dead (a USB-I2C adapter
   unplugged); nothing on it can work again, so with a ``bus_factory`` the
   bus is closed at once (close errors ignored) and the next
   re-initialisation opens a new one (ENOENT there: ``/dev/i2c-N`` is not
@@ -181,7 +182,8 @@ MAX_SAMPLE_RATE_HZ = 1000.0
 
 # A dead descriptor (the adapter went away) and a missing device node on
 # re-opening: only a new bus can work.  See "Two kinds of bus error" above.
-BUS_LOST_ERRNOS = frozenset((errno_codes.ENODEV, errno_codes.EBADF, errno_codes.ENOENT))
+BUS_LOST_ERRNOS = frozenset((errno_codes.ENODEV, errno_codes.EBADF, errno_codes.ENOENT,
+                             errno_codes.ESHUTDOWN))
 
 # Start-up: a device that fails is tried this often, the waits doubling
 # from START_RETRY_S: a transfer error on a long cable is not a missing chip.
@@ -321,8 +323,8 @@ class Mpu6050Error(Exception):
         Register of the failed transfer.
     errno : int or None
         ``errno`` of the underlying ``OSError`` (chip: 121 remote I/O, 5
-        EIO, 6 ENXIO; bus lost: 19 ENODEV, 9 EBADF, 2 ENOENT), None for
-        faults seen in the data.
+        EIO, 6 ENXIO; bus lost: 19 ENODEV, 9 EBADF, 2 ENOENT, 108
+        ESHUTDOWN), None for faults seen in the data.
 
     """
 

@@ -614,7 +614,8 @@ def test_open_wraps_smbus2_in_a_bus_factory(monkeypatch):
     assert opened == [3, 3] and another is not imu.bus
 
 
-def test_start_retries_transfer_errors_and_reopens_a_lost_bus():
+@pytest.mark.parametrize('lost_errno', [errno.ENODEV, errno.EBADF, errno.ESHUTDOWN])
+def test_start_retries_transfer_errors_and_reopens_a_lost_bus(lost_errno):
     emu = Mpu6050Emulator(seed=10)
     waits = []
 
@@ -624,7 +625,7 @@ def test_start_retries_transfer_errors_and_reopens_a_lost_bus():
 
     imu = Mpu6050(emu, clock_s=emu.time_s, sleep_s=sleep_s, bus_factory=emu.open_bus)
     emu.fail_next(1, errno.EREMOTEIO)
-    emu.fail_next(1, errno.ENODEV, after_calls=1)  # the second attempt loses the bus
+    emu.fail_next(1, lost_errno, after_calls=1)  # the second attempt loses the bus
     imu.start(attempts=3, first_wait_s=0.1)
     # Both failures hit WHO_AM_I: two retry waits, then the successful attempt's
     # reset and start-up waits.
