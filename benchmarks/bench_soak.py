@@ -32,10 +32,11 @@ the warm-up, no growth in threads or open files.  Then a burst at
 the overload on ``/diagnostics`` (WARN).
 
 ``fuzz`` feeds ``--messages`` random ``sensor_msgs/Imu`` (NaN, Inf, huge,
-tiny, negative values, random frame_ids and stamps) to the node's own
-subscription callback in this process and checks that the node is alive,
-every published output is finite, and ``accepted + rejected == inputs`` on
-its ``/diagnostics``.
+tiny, negative values, random frame_ids and stamps), serialised and now
+and then damaged (truncated, another encapsulation, a broken frame_id),
+to the node's own raw subscription callback in this process and checks
+that the node is alive, every published output is finite, and
+``accepted + rejected == inputs`` on its ``/diagnostics``.
 
 ``publish`` (internal) is the publisher process.
 """
