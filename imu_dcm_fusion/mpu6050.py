@@ -20,6 +20,7 @@ Public API (stable; no ROS in here)::
                                accel_range_g=2, dlpf_cfg=3, sample_rate_hz=200.0)
     imu = Mpu6050.open(settings)  # smbus2.SMBus(settings.bus), re-opened if it is lost
     imu.start()                # configure() and start_fifo(), retrying transfer errors
+    #   or imu.start_later():  poll() starts it once the chip answers (hot-plug)
     #   configure():           WHO_AM_I check, reset, wake (PLL), DLPF, divider, ranges
     #   start_fifo():          accel + gyro into the FIFO, time base anchored on clock_s()
     batch = imu.poll()         # every few ms: all new samples, errors handled (see below)
@@ -537,16 +538,24 @@ class Mpu6050:
         self._window_index = 0
 
     @classmethod
-    def open(cls, settings=None, **kwargs):
+    def open(cls, settings=None, bus_missing_ok=False, **kwargs):
         """Open ``smbus2.SMBus(settings.bus)``; return a driver that re-opens it when lost.
 
         Not configured yet.  Raises ``OSError`` if ``/dev/i2c-<bus>`` cannot
-        be opened.
+        be opened, unless ``bus_missing_ok``: then the driver starts as if
+        the bus had been lost, and :meth:`configure` tries to open it (for
+        :meth:`start_later`).
         """
         import smbus2
         settings = settings if settings is not None else Mpu6050Settings()
         factory = functools.partial(smbus2.SMBus, settings.bus)
-        return cls(factory(), settings, bus_factory=factory, **kwargs)
+        try:
+            bus = factory()
+        except OSError:
+            if not bus_missing_ok:
+                raise
+            bus = _LOST_BUS
+        return cls(bus, settings, bus_factory=factory, **kwargs)
 
     # -- bus access: every OSError becomes an Mpu6050Error ---------------------------
 
@@ -676,6 +685,18 @@ class Mpu6050:
                 if attempt + 1 == attempts:
                     raise
                 self.sleep_s(first_wait_s * 2 ** attempt)
+
+    def start_later(self):
+        """Leave the start to :meth:`poll`: for a chip that is not (yet) there.
+
+        Each due poll tries :meth:`configure` and :meth:`start_fifo`, with
+        :class:`Backoff` delays while they fail, and returns empty batches
+        until one succeeds; :meth:`diagnostics` says ``waiting`` and the
+        last error meanwhile.  A wrong WHO_AM_I is retried too (the error
+        names the part found): a chip is being plugged in.
+        """
+        self._state = 'waiting'
+        self._retry_at_s = self.clock_s()
 
     def start_fifo(self):
         """Reset the FIFO, stream accel + gyro into it and anchor the time base."""
@@ -891,12 +912,18 @@ class Mpu6050:
         SampleBatch
 
         """
-        if self._state == 'recovering':
+        if self._state in ('recovering', 'waiting'):
             if self.clock_s() < self._retry_at_s:
                 return _empty_batch()
+            state = self._state
             try:
-                self.reinitialise()
+                if state == 'waiting':
+                    self.configure()
+                    self.start_fifo()
+                else:
+                    self.reinitialise()
             except Mpu6050Error:
+                self._state = state  # a failure after configure() must not look configured
                 self._retry_at_s = self.clock_s() + self.backoff.next_delay_s()
                 return _empty_batch()
             self.backoff.reset()

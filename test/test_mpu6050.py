@@ -614,6 +614,82 @@ def test_open_wraps_smbus2_in_a_bus_factory(monkeypatch):
     assert opened == [3, 3] and another is not imu.bus
 
 
+def test_start_later_waits_for_an_absent_chip_then_streams_from_index_zero():
+    settings = Mpu6050Settings(sample_rate_hz=200.0)
+    emu = Mpu6050Emulator(SwingMotion(), seed=12)
+    emu.disconnect()
+    imu = Mpu6050(emu, settings, clock_s=emu.time_s, sleep_s=emu.advance)
+    imu.start_later()
+    calls = []
+    for _ in range(400):  # 2 s absent: back-off attempts only
+        emu.advance(0.005)
+        calls.append(emu.calls)
+        assert len(imu.poll()) == 0
+    d = imu.diagnostics()
+    assert d['state'] == 'waiting' and 'WHO_AM_I' in d['last_error']
+    assert 'Errno 121' in d['last_error']
+    assert emu.calls - calls[0] < 12  # 50 ms doubling: a handful of tries, not one per poll
+    emu.reconnect()
+    batches = [imu.poll() for _ in range(800) if emu.advance(0.005) is None]
+    assert imu.diagnostics()['state'] == 'streaming'
+    assert (imu.counters.reconnects, imu.counters.lost_samples) == (0, 0)
+    index, t_s, gyro, accel = collect(batches)
+    assert index[0] == 0 and np.all(np.diff(index) == 1)
+    match_truth(emu, settings, t_s, gyro, accel)
+    assert len(index) == pytest.approx(200.0 * (t_s[-1] - t_s[0]) + 1, abs=2)
+
+
+def test_open_with_bus_missing_ok_opens_the_bus_when_it_appears(monkeypatch):
+    import smbus2
+    emu = Mpu6050Emulator(seed=13)
+    present = [False]
+
+    def fake_smbus(bus):
+        if not present[0]:
+            raise FileNotFoundError(errno.ENOENT, 'No such file or directory')
+        return emu.open_bus()
+
+    monkeypatch.setattr(smbus2, 'SMBus', fake_smbus)
+    with pytest.raises(FileNotFoundError):
+        Mpu6050.open(Mpu6050Settings(bus=4))
+    imu = Mpu6050.open(Mpu6050Settings(bus=4), bus_missing_ok=True, clock_s=emu.time_s,
+                       sleep_s=emu.advance)
+    assert imu.bus_lost
+    imu.start_later()
+    for _ in range(100):
+        emu.advance(0.005)
+        assert len(imu.poll()) == 0
+    assert 're-opening I2C bus 4 failed: [Errno 2]' in imu.diagnostics()['last_error']
+    present[0] = True
+    got = sum(len(imu.poll()) for _ in range(400) if emu.advance(0.005) is None)
+    assert imu.diagnostics()['state'] == 'streaming' and got > 300
+    assert imu.counters.bus_reopens == 1
+
+
+def test_recovery_failing_after_configure_stays_recovering():
+    probe = Mpu6050Emulator()
+    Mpu6050(probe, sleep_s=probe.advance).configure()
+    configure_calls = probe.calls
+    emu, imu = make(seed=14)
+    emu.advance(0.05)
+    imu.poll()
+    emu.disconnect()
+    for _ in range(5):
+        emu.advance(0.05)
+        imu.poll()
+    assert imu.diagnostics()['state'] == 'recovering'
+    emu.reconnect()
+    # The next attempt's configure() succeeds and the FIFO restart after it fails.
+    emu.fail_next(1, errno.EIO, after_calls=configure_calls)
+    emu.advance(10.0)
+    assert len(imu.poll()) == 0
+    assert imu.diagnostics()['state'] == 'recovering' and 'Errno 5' in imu.last_error
+    emu.advance(10.0)
+    imu.poll()
+    emu.advance(0.05)
+    assert imu.diagnostics()['state'] == 'streaming' and len(imu.poll()) >= 9
+
+
 @pytest.mark.parametrize('lost_errno', [errno.ENODEV, errno.EBADF, errno.ESHUTDOWN])
 def test_start_retries_transfer_errors_and_reopens_a_lost_bus(lost_errno):
     emu = Mpu6050Emulator(seed=10)
