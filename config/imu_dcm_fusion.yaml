@@ -29,6 +29,10 @@
     # Device sources: calibrate the gyro offset again when a lost device comes back (it must be
     # still then).  Live.
     recalibrate_on_reconnect: false
+    # Device sources: when the MPU-6050 does not answer at start (or /dev/i2c-N is missing),
+    # keep trying with back-off (ERROR on /diagnostics meanwhile) instead of exiting with
+    # code 3.  A wrong WHO_AM_I at start still exits (code 4).  Read-only.
+    wait_for_device: false
     # Roll/pitch standard deviation (rad) in orientation_covariance; yaw always gets pi^2/3,
     # since a 6-axis IMU cannot observe heading.  Live.
     tilt_stddev_rad: 0.05

@@ -66,7 +66,8 @@ Exit codes: 0 clean shutdown; 1 an unexpected error (Python's code for an
 uncaught exception, with its traceback); 2 bad parameters or command line
 (a broken ``--params-file``, an unknown name, a wrong type, a value out of
 range), named with where it came from; 3 no MPU-6050 answering on the
-bus; 4 a device that answers with the wrong WHO_AM_I.
+bus (unless ``wait_for_device``: then the node waits for it); 4 a device
+that answers with the wrong WHO_AM_I.
 
 Covariances (REP 145): orientation is diagonal with ``tilt_stddev_rad``
 squared on roll and pitch and ``pi^2 / 3`` on yaw, the variance of a
@@ -147,6 +148,10 @@ NODE_SPECS = (
               'load is watched regardless.', value_range=(0.0, 1e6)),
     ParamSpec('recalibrate_on_reconnect', False, 'Device sources: calibrate the gyro offset '
               'again when the device comes back after a loss (keep it still then).'),
+    ParamSpec('wait_for_device', False, 'Device sources: when the MPU-6050 does not answer '
+              'at start (or /dev/i2c-N is missing), keep trying with back-off, ERROR on '
+              '/diagnostics meanwhile, instead of exiting with code 3.  A wrong WHO_AM_I at '
+              'start still exits (code 4).', read_only=True),
     ParamSpec('tilt_stddev_rad', 0.05, 'Standard deviation reported for roll and pitch in '
               'orientation_covariance (yaw gets pi^2/3: unobservable without a '
               'magnetometer).', value_range=(0.0, math.pi)),
@@ -441,7 +446,7 @@ class ImuDcmFusionNode(Node):
         if 'sim.fault_error_probability' in values:
             emulator.error_probability = values['sim.fault_error_probability']
         # On changes only: putting back a device that is there would reset
-        # the chip under the driver (at start, just after it was configured).
+        # the chip under the driver.
         for name, take, restore, taken, restored in (
                 ('sim.fault_disconnected', emulator.disconnect, emulator.reconnect,
                  'device taken off the bus', 'device back on the bus, at power-on reset'),
@@ -481,32 +486,41 @@ class ImuDcmFusionNode(Node):
                                          bus_factory=emulated.open_bus)
                 where = f'an emulated MPU-6050 ({values["sim.motion"]} motion)'
             else:
-                device = mpu6050.Mpu6050.open(settings)
+                device = mpu6050.Mpu6050.open(settings, bus_missing_ok=values['wait_for_device'])
         except OSError as error:
             raise StartupError(f'no MPU-6050 on {where}: {error}', EXIT_NO_DEVICE) from None
+        if self._source == 'sim':
+            # Faults set at start hold from the first transfer: the chip is
+            # absent, or the adapter unplugged, before the node ever sees it.
+            self._emulator = emulated
+            self._sim_faults = {'sim.fault_disconnected': False,
+                                'sim.fault_adapter_unplugged': False}
+            self._apply_sim_faults({name: values[name] for name in SIM_FAULTS})
+        self._device_waiting = False
         try:
             device.start()
         except mpu6050.DeviceIdError as error:
             raise StartupError(f'wrong device on {where}: {error}', EXIT_WRONG_DEVICE) from None
         except mpu6050.Mpu6050Error as error:
-            raise StartupError(f'no MPU-6050 on {where} after {mpu6050.START_ATTEMPTS} '
-                               f'attempts: {error}', EXIT_NO_DEVICE) from None
+            if not values['wait_for_device']:
+                raise StartupError(f'no MPU-6050 on {where} after {mpu6050.START_ATTEMPTS} '
+                                   f'attempts: {error}', EXIT_NO_DEVICE) from None
+            device.start_later()
+            self._device_waiting = True
+            self.get_logger().warn(f'no MPU-6050 on {where} yet ({error}): waiting for it '
+                                   '(wait_for_device)')
         self._device = device
         self._device_where = where
         self._device_reconnects = 0
         self._device_bus_reopens = 0
         self._device_lost_s = None
-        if self._source == 'sim':
-            self._emulator = emulated
-            self._sim_faults = {'sim.fault_disconnected': False,
-                                'sim.fault_adapter_unplugged': False}
-            self._apply_sim_faults({name: values[name] for name in SIM_FAULTS})
         self._use_full_scale(settings, values)
         self._poll_period_s = values['poll_period_s']
         self._next_poll_s = time.monotonic()
         if values['publish_raw']:
             self._raw_pub = self.create_publisher(Imu, 'imu/data_raw', QoSProfile(depth=10))
-        self.get_logger().info(f'reading {where} at {settings.sample_rate_hz} Hz')
+        if not self._device_waiting:
+            self.get_logger().info(f'reading {where} at {settings.sample_rate_hz} Hz')
 
     def _emulate(self, settings, values):
         """Return the real-time emulated MPU-6050 of source sim."""
@@ -551,6 +565,11 @@ class ImuDcmFusionNode(Node):
         batch = device.poll()
         if device.counters.reconnects != self._device_reconnects:
             self._device_back()
+        if self._device_waiting and len(batch):
+            self._device_waiting = False
+            self._device_bus_reopens = device.counters.bus_reopens
+            self.get_logger().info(f'{self._device_where} answered: reading it at '
+                                   f'{device.settings.sample_rate_hz} Hz')
         if not len(batch):
             if self._device_lost_s is None and device.diagnostics()['state'] == 'recovering':
                 self._device_lost_s = time.monotonic()
@@ -802,6 +821,9 @@ class ImuDcmFusionNode(Node):
         if device_info.get('state') == 'recovering':
             problems.append((DiagnosticStatus.ERROR, 'device lost: ' + device_info['last_error']
                              + '; re-initialising with back-off'))
+        elif device_info.get('state') == 'waiting':
+            problems.append((DiagnosticStatus.ERROR, 'waiting for the device: '
+                             + device_info['last_error']))
         elif input_hz == 0.0:
             problems.append((DiagnosticStatus.WARN, 'no input samples'))
         overload = support.overload_reason(input_hz, self._max_input_rate_hz, thread_share)

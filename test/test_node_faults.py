@@ -245,6 +245,38 @@ def test_wrong_who_am_i_exits_with_its_own_code_and_one_message(start_node):
     assert 'WHO_AM_I' in errors[0] and '0x70' in errors[0] and 'MPU-6500' in errors[0]
 
 
+def test_wait_for_device_keeps_the_node_up_until_the_chip_answers(start_node, peer):
+    node = start_node('sim.motion:=static', 'calibration_time:=0.5', 'diagnostics_period_s:=0.2',
+                      'wait_for_device:=true', 'sim.fault_disconnected:=true')
+    peer.wait_connected(raw=False)
+    status, values = peer.wait_diagnostics(
+        lambda s, v: s.level == ERROR and 'waiting for the device' in s.message, 10.0,
+        'ERROR: waiting')
+    assert 'WHO_AM_I' in status.message and values['device state'] == 'waiting'
+    time.sleep(0.5)
+    assert peer.imu == [] and node.process.poll() is None
+    assert peer.trigger(peer.reset).success  # services answer meanwhile
+    assert set_params(peer, sim__fault_disconnected=False)[0].successful
+    harness.wait_for(lambda: len(peer.imu) >= 100, 20.0, 'imu/data once the chip answers')
+    status, values = peer.wait_diagnostics(
+        lambda s, v: s.level != ERROR and v['calibration'] == 'done', 10.0, 'calibrated, no ERROR')
+    assert (values['device reconnects'], values['device lost_samples']) == ('0', '0')
+    log = node.log()
+    assert 'waiting for it (wait_for_device)' in log and 'answered: reading it at 200' in log
+    assert node.interrupt() == 0
+
+
+def test_wait_for_device_on_a_missing_bus_reports_and_exits_cleanly(start_node, peer):
+    node = start_node('source:=mpu6050', 'mpu6050.bus:=97', 'wait_for_device:=true',
+                      'diagnostics_period_s:=0.2')
+    peer.wait_connected(raw=False)
+    status, values = peer.wait_diagnostics(
+        lambda s, v: s.level == ERROR and 'waiting for the device' in s.message, 10.0,
+        'ERROR: waiting')
+    assert 're-opening I2C bus 97 failed: [Errno 2]' in status.message
+    assert node.interrupt() == 0
+
+
 def test_i2c_faults_are_retried_a_lost_device_is_reported_and_comes_back(start_node, peer):
     node = start_node('sim.motion:=static', 'calibration_time:=0.5', 'diagnostics_period_s:=0.2')
     peer.wait_connected(raw=False)
