@@ -83,6 +83,12 @@ READ_ONLY = set(range(reg.INT_STATUS, reg.GYRO_XOUT_H + 6)) | {0x72, 0x73, reg.W
 CHUNK_SAMPLES = 1024
 
 
+def _check_clock_error(sample_clock_error):
+    if not -0.5 < sample_clock_error < 0.5:
+        raise ValueError(f'sample_clock_error must be in (-0.5, 0.5), '
+                         f'got {sample_clock_error!r}')
+
+
 @dataclasses.dataclass(frozen=True)
 class EmulatorTruth:
     """Every sample the emulator produced, oldest first.
@@ -170,9 +176,7 @@ class Mpu6050Emulator:
         self.who_am_i = who_am_i
         self.record_truth = record_truth
         self.gravity_m_s2 = gravity_m_s2
-        if not -0.5 < sample_clock_error < 0.5:
-            raise ValueError(f'sample_clock_error must be in (-0.5, 0.5), '
-                             f'got {sample_clock_error!r}')
+        _check_clock_error(sample_clock_error)
         self.sample_clock_error = sample_clock_error
         self.error_probability = 0.0
         self.error_errnos = (errno.EREMOTEIO, errno.EIO)
@@ -239,6 +243,20 @@ class Mpu6050Emulator:
                   / (1.0 + self.sample_clock_error))
         self._grid = {'origin_s': now_s, 'period_s': period, 'next_k': 1, 'dlpf': dlpf}
         self._cache = None
+
+    def set_sample_clock_error(self, sample_clock_error):
+        """Change the sample clock's rate error from now on, without a phase step.
+
+        What a warming chip does to its oscillator; the samples produced so
+        far keep their instants and the next one follows the last at the
+        new period.
+        """
+        _check_clock_error(sample_clock_error)
+        self._sync()
+        self.sample_clock_error = sample_clock_error
+        g = self._grid
+        if g is not None:
+            self._start_grid(g['origin_s'] + (g['next_k'] - 1) * g['period_s'])
 
     def peek(self, register):
         """Return a register's stored value without any read side effect."""

@@ -90,8 +90,9 @@ Decisions
     below 1 ms after about 70 s, and about 15 us once locked.  A rate
     drifting (with temperature) by ``r`` (relative) per second is
     followed with a lag of ``r * CLOCK_TIME_CONSTANT_S ** 2`` (the
-    integrator's steady state; 1e-4 a minute: 0.2 ms).  The period
-    estimate survives re-anchoring (it is the same oscillator).
+    integrator's steady state; 1e-4 a minute: 0.2 ms; on the emulator a
+    ramp of 0.4 % in ten minutes lags by 0.68 ms, as derived).  The
+    period estimate survives re-anchoring (it is the same oscillator).
 
   ``diagnostics()`` reports ``sample_rate_est_hz`` (``1 / period_est``)
   and ``clock_offset_s`` (the last window's lower-envelope ``offset``:

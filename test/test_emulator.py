@@ -85,10 +85,24 @@ def test_sample_clock_error_scales_the_sampling_rate(clock_error):
     assert len(truth.time_s) == math.floor(10.0 * 200.0 * (1 + clock_error))
 
 
+def test_a_changed_sample_clock_error_takes_effect_without_a_phase_step():
+    emu = Mpu6050Emulator()
+    wake(emu, div=4, dlpf=3)  # 200 Hz nominal
+    emu.advance(1.0026)
+    before = emu.truth().time_s
+    emu.set_sample_clock_error(0.02)
+    emu.advance(1.0)
+    after = emu.truth().time_s[len(before):]
+    assert after[0] == pytest.approx(before[-1] + 0.005 / 1.02, abs=1e-12)
+    np.testing.assert_allclose(np.diff(after), 0.005 / 1.02, rtol=1e-9)
+
+
 @pytest.mark.parametrize('clock_error', [0.5, -0.5, float('nan')])
 def test_sample_clock_error_out_of_range_is_refused(clock_error):
     with pytest.raises(ValueError, match='sample_clock_error'):
         Mpu6050Emulator(sample_clock_error=clock_error)
+    with pytest.raises(ValueError, match='sample_clock_error'):
+        Mpu6050Emulator().set_sample_clock_error(clock_error)
 
 
 def test_fifo_frame_layout_follows_fifo_en_in_register_order():

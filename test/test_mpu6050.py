@@ -341,6 +341,38 @@ def test_stamps_follow_the_host_clock_of_an_off_rate_chip(clock_error):
     assert abs(d['clock_offset_s']) < 0.1 * period
 
 
+@pytest.mark.parametrize('rate_hz, ramp_per_s', [(1000.0, 6.7e-6), (200.0, -6.7e-6)])
+def test_stamps_track_a_chip_clock_drifting_with_temperature(rate_hz, ramp_per_s):
+    # The rate error ramps by 0.4 % over ten minutes (the +-1 % the datasheet
+    # allows over -40..85 C, for a chip warming by about 50 C).  A ramp leaves
+    # the servo a steady lag of about 100 s times the ramp: 0.7 ms here.
+    settings = Mpu6050Settings(sample_rate_hz=rate_hz, dlpf_cfg=1)
+    emu, imu = make(settings, noise=False, sample_clock_error=0.005, seed=6)
+    rng = np.random.default_rng(3)
+    batches = []
+    while emu.time_s() < 600.0:
+        second = math.floor(emu.time_s())
+        emu.advance(rng.uniform(0.001, 0.012))
+        if math.floor(emu.time_s()) > second:  # a new rate each second
+            emu.set_sample_clock_error(0.005 + ramp_per_s * emu.time_s())
+        batches.append(imu.read_fifo())
+    index, t_s, _, _ = collect(batches)
+    truth = emu.truth()
+    produced = truth.time_s[truth.in_fifo]
+    assert len(index) == len(produced)
+    np.testing.assert_array_equal(index, np.arange(len(index)))
+    # The emulator changes the period without a phase step.
+    periods = np.diff(produced) * rate_hz
+    errors = sorted((0.005, 0.005 + ramp_per_s * 600.0))
+    assert np.all(periods > 1.0 / (1.0 + errors[1]) - 1e-9)
+    assert np.all(periods < 1.0 / (1.0 + errors[0]) + 1e-9)
+    error_s = np.abs(t_s - produced)
+    assert np.max(error_s[produced > 120.0]) < 1e-3
+    assert np.all(np.diff(t_s) > 0)
+    rate_now_hz = rate_hz * (1.0 + emu.sample_clock_error)
+    assert imu.diagnostics()['sample_rate_est_hz'] == pytest.approx(rate_now_hz, rel=3e-4)
+
+
 def test_rate_estimate_is_bounded_to_three_percent():
     settings = Mpu6050Settings(sample_rate_hz=200.0)
     emu, imu = make(settings, noise=False, sample_clock_error=0.045)
