@@ -64,8 +64,9 @@ input's ``orientation`` and its covariance are not read.
 
 Exit codes: 0 clean shutdown; 1 an unexpected error (Python's code for an
 uncaught exception, with its traceback); 2 bad parameters or command line
-(a broken ``--params-file``, an unknown name, a wrong type, a value out of
-range), named with where it came from; 3 no MPU-6050 answering on the
+(a broken ``--params-file``, an unknown name given to this node, a wrong
+type, a value out of range), named with where it came from (an unknown
+name in a ``/**`` section, which serves every node, is a warning); 3 no MPU-6050 answering on the
 bus (unless ``wait_for_device``: then the node waits for it); 4 a device
 that answers with the wrong WHO_AM_I.
 
@@ -384,11 +385,22 @@ class ImuDcmFusionNode(Node):
                                    f'{error}', EXIT_BAD_PARAMETERS) from None
         # rclpy silently keeps overrides of names never declared: a typo in a
         # parameter file would leave the default in force without a word.
+        # Sections for all nodes (/**) may hold other nodes' names: a warning.
         unknown = sorted(n for n in self._parameter_overrides if not self.has_parameter(n))
+        fqn = self.get_fully_qualified_name()
+        shared = [n for n in unknown if support.set_only_for_all_nodes(n, self._argv, fqn)]
+        unknown = [n for n in unknown if n not in shared]
         if unknown:
             raise StartupError('unknown parameter ' + ', '.join(
                 f'{name!r}{self._origin(name)}' for name in unknown)
                 + ' (see config/imu_dcm_fusion.yaml for the names)', EXIT_BAD_PARAMETERS)
+        self._ignored_parameters = ', '.join(shared)
+        if shared:
+            self.get_logger().warn(
+                'ignored parameter ' + ', '.join(f'{name!r}{self._origin(name)}'
+                                                 for name in shared)
+                + ': set for all nodes and not one of this node\'s (another node\'s, or a '
+                'typo? see config/imu_dcm_fusion.yaml for the names)')
         return values
 
     def _set_covariances(self, values):
@@ -865,6 +877,8 @@ class ImuDcmFusionNode(Node):
             'input overloads': self._overloads,
             'accel norm (m/s^2)': f'{math.sqrt(sum(a * a for a in self._last_accel)):.3f}',
         }
+        if self._ignored_parameters:
+            values['ignored parameters'] = self._ignored_parameters
         values.update({f'rejected: {reason}': n for reason, n in sorted(self._rejected.items())})
         values.update({f'caveat: {reason}': n for reason, n in sorted(self._caveats.items())})
         values.update({f'incompatible QoS: {topic}': n

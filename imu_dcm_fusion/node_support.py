@@ -448,6 +448,36 @@ def parameter_origin(name, argv):
     return origin
 
 
+def _section_matches(key, node_fqn):
+    return fnmatch.fnmatchcase(node_fqn, key if key.startswith('/') else '/' + key)
+
+
+def set_only_for_all_nodes(name, argv, node_fqn):
+    """Tell whether ``name`` comes only from parameter-file sections with wildcards.
+
+    A section such as ``/**`` serves every node of a launch, so it may
+    hold other nodes' parameters; a section that names this node, or a
+    ``-p`` on its command line, is meant for it alone.
+
+    Parameters
+    ----------
+    name : str
+    argv : sequence of str
+    node_fqn : str
+        Fully qualified node name (``/imu_dcm_fusion``).
+
+    """
+    if name in ros_args(argv)[1]:
+        return False
+    found = False
+    for _, key, values in _load_params_files(argv):
+        if name in values and _section_matches(key, node_fqn):
+            if not any(c in key for c in '*?'):
+                return False
+            found = True
+    return found
+
+
 def params_file_type_errors(argv, specs, node_fqn):
     """Return messages for values of the wrong type in this node's parameter-file sections.
 
@@ -471,7 +501,7 @@ def params_file_type_errors(argv, specs, node_fqn):
     types = {spec.name: parameter_type(spec.default) for spec in specs}
     errors = []
     for path, key, values in _load_params_files(argv):
-        if not fnmatch.fnmatchcase(node_fqn, key if key.startswith('/') else '/' + key):
+        if not _section_matches(key, node_fqn):
             continue
         for name, value in values.items():
             try:

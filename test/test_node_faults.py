@@ -159,13 +159,15 @@ def test_a_burst_is_reported_as_overload_and_survived(start_node, peer):
     t_ns = 10 * 10 ** 9
     end_s = time.monotonic() + 1.5
     msg = harness.imu_message(t_ns, STILL, FLAT)
+    before = len(peer.diagnostics)
     while time.monotonic() < end_s:  # as fast as this process can publish
         t_ns += 100_000
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
         peer.raw_best_effort.publish(msg)
+    # The burst starves this process's spin thread: look at every report since.
     status, values = peer.wait_diagnostics(
         lambda s, v: s.level == WARN and 'input overload' in s.message, 5.0,
-        'an overload warning')
+        'an overload warning', since=before)
     assert int(values['input overloads']) >= 1
     assert peer.trigger(peer.reset).success  # still serving
     assert node.interrupt() == 0
@@ -215,9 +217,9 @@ def test_rejected_parameter_sets_leave_the_filter_untouched(start_node, peer):
 
 @pytest.mark.parametrize('content, named', [
     ('/**:\n  ros__parameters:\n    kp: [1,\n', None),
-    ('/**:\n  ros__parameters:\n    kpp: 1.0\n', "'kpp'"),
+    ('/imu_dcm_fusion:\n  ros__parameters:\n    kpp: 1.0\n', "'kpp'"),
     ('/**:\n  ros__parameters:\n    kp: fast\n', 'kp'),
-    ('/**:\n  ros__parameters:\n    sim:\n      seeed: 1\n', "'sim.seeed'"),
+    ('imu_dcm_fusion:\n  ros__parameters:\n    sim:\n      seeed: 1\n', "'sim.seeed'"),
     ('/**:\n  ros__parameters:\n    sim:\n      gyro_offset_deg_s: [2, -1, 1]\n',
      'sim.gyro_offset_deg_s'),
 ])
@@ -233,6 +235,26 @@ def test_a_broken_params_file_fails_fast_naming_file_and_key(
     assert errors and str(path) in errors[-1], log
     if named:
         assert named in errors[-1], log
+
+
+def test_unknown_names_in_a_section_for_all_nodes_are_reported_not_fatal(
+        start_node, peer, tmp_path):
+    path = tmp_path / 'shared.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    kpp: 1.0\n    camera:\n      fps: 30\n'
+                    '    kp: 0.7\n')
+    node = start_node('source:=topic', 'diagnostics_period_s:=0.2', params_files=[path])
+    peer.wait_connected()
+    status, values = peer.wait_diagnostics(lambda s, v: 'ignored parameters' in v, 10.0,
+                                           'the ignored names on /diagnostics')
+    assert values['ignored parameters'] == 'camera.fps, kpp' and values['kp'] == '0.7'
+    warnings = [line for line in node.log().splitlines() if 'ignored parameter' in line]
+    assert len(warnings) == 1 and str(path) in warnings[0], node.log()
+    assert node.interrupt() == 0
+    # The same name on the command line is meant for this node alone: fatal.
+    from imu_dcm_fusion.node import EXIT_BAD_PARAMETERS
+    node = start_node('source:=topic', 'kpp:=1.0', params_files=[path])
+    assert node.wait(timeout_s=20.0) == EXIT_BAD_PARAMETERS
+    assert "unknown parameter 'kpp' (from -p kpp:=1.0)" in node.log(), node.log()
 
 
 def test_wrong_who_am_i_exits_with_its_own_code_and_one_message(start_node):
