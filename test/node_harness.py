@@ -253,12 +253,15 @@ class Peer:
             return {kv.key: kv.value for kv in array.status[0].values}
         return None
 
-    def wait_diagnostics(self, predicate, timeout_s, what):
-        """Wait for a diagnostics status whose ``(status, values)`` pass ``predicate``."""
+    def wait_diagnostics(self, predicate, timeout_s, what, since=None):
+        """Wait for a diagnostics status whose ``(status, values)`` pass ``predicate``.
+
+        Among the newest three received, or all from index ``since`` on.
+        """
         found = []
 
         def check():
-            for array in self.diagnostics[-3:]:
+            for array in self.diagnostics[-3:] if since is None else self.diagnostics[since:]:
                 status = array.status[0]
                 values = {kv.key: kv.value for kv in status.values}
                 if predicate(status, values):
