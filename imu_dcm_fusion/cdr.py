@@ -35,8 +35,7 @@ import struct
 IMU_FLOAT64_COUNT = 37
 VECTOR3_STAMPED_FLOAT64_COUNT = 3
 
-#: Slices of the 37 float64 of a ``sensor_msgs/Imu``.
-IMU_ORIENTATION_XYZW = slice(0, 4)
+#: Slices of the 37 float64 of a ``sensor_msgs/Imu`` (orientation x, y, z, w come first).
 IMU_ANGULAR_VELOCITY = slice(13, 16)
 IMU_ANGULAR_VELOCITY_COVARIANCE = slice(16, 25)
 IMU_LINEAR_ACCELERATION = slice(25, 28)

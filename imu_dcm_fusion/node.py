@@ -46,29 +46,29 @@ match; a subscriber asking for more (TRANSIENT_LOCAL, say) is counted on
 ``/diagnostics`` with the policy that failed.
 
 Input rules (each refused sample is counted by reason on ``/diagnostics``
-with a throttled warning, never integrated; ``inputs = accepted +
-rejected total`` always holds): bytes that are not a CDR
-``sensor_msgs/Imu`` (the subscription is raw, see :mod:`imu_dcm_fusion.cdr`);
-a ``frame_id`` other than ``expected_frame_id``; a stamp with ``nanosec >= 1e9``; a stamp more than
-``future_stamp_tolerance_s`` ahead of the node's clock (topic mode); NaN
-or Inf in a rate or acceleration; readings beyond the filter's
-``max_gyro_rad_s`` / ``max_accel_m_s2``; a duplicate or out-of-order
-stamp; a step above the filter's ``max_dt_s`` (a gap: the sample
-re-anchors the time base and integration resumes from it).  A jump back
-by more than ``time_jump_back_s`` resets the filter (counted as a time
-reset).  Accepted with a caveat, and counted: an accelerometer without a
-gravity direction (free fall) or at full scale (the gyro alone is
-integrated until gravity returns); a gyro at full scale (device sources);
-a non-finite input covariance (published as unknown, all zeros).  The
-input's ``orientation`` and its covariance are not read.
+with a throttled warning, never integrated; ``inputs = accepted + rejected
+total`` always holds): bytes that are not a CDR ``sensor_msgs/Imu`` (the
+subscription is raw, see :mod:`imu_dcm_fusion.cdr`); a ``frame_id`` other
+than ``expected_frame_id``; a stamp with ``nanosec >= 1e9``; a stamp more
+than ``future_stamp_tolerance_s`` ahead of the node's clock (topic mode);
+NaN or Inf in a rate or acceleration; readings beyond the filter's
+``max_gyro_rad_s`` / ``max_accel_m_s2``; a duplicate or out-of-order stamp;
+a step above the filter's ``max_dt_s`` (a gap: the sample re-anchors the
+time base and integration resumes from it).  A jump back by more than
+``time_jump_back_s`` resets the filter (counted as a time reset).  Accepted
+with a caveat, and counted: an accelerometer without a gravity direction
+(free fall) or at full scale (the gyro alone is integrated until gravity
+returns); a gyro at full scale (device sources); a non-finite input
+covariance (published as unknown, all zeros).  The input's ``orientation``
+and its covariance are not read.
 
 Exit codes: 0 clean shutdown; 1 an unexpected error (Python's code for an
 uncaught exception, with its traceback); 2 bad parameters or command line
 (a broken ``--params-file``, an unknown name given to this node, a wrong
-type, a value out of range), named with where it came from (an unknown
-name in a ``/**`` section, which serves every node, is a warning); 3 no MPU-6050 answering on the
-bus (unless ``wait_for_device``: then the node waits for it); 4 a device
-that answers with the wrong WHO_AM_I.
+type, a value out of range), named with where it came from (an unknown name
+in a ``/**`` section, which serves every node, is a warning); 3 no MPU-6050
+answering on the bus (unless ``wait_for_device``: then the node waits for
+it); 4 a device that answers with the wrong WHO_AM_I.
 
 Covariances (REP 145): orientation is diagonal with ``tilt_stddev_rad``
 squared on roll and pitch and ``pi^2 / 3`` on yaw, the variance of a
@@ -579,7 +579,7 @@ class ImuDcmFusionNode(Node):
             self._device_back()
         if self._device_waiting and len(batch):
             self._device_waiting = False
-            self._device_bus_reopens = device.counters.bus_reopens
+            self._device_bus_reopens = device.counters.bus_reopens  # a first opening
             self.get_logger().info(f'{self._device_where} answered: reading it at '
                                    f'{device.settings.sample_rate_hz} Hz')
         if not len(batch):
