@@ -60,7 +60,10 @@ with a caveat, and counted: an accelerometer without a gravity direction
 (free fall) or at full scale (the gyro alone is integrated until gravity
 returns); a gyro at full scale (device sources); a non-finite input
 covariance (published as unknown, all zeros).  The input's ``orientation``
-and its covariance are not read.
+and its covariance are not read.  Inputs that never arrived (DDS drops
+what a full queue cannot hold without a word) are estimated from the steps
+between stamps (:class:`~imu_dcm_fusion.node_support.MissingInputEstimate`)
+and reported.
 
 Exit codes: 0 clean shutdown; 1 an unexpected error (Python's code for an
 uncaught exception, with its traceback); 2 bad parameters or command line
@@ -285,6 +288,9 @@ class ImuDcmFusionNode(Node):
         self._incompatible_qos = support.ReasonCounter()
         self._warned_s = {}
         self._time_resets = 0
+        self._missing = support.MissingInputEstimate()
+        self._missing_reported = 0
+        self._last_input_s = -math.inf
         self._overloads = 0
         self._last_accel = (math.nan,) * 3
         self._status = self._filter.status
@@ -640,6 +646,7 @@ class ImuDcmFusionNode(Node):
             self._reject('stamp in the future', f'{t_s:.3f} s is more than '
                          f'{self._future.tolerance_s} s ahead of the node\'s clock')
             return
+        self._watch_stamp_steps(t_s)
         gyro_cov = values[cdr.IMU_ANGULAR_VELOCITY_COVARIANCE]
         if not support.all_finite(gyro_cov):
             self._caveat('non-finite covariance', 'angular_velocity_covariance: published '
@@ -652,6 +659,17 @@ class ImuDcmFusionNode(Node):
             accel_cov = NO_COVARIANCE
         self._process(t_s, sec, nanosec, values[cdr.IMU_ANGULAR_VELOCITY],
                       values[cdr.IMU_LINEAR_ACCELERATION], gyro_cov, accel_cov)
+
+    def _watch_stamp_steps(self, t_s):
+        # Every readable stamp counts, the inputs rejected later included:
+        # only inputs that never arrived leave a longer step.
+        step_s = t_s - self._last_input_s
+        if step_s > 0.0 or step_s < -self._gate.jump_back_s:
+            self._last_input_s = t_s
+        if 0.0 < step_s <= self._gate.max_gap_s:
+            self._missing.observe(step_s)
+        elif step_s > 0.0 or step_s < -self._gate.jump_back_s:
+            self._missing.reset()  # a gap or a restart: the period is learnt anew
 
     # -- the filter step -------------------------------------------------------------
 
@@ -849,6 +867,11 @@ class ImuDcmFusionNode(Node):
             problems.append((DiagnosticStatus.WARN, 'calibration aborted: the IMU moved'))
         if not status.initialized and self._inputs.total:
             problems.append((DiagnosticStatus.WARN, 'no gravity direction yet: not publishing'))
+        fresh_missing = self._missing.missing - self._missing_reported
+        self._missing_reported = self._missing.missing
+        if fresh_missing:
+            problems.append((DiagnosticStatus.WARN, f'inputs missing: {fresh_missing} since '
+                             'the last report (estimated from the stamps)'))
         for title, counter in (('inputs rejected', self._rejected),
                                ('inputs with a caveat', self._caveats),
                                ('incompatible QoS', self._incompatible_qos)):
@@ -877,6 +900,8 @@ class ImuDcmFusionNode(Node):
             'input overloads': self._overloads,
             'accel norm (m/s^2)': f'{math.sqrt(sum(a * a for a in self._last_accel)):.3f}',
         }
+        if self._source == 'topic':
+            values['inputs missing (estimated)'] = self._missing.missing
         if self._ignored_parameters:
             values['ignored parameters'] = self._ignored_parameters
         values.update({f'rejected: {reason}': n for reason, n in sorted(self._rejected.items())})

@@ -521,6 +521,71 @@ TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'bool (true/false)',
               ParameterType.PARAMETER_DOUBLE_ARRAY: 'list of floats (with decimal points)'}
 
 
+class MissingInputEstimate:
+    """Count inputs missing from a steady stream, from the steps between its stamps.
+
+    DDS drops what a full queue cannot hold without telling the reader, so
+    a dropped sample shows only as a longer step.  The period is tracked as
+    the average of the ordinary steps (within half a period of it), and so
+    is their jitter.  Once the jitter is under :attr:`MAX_JITTER` of a
+    period (a stream stamped by its device, not on arrival), a step within
+    a quarter period of ``k >= 2`` periods counts ``k - 1`` missing.  A
+    stream that changes its rate is followed: :attr:`RATE_CHANGE_STEPS`
+    steps in a row that the period does not explain, or that are the same
+    multiple of it, make the last one the new period (the counts of such a
+    run taken back).
+
+    Attributes
+    ----------
+    missing : int
+        Inputs estimated missing so far.
+
+    """
+
+    RATE_CHANGE_STEPS = 20
+    MAX_JITTER = 0.05
+    _AVERAGING = 0.01
+
+    def __init__(self):
+        self.missing = 0
+        self.reset()
+
+    def reset(self):
+        """Forget the period (after a time jump or a gap); the count stays."""
+        self._period_s = None
+        self._jitter = 1.0  # unknown until ordinary steps have shown it
+        self._run_multiple = 0
+        self._run_steps = 0
+
+    def observe(self, dt_s):
+        """Take the step from the previous input's stamp to this one's, s (> 0)."""
+        period_s = self._period_s
+        if period_s is None:
+            self._period_s = dt_s
+            return
+        ratio = dt_s / period_s
+        multiple = round(ratio)
+        if multiple == 1:
+            self._period_s = period_s + self._AVERAGING * (dt_s - period_s)
+            self._jitter += self._AVERAGING * (abs(ratio - 1.0) - self._jitter)
+            self._run_steps = 0
+            return
+        counted = (multiple >= 2 and abs(ratio - multiple) <= 0.25
+                   and self._jitter < self.MAX_JITTER)
+        if not counted:
+            multiple = 0  # unexplained: a run of these is a new rate too
+        if multiple != self._run_multiple:
+            self._run_multiple, self._run_steps = multiple, 0
+        self._run_steps += 1
+        if counted:
+            self.missing += multiple - 1
+        if self._run_steps == self.RATE_CHANGE_STEPS:
+            if counted:
+                self.missing -= self._run_steps * (multiple - 1)
+            self._period_s = dt_s
+            self._run_steps = 0
+
+
 class RateMeter:
     """Count events and report their rate over the time since the last report."""
 

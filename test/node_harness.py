@@ -304,8 +304,11 @@ def send_paced(peer, messages, window=50, timeout_s=120.0):
             wait_for(lambda: k - (len(peer.imu) - base) < window, timeout_s,
                      f'imu/data to keep up (sent {k}, received {len(peer.imu) - base})')
         peer.raw.publish(msg)
-    wait_for(lambda: len(peer.imu) - base >= len(messages), 10.0,
-             f'all {len(messages)} outputs (got {len(peer.imu) - base})')
+    try:
+        wait_for(lambda: len(peer.imu) - base >= len(messages), 10.0,
+                 f'all {len(messages)} outputs')
+    except TimeoutError as error:
+        raise TimeoutError(f'{error} (got {len(peer.imu) - base})') from None
     return peer.imu[base:]
 
 

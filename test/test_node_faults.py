@@ -173,6 +173,26 @@ def test_a_burst_is_reported_as_overload_and_survived(start_node, peer):
     assert node.interrupt() == 0
 
 
+def test_inputs_missing_from_a_steady_stream_are_estimated_from_the_stamps(start_node, peer):
+    node = start_node('source:=topic', 'calibration_time:=0.0', 'diagnostics_period_s:=0.2')
+    peer.wait_connected()
+    peer.prime(1 * MS)
+    skipped = {700, 900, 901, 1200, 1350}
+    messages = [harness.imu_message(10 ** 10 + k * 5 * MS, STILL, FLAT)
+                for k in range(1500) if k not in skipped]
+    assert peer.trigger(peer.reset).success  # no gap between the priming and the stream
+    harness.send_paced(peer, messages)
+    status, values = peer.wait_diagnostics(
+        lambda s, v: v['inputs missing (estimated)'] == str(len(skipped)), 5.0,
+        'the skipped stamps counted')
+    assert int(values['rejected total']) == 0
+    warned = [a.status[0].message for a in peer.diagnostics if 'inputs missing' in
+              a.status[0].message]
+    assert warned and all(a.status[0].level == WARN for a in peer.diagnostics
+                          if 'inputs missing' in a.status[0].message)
+    assert node.interrupt() == 0
+
+
 def test_rejected_parameter_sets_leave_the_filter_untouched(start_node, peer):
     from rclpy.parameter import Parameter
     from imu_dcm_fusion import fusion

@@ -1,0 +1,75 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The estimate of inputs missing from a stream, against streams with known drops."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip('rcl_interfaces.msg')
+from imu_dcm_fusion.node_support import MissingInputEstimate  # noqa: E402
+
+
+def feed(stamps_s):
+    estimate = MissingInputEstimate()
+    for step in np.diff(stamps_s):
+        estimate.observe(float(step))
+    return estimate.missing
+
+
+def device_stamps(rng, rate_hz, count, jitter=0.02):
+    """Stamps of a device-clocked stream: the grid plus a little jitter, in periods."""
+    return (np.arange(count) + rng.uniform(-jitter, jitter, count)) / rate_hz
+
+
+@pytest.mark.parametrize('rate_hz', [200.0, 1000.0])
+def test_dropped_inputs_are_counted_exactly(rate_hz):
+    rng = np.random.default_rng(int(rate_hz))
+    stamps = device_stamps(rng, rate_hz, 20000)
+    keep = np.ones(len(stamps), bool)
+    dropped = 0
+    for start in rng.choice(np.arange(1000, len(stamps) - 10), 150, replace=False):
+        width = int(rng.integers(1, 4))
+        dropped += int(np.count_nonzero(keep[start:start + width]))
+        keep[start:start + width] = False
+    assert feed(stamps[keep]) == dropped
+
+
+def test_a_stream_stamped_on_arrival_counts_nothing():
+    # A USB IMU stamped by the host: bursts and pauses around the true rate.
+    rng = np.random.default_rng(5)
+    steps = rng.exponential(1e-3, 20000)
+    assert feed(np.cumsum(steps)) == 0
+
+
+@pytest.mark.parametrize('rates_hz', [(1000.0, 500.0), (500.0, 1000.0), (200.0, 50.0)])
+def test_a_rate_change_is_followed_and_later_drops_counted(rates_hz):
+    rng = np.random.default_rng(9)
+    first = device_stamps(rng, rates_hz[0], 3000)
+    second = first[-1] + device_stamps(rng, rates_hz[1], 3000)[1:]
+    assert feed(np.concatenate([first, second])) == 0
+    later = np.concatenate([first, second[:2000], second[2003:]])
+    assert feed(later) == 3
+
+
+def test_reset_forgets_the_period_and_keeps_the_count():
+    estimate = MissingInputEstimate()
+    stamps = device_stamps(np.random.default_rng(1), 1000.0, 2000)
+    for step in np.diff(np.delete(stamps, 1500)):
+        estimate.observe(float(step))
+    assert estimate.missing == 1
+    estimate.reset()
+    for step in np.diff(device_stamps(np.random.default_rng(2), 100.0, 2000)):
+        estimate.observe(float(step))
+    assert estimate.missing == 1
