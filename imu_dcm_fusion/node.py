@@ -63,7 +63,8 @@ covariance (published as unknown, all zeros).  The input's ``orientation``
 and its covariance are not read.  Inputs that never arrived (DDS drops
 what a full queue cannot hold without a word) are estimated from the steps
 between stamps (:class:`~imu_dcm_fusion.node_support.MissingInputEstimate`)
-and reported.
+and reported, and so is an accelerometer whose mean norm says g or milli-g
+rather than m/s^2.
 
 Exit codes: 0 clean shutdown; 1 an unexpected error (Python's code for an
 uncaught exception, with its traceback); 2 bad parameters or command line
@@ -292,7 +293,8 @@ class ImuDcmFusionNode(Node):
         self._missing_reported = 0
         self._last_input_s = -math.inf
         self._overloads = 0
-        self._last_accel = (math.nan,) * 3
+        self._accel_norm_sum = 0.0  # over the accepted samples since the last report
+        self._accel_norm_count = 0
         self._status = self._filter.status
         self._diag_time_s = time.monotonic()
         self._diag_thread_cpu_s = time.thread_time()
@@ -732,7 +734,9 @@ class ImuDcmFusionNode(Node):
         if self._calibrations_running and not status.calibrating:
             self._finish_calibrations(status)
         self._status = status
-        self._last_accel = accel
+        self._accel_norm_sum += math.sqrt(accel[0] * accel[0] + accel[1] * accel[1]
+                                          + accel[2] * accel[2])
+        self._accel_norm_count += 1
         if not status.initialized:
             return  # no gravity direction yet: an orientation would be made up
         self._decimation_count += 1
@@ -867,6 +871,13 @@ class ImuDcmFusionNode(Node):
             problems.append((DiagnosticStatus.WARN, 'calibration aborted: the IMU moved'))
         if not status.initialized and self._inputs.total:
             problems.append((DiagnosticStatus.WARN, 'no gravity direction yet: not publishing'))
+        units = support.accel_units_doubt(self._accel_norm_sum, self._accel_norm_count)
+        accel_norm = (self._accel_norm_sum / self._accel_norm_count if self._accel_norm_count
+                      else math.nan)
+        self._accel_norm_sum, self._accel_norm_count = 0.0, 0
+        if units:
+            problems.append((DiagnosticStatus.WARN, units))
+            self._warn('accel units', units)
         fresh_missing = self._missing.missing - self._missing_reported
         self._missing_reported = self._missing.missing
         if fresh_missing:
@@ -898,7 +909,7 @@ class ImuDcmFusionNode(Node):
             'rejected total': sum(self._rejected.values()),
             'time resets': self._time_resets,
             'input overloads': self._overloads,
-            'accel norm (m/s^2)': f'{math.sqrt(sum(a * a for a in self._last_accel)):.3f}',
+            'accel norm (m/s^2)': f'{accel_norm:.3f}',  # mean since the last report
         }
         if self._source == 'topic':
             values['inputs missing (estimated)'] = self._missing.missing

@@ -330,6 +330,38 @@ def full_scale_limits(gyro_range_dps, accel_range_g, gravity_m_s2=9.80665):
             FULL_SCALE_SHARE * accel_range_g * gravity_m_s2)
 
 
+# Mean accelerometer norms that say the unit is not m/s^2: what an Arduino
+# or rosserial driver in g or milli-g would send at rest or in ordinary motion.
+ACCEL_UNIT_SIGNS = (('g', 0.5, 2.0), ('milli-g', 500.0, 2000.0))
+
+
+def accel_units_doubt(norm_sum, count, min_count=50):
+    """Say why the accelerometer seems not to report m/s^2, or return ''.
+
+    Over many samples the mean norm of the specific force is gravity, give
+    or take the motion: 9.8 in m/s^2 (REP 103), 1 in g, 1000 in milli-g.
+    The filter only uses the direction, but its free-fall, saturation and
+    plausibility thresholds are in m/s^2.
+
+    Parameters
+    ----------
+    norm_sum : float
+        Sum of the accelerometer norms of ``count`` accepted samples.
+    count : int
+    min_count : int
+        Fewer samples say nothing.
+
+    """
+    if count < min_count:
+        return ''
+    mean = norm_sum / count
+    for unit, low, high in ACCEL_UNIT_SIGNS:
+        if low < mean < high:
+            return (f'accelerometer norm averages {mean:.3f} over {count} samples: in {unit} '
+                    'rather than m/s^2 (REP 103)?')
+    return ''
+
+
 def diagonal_covariance(xx, yy, zz):
     """Return a row-major 3x3 covariance (a 9-tuple) with the given variances on the diagonal."""
     return (xx, 0.0, 0.0, 0.0, yy, 0.0, 0.0, 0.0, zz)

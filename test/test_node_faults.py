@@ -193,6 +193,42 @@ def test_inputs_missing_from_a_steady_stream_are_estimated_from_the_stamps(start
     assert node.interrupt() == 0
 
 
+def feed_at_rest(peer, scale, until, seconds=10.0):
+    """Publish noisy samples at rest, accel times ``scale``, at about 200 Hz until ``until()``."""
+    rng = np.random.default_rng(4)
+    t_ns = 10 ** 9
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and not until():
+        for _ in range(20):
+            t_ns += 5 * MS
+            accel = (np.array(FLAT) + rng.normal(0.0, 0.05, 3)) * scale
+            peer.raw.publish(harness.imu_message(t_ns, STILL, accel))
+        time.sleep(0.1)
+
+
+@pytest.mark.parametrize('scale, unit', [(1.0 / GRAVITY, 'in g'), (1000.0 / GRAVITY, 'milli-g')])
+def test_an_accelerometer_in_other_units_is_reported(start_node, peer, scale, unit):
+    node = start_node('source:=topic', 'calibration_time:=0.0', 'diagnostics_period_s:=0.5')
+    peer.wait_connected()
+    feed_at_rest(peer, scale, lambda: any(unit in a.status[0].message for a in peer.diagnostics))
+    reports = [a.status[0] for a in peer.diagnostics if unit in a.status[0].message]
+    assert reports and reports[-1].level == WARN, [a.status[0].message for a in peer.diagnostics]
+    assert 'rather than m/s^2 (REP 103)' in reports[-1].message
+    assert 'rather than m/s^2' in node.log()
+    assert node.interrupt() == 0
+
+
+def test_an_accelerometer_in_m_s2_raises_no_doubt(start_node, peer):
+    node = start_node('source:=topic', 'calibration_time:=0.0', 'diagnostics_period_s:=0.5')
+    peer.wait_connected()
+    feed_at_rest(peer, 1.0, lambda: False, seconds=3.0)
+    norms = [float(kv.value) for a in peer.diagnostics for kv in a.status[0].values
+             if kv.key == 'accel norm (m/s^2)' and kv.value != 'nan']
+    assert len(norms) >= 3 and all(abs(n - GRAVITY) < 0.05 for n in norms), norms
+    assert not any('REP 103' in a.status[0].message for a in peer.diagnostics)
+    assert node.interrupt() == 0
+
+
 def test_rejected_parameter_sets_leave_the_filter_untouched(start_node, peer):
     from rclpy.parameter import Parameter
     from imu_dcm_fusion import fusion
