@@ -63,8 +63,10 @@ covariance (published as unknown, all zeros).  The input's ``orientation``
 and its covariance are not read.  Inputs that never arrived (DDS drops
 what a full queue cannot hold without a word) are estimated from the steps
 between stamps (:class:`~imu_dcm_fusion.node_support.MissingInputEstimate`)
-and reported, and so is an accelerometer whose mean norm says g or milli-g
-rather than m/s^2.
+and reported, and so are inputs that look like other units than REP 103's
+(:class:`~imu_dcm_fusion.node_support.UnitsCheck`: an accelerometer in g or
+milli-g, a gyro in deg/s); they are used as they come, never rescaled by
+guess.
 
 Exit codes: 0 clean shutdown; 1 an unexpected error (Python's code for an
 uncaught exception, with its traceback); 2 bad parameters or command line
@@ -293,8 +295,7 @@ class ImuDcmFusionNode(Node):
         self._missing_reported = 0
         self._last_input_s = -math.inf
         self._overloads = 0
-        self._accel_norm_sum = 0.0  # over the accepted samples since the last report
-        self._accel_norm_count = 0
+        self._units = support.UnitsCheck()
         self._status = self._filter.status
         self._diag_time_s = time.monotonic()
         self._diag_thread_cpu_s = time.thread_time()
@@ -734,9 +735,7 @@ class ImuDcmFusionNode(Node):
         if self._calibrations_running and not status.calibrating:
             self._finish_calibrations(status)
         self._status = status
-        self._accel_norm_sum += math.sqrt(accel[0] * accel[0] + accel[1] * accel[1]
-                                          + accel[2] * accel[2])
-        self._accel_norm_count += 1
+        self._units.observe(gyro, accel, dt_s)
         if not status.initialized:
             return  # no gravity direction yet: an orientation would be made up
         self._decimation_count += 1
@@ -871,13 +870,10 @@ class ImuDcmFusionNode(Node):
             problems.append((DiagnosticStatus.WARN, 'calibration aborted: the IMU moved'))
         if not status.initialized and self._inputs.total:
             problems.append((DiagnosticStatus.WARN, 'no gravity direction yet: not publishing'))
-        units = support.accel_units_doubt(self._accel_norm_sum, self._accel_norm_count)
-        accel_norm = (self._accel_norm_sum / self._accel_norm_count if self._accel_norm_count
-                      else math.nan)
-        self._accel_norm_sum, self._accel_norm_count = 0.0, 0
-        if units:
-            problems.append((DiagnosticStatus.WARN, units))
-            self._warn('accel units', units)
+        accel_norm, doubts = self._units.report()
+        for key, doubt in doubts.items():
+            problems.append((DiagnosticStatus.WARN, doubt))
+            self._warn(key, doubt)
         fresh_missing = self._missing.missing - self._missing_reported
         self._missing_reported = self._missing.missing
         if fresh_missing:

@@ -335,31 +335,102 @@ def full_scale_limits(gyro_range_dps, accel_range_g, gravity_m_s2=9.80665):
 ACCEL_UNIT_SIGNS = (('g', 0.5, 2.0), ('milli-g', 500.0, 2000.0))
 
 
-def accel_units_doubt(norm_sum, count, min_count=50):
-    """Say why the accelerometer seems not to report m/s^2, or return ''.
+def _cross_norm(a, b):
+    x = a[1] * b[2] - a[2] * b[1]
+    y = a[2] * b[0] - a[0] * b[2]
+    z = a[0] * b[1] - a[1] * b[0]
+    return math.sqrt(x * x + y * y + z * z)
 
-    Over many samples the mean norm of the specific force is gravity, give
-    or take the motion: 9.8 in m/s^2 (REP 103), 1 in g, 1000 in milli-g.
-    The filter only uses the direction, but its free-fall, saturation and
-    plausibility thresholds are in m/s^2.
 
-    Parameters
-    ----------
-    norm_sum : float
-        Sum of the accelerometer norms of ``count`` accepted samples.
-    count : int
-    min_count : int
-        Fewer samples say nothing.
+class UnitsCheck:
+    """Doubt the input's units from what the samples say about gravity.
 
+    Two signs, each over the samples since the last :meth:`report`:
+
+    * The mean norm of the specific force is gravity, give or take the
+      motion: 9.8 in m/s^2 (REP 103), 1 in g, 1000 in milli-g.
+    * Tilting turns gravity in the body frame.  The turn the gyro
+      predicts (the rotation perpendicular to gravity, summed over chunks
+      of :attr:`CHUNK_S`) and the turn the accelerometer shows (between the
+      chunks' mean directions) agree in rad/s, within noise and linear
+      acceleration, which only add to the accelerometer's.  A gyro in
+      deg/s predicts 57 times more: a gyro turn above
+      :attr:`MIN_GYRO_TURN_RAD` and :attr:`MAX_TURN_RATIO` times the
+      accelerometer's is doubted.
+
+    The filter only uses the accelerometer's direction, but its free-fall,
+    saturation and plausibility thresholds are in m/s^2, and a gyro in
+    deg/s turns the estimate 57 times too far.
     """
-    if count < min_count:
-        return ''
-    mean = norm_sum / count
-    for unit, low, high in ACCEL_UNIT_SIGNS:
-        if low < mean < high:
-            return (f'accelerometer norm averages {mean:.3f} over {count} samples: in {unit} '
-                    'rather than m/s^2 (REP 103)?')
-    return ''
+
+    CHUNK_S = 0.05
+    MIN_ACCEL_SAMPLES = 50
+    MIN_GYRO_TURN_RAD = 0.5
+    MAX_TURN_RATIO = 10.0
+
+    def __init__(self):
+        self._direction = None
+        self._start_window()
+        self._start_chunk()
+
+    def _start_window(self):
+        self._norm_sum = 0.0
+        self._count = 0
+        self._gyro_turn_rad = 0.0
+        self._accel_turn_rad = 0.0
+
+    def _start_chunk(self):
+        self._chunk_s = 0.0
+        self._accel_sum = [0.0, 0.0, 0.0]
+        self._rotation_rad = [0.0, 0.0, 0.0]
+
+    def observe(self, gyro_rad_s, accel_m_s2, dt_s):
+        """Take one accepted sample and the step since the previous one, s."""
+        ax, ay, az = accel_m_s2
+        self._norm_sum += math.sqrt(ax * ax + ay * ay + az * az)
+        self._count += 1
+        a, r = self._accel_sum, self._rotation_rad
+        a[0] += ax
+        a[1] += ay
+        a[2] += az
+        r[0] += gyro_rad_s[0] * dt_s
+        r[1] += gyro_rad_s[1] * dt_s
+        r[2] += gyro_rad_s[2] * dt_s
+        self._chunk_s += dt_s
+        if self._chunk_s < self.CHUNK_S:
+            return
+        norm = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+        if norm > 0.0:
+            direction = (a[0] / norm, a[1] / norm, a[2] / norm)
+            if self._direction is not None:
+                self._gyro_turn_rad += _cross_norm(r, self._direction)
+                self._accel_turn_rad += _cross_norm(self._direction, direction)
+            self._direction = direction
+        self._start_chunk()
+
+    def report(self):
+        """Return ``(mean accelerometer norm, doubts)`` since the last report; start anew.
+
+        The norm is NaN without samples; ``doubts`` maps ``'accel units'``
+        and ``'gyro units'``, where doubted, to a sentence for the user.
+        """
+        count = self._count
+        mean = self._norm_sum / count if count else math.nan
+        doubts = {}
+        if count >= self.MIN_ACCEL_SAMPLES:
+            for unit, low, high in ACCEL_UNIT_SIGNS:
+                if low < mean < high:
+                    doubts['accel units'] = (f'accelerometer norm averages {mean:.3f} over '
+                                             f'{count} samples: in {unit} rather than m/s^2 '
+                                             '(REP 103)?')
+        gyro, accel = self._gyro_turn_rad, self._accel_turn_rad
+        if gyro > self.MIN_GYRO_TURN_RAD and gyro > self.MAX_TURN_RATIO * accel:
+            doubts['gyro units'] = (f'the gyro turned gravity by {gyro:.2f} rad, the '
+                                    f'accelerometer saw {accel:.2f} rad: gyro in deg/s rather '
+                                    'than rad/s (REP 103), or an accelerometer that does not '
+                                    'follow the motion?')
+        self._start_window()
+        return mean, doubts
 
 
 def diagonal_covariance(xx, yy, zz):

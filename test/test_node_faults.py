@@ -218,6 +218,24 @@ def test_an_accelerometer_in_other_units_is_reported(start_node, peer, scale, un
     assert node.interrupt() == 0
 
 
+def test_a_gyro_in_deg_s_is_reported(start_node, peer):
+    from imu_dcm_fusion.simulator import simulate, SwingMotion
+    node = start_node('source:=topic', 'calibration_time:=0.0', 'diagnostics_period_s:=0.2')
+    peer.wait_connected()
+    peer.prime(1 * MS)
+    assert peer.trigger(peer.reset).success
+    # +-30 deg: at most 47 deg/s, so that max_gyro_rad_s (100) lets the samples in.
+    swing = simulate(SwingMotion(amplitude_rad=math.radians(30.0), rest_s=1.0), 200.0, 8.0,
+                     seed=3)
+    messages = [harness.imu_message(10 ** 9 + round(t * 1e9), np.degrees(g), a)
+                for t, g, a in zip(swing.time_s, swing.gyro_rad_s, swing.accel_m_s2)]
+    harness.send_paced(peer, messages)
+    peer.wait_diagnostics(lambda s, v: 'gyro in deg/s rather than rad/s' in s.message, 5.0,
+                          'the gyro units doubted', since=0)
+    assert 'gyro in deg/s' in node.log()
+    assert node.interrupt() == 0
+
+
 def test_an_accelerometer_in_m_s2_raises_no_doubt(start_node, peer):
     node = start_node('source:=topic', 'calibration_time:=0.0', 'diagnostics_period_s:=0.5')
     peer.wait_connected()

@@ -12,13 +12,20 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The estimate of inputs missing from a stream, against streams with known drops."""
+"""The node's input checks against streams with known drops and known units.
+
+The units check runs on the real BROAD recordings (in SI units, so every
+doubt there is a false alarm) and on the same recordings converted to
+deg/s and g.
+"""
+
+import math
 
 import numpy as np
 import pytest
 
 pytest.importorskip('rcl_interfaces.msg')
-from imu_dcm_fusion.node_support import MissingInputEstimate  # noqa: E402
+from imu_dcm_fusion.node_support import MissingInputEstimate, UnitsCheck  # noqa: E402
 
 
 def feed(stamps_s):
@@ -73,3 +80,42 @@ def test_reset_forgets_the_period_and_keeps_the_count():
     for step in np.diff(device_stamps(np.random.default_rng(2), 100.0, 2000)):
         estimate.observe(float(step))
     assert estimate.missing == 1
+
+
+def doubts_per_second(recording, gyro_scale=1.0, accel_scale=1.0):
+    """Run the units check over a recording, one report a second; return the reports' doubts."""
+    check = UnitsCheck()
+    t_s = recording.time_s
+    dt_s = np.diff(t_s, prepend=t_s[0]).tolist()
+    gyro = (recording.gyro_rad_s * gyro_scale).tolist()
+    accel = (recording.accel_m_s2 * accel_scale).tolist()
+    reports, next_report_s = [], t_s[0] + 1.0
+    for t, g, a, dt in zip(t_s.tolist(), gyro, accel, dt_s):
+        check.observe(g, a, dt)
+        if t >= next_report_s:
+            reports.append(check.report())
+            next_report_s += 1.0
+    return reports
+
+
+def test_units_check_never_doubts_the_real_recordings_in_si_units(broad_recordings):
+    for recording in broad_recordings:
+        reports = doubts_per_second(recording)
+        assert len(reports) > 100
+        assert all(doubts == {} for _, doubts in reports)
+        # Hard shaking lifts a second's mean up to 5 g (trial 18): no unit sign.
+        assert all(8.0 < norm < 60.0 for norm, _ in reports)
+
+
+def test_units_check_doubts_the_real_recordings_in_deg_s_and_g(broad_recordings):
+    for recording in broad_recordings:
+        reports = doubts_per_second(recording, gyro_scale=180.0 / math.pi,
+                                    accel_scale=1.0 / 9.80665)
+        gyro = sum('gyro units' in doubts for _, doubts in reports)
+        accel = sum('in g rather' in doubts.get('accel units', '') for _, doubts in reports)
+        assert gyro >= 0.25 * len(reports) and accel >= 0.5 * len(reports)
+
+
+def test_units_check_reports_nothing_without_samples():
+    norm, doubts = UnitsCheck().report()
+    assert math.isnan(norm) and doubts == {}
