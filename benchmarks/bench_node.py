@@ -17,6 +17,7 @@
 Usage::
 
     python benchmarks/bench_node.py [--rates 200 1000] [--seconds 10]
+    python benchmarks/bench_node.py callback
 
 Builds the package with colcon into a temporary workspace, then for each
 input rate runs (a) a bare relay on rclpy's default executor and (b) the
@@ -28,6 +29,13 @@ end-to-end latency p50/p99 (receive time minus the stamp set at publish).
 The done-when of the node issue: at 1 kHz no loss and CPU <= 0.7x relay.
 
 ``python benchmarks/bench_node.py relay`` is the relay itself.
+
+``python benchmarks/bench_node.py callback`` times, in this process, the
+node's own work per message: its raw ``imu/data_raw`` callback on
+serialised samples (decoding, input checks, the filter step, encoding and
+writing ``imu/data`` with no reader), the filter step alone, and, as the
+peer, rclpy's deserialisation and serialisation of the same ``Imu``: the
+conversion the raw path leaves out.
 """
 
 import argparse
@@ -64,6 +72,57 @@ def run_relay():
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+    return 0
+
+
+def time_callback(count=20000, repeats=5):
+    """Print the per-message cost of the node's callback next to rclpy's conversions."""
+    import rclpy
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import Imu
+    sys.path.insert(0, str(harness.REPO_ROOT))
+    from imu_dcm_fusion.node import ImuDcmFusionNode
+    from bench_batch import best_time_s
+
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=harness.domain_id_for(os.getpid()),
+               args=['bench', '--ros-args', '-p', 'source:=topic', '-p', 'calibration_time:=0.1'])
+    node = ImuDcmFusionNode(context=context, argv=[])
+    node._subscribers['imu/data'] = 1  # as if read: the output is encoded and written
+    t0_ns = time.time_ns() - 3600 * 10 ** 9
+    gyro, accel = (0.001, -0.002, 0.003), (0.1, -0.2, 9.8)
+    messages = [harness.imu_message(t0_ns + k * 1_000_000, gyro, accel)
+                for k in range(count * (repeats + 1))]
+    data = [serialize_message(m) for m in messages]
+    batches = iter([data[k * count:(k + 1) * count] for k in range(repeats + 1)])
+    for d in next(batches):  # calibration and warm-up
+        node._on_raw_msg(d)
+
+    def callback():
+        for d in next(batches):
+            node._on_raw_msg(d)
+
+    def filter_step():
+        for _ in range(count):
+            node._filter.update(gyro, accel, 0.001)
+
+    def rclpy_conversions():
+        for m, d in zip(messages[:count], data[:count]):
+            deserialize_message(d, Imu)
+            serialize_message(m)
+
+    try:
+        figures = {name: 1e6 * best_time_s(f, (), repeats) / count for name, f in (
+            ('node callback (raw)', callback), ('filter step alone', filter_step),
+            ('rclpy deserialize + serialize', rclpy_conversions))}
+    finally:
+        node.destroy_node()
+        context.try_shutdown()
+    for name, us in figures.items():
+        print(f'{name:<32} {us:7.2f} us per message')
+    ratio = figures['rclpy deserialize + serialize'] / figures['node callback (raw)']
+    print(f'rclpy conversions / node callback = {ratio:.2f}')
     return 0
 
 
@@ -150,12 +209,15 @@ def measure(process, rate_hz, seconds, domain_id):
 def main(argv=None):
     """Run the benchmark and print one table row per (rate, process)."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('mode', nargs='?', choices=('bench', 'relay'), default='bench')
+    parser.add_argument('mode', nargs='?', choices=('bench', 'relay', 'callback'),
+                        default='bench')
     parser.add_argument('--rates', type=float, nargs='+', default=[200.0, 1000.0])
     parser.add_argument('--seconds', type=float, default=10.0)
     args = parser.parse_args(argv)
     if args.mode == 'relay':
         return run_relay()
+    if args.mode == 'callback':
+        return time_callback()
 
     domain_id = harness.domain_id_for(os.getpid())
     with tempfile.TemporaryDirectory(prefix='bench_node_') as tmp:
