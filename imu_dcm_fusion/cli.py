@@ -31,7 +31,8 @@ import sys
 
 import numpy as np
 
-from imu_dcm_fusion import bag, fusion, metrics, recording, report, simulator, tuning
+from imu_dcm_fusion import bag, fusion, input_checks, metrics, recording, report, simulator
+from imu_dcm_fusion import tuning
 
 
 def add_filter_options(parser, skip=(), extra_estimators=()):
@@ -102,8 +103,17 @@ def add_input_options(parser):
 
 
 def read_inputs(args, paths):
-    """Read recordings (CSV or bag, by path) with the command's ``--topic``."""
-    return [bag.read_recording(path, args.topic) for path in paths]
+    """Read recordings (CSV or bag, by path) with the command's ``--topic``.
+
+    A recording whose samples look like other units than SI (an
+    accelerometer in g, a gyro in deg/s) gets a warning on stderr; it is
+    used as it is.
+    """
+    recordings = [bag.read_recording(path, args.topic) for path in paths]
+    for path, rec in zip(paths, recordings):
+        for doubt in input_checks.recording_unit_doubts(rec):
+            print(f'warning: {path}: {doubt}', file=sys.stderr)
+    return recordings
 
 
 class Progress:

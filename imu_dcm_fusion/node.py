@@ -62,9 +62,9 @@ returns); a gyro at full scale (device sources); a non-finite input
 covariance (published as unknown, all zeros).  The input's ``orientation``
 and its covariance are not read.  Inputs that never arrived (DDS drops
 what a full queue cannot hold without a word) are estimated from the steps
-between stamps (:class:`~imu_dcm_fusion.node_support.MissingInputEstimate`)
+between stamps (:class:`~imu_dcm_fusion.input_checks.MissingInputEstimate`)
 and reported, and so are inputs that look like other units than REP 103's
-(:class:`~imu_dcm_fusion.node_support.UnitsCheck`: an accelerometer in g or
+(:class:`~imu_dcm_fusion.input_checks.UnitsCheck`: an accelerometer in g or
 milli-g, a gyro in deg/s); they are used as they come, never rescaled by
 guess.
 
@@ -114,6 +114,7 @@ from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
 from imu_dcm_fusion import cdr
+from imu_dcm_fusion import input_checks
 from imu_dcm_fusion import node_support as support
 from imu_dcm_fusion.fusion import Calibration, DcmFilter, FilterSettings, GYRO_ONLY_REASONS
 from imu_dcm_fusion.node_support import ParamSpec, UNKNOWN_YAW_VARIANCE_RAD2, Verdict
@@ -291,11 +292,11 @@ class ImuDcmFusionNode(Node):
         self._incompatible_qos = support.ReasonCounter()
         self._warned_s = {}
         self._time_resets = 0
-        self._missing = support.MissingInputEstimate()
+        self._missing = input_checks.MissingInputEstimate()
         self._missing_reported = 0
         self._last_input_s = -math.inf
         self._overloads = 0
-        self._units = support.UnitsCheck()
+        self._units = input_checks.UnitsCheck()
         self._status = self._filter.status
         self._diag_time_s = time.monotonic()
         self._diag_thread_cpu_s = time.thread_time()

@@ -12,20 +12,22 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The node's input checks against streams with known drops and known units.
+"""The input checks against streams with known drops and known units.
 
 The units check runs on the real BROAD recordings (in SI units, so every
 doubt there is a false alarm) and on the same recordings converted to
 deg/s and g.
 """
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
-pytest.importorskip('rcl_interfaces.msg')
-from imu_dcm_fusion.node_support import MissingInputEstimate, UnitsCheck  # noqa: E402
+from imu_dcm_fusion import cli, recording
+from imu_dcm_fusion.input_checks import MissingInputEstimate, recording_unit_doubts
+from imu_dcm_fusion.input_checks import unit_doubts_per_second, UnitsCheck
 
 
 def feed(stamps_s):
@@ -82,35 +84,26 @@ def test_reset_forgets_the_period_and_keeps_the_count():
     assert estimate.missing == 1
 
 
-def doubts_per_second(recording, gyro_scale=1.0, accel_scale=1.0):
-    """Run the units check over a recording, one report a second; return the reports' doubts."""
-    check = UnitsCheck()
-    t_s = recording.time_s
-    dt_s = np.diff(t_s, prepend=t_s[0]).tolist()
-    gyro = (recording.gyro_rad_s * gyro_scale).tolist()
-    accel = (recording.accel_m_s2 * accel_scale).tolist()
-    reports, next_report_s = [], t_s[0] + 1.0
-    for t, g, a, dt in zip(t_s.tolist(), gyro, accel, dt_s):
-        check.observe(g, a, dt)
-        if t >= next_report_s:
-            reports.append(check.report())
-            next_report_s += 1.0
-    return reports
+def in_units(rec, gyro_scale, accel_scale):
+    return dataclasses.replace(rec, gyro_rad_s=rec.gyro_rad_s * gyro_scale,
+                               accel_m_s2=rec.accel_m_s2 * accel_scale)
+
+
+DEG_S_AND_G = (180.0 / math.pi, 1.0 / 9.80665)
 
 
 def test_units_check_never_doubts_the_real_recordings_in_si_units(broad_recordings):
-    for recording in broad_recordings:
-        reports = doubts_per_second(recording)
-        assert len(reports) > 100
+    for rec in broad_recordings:
+        reports = unit_doubts_per_second(rec)
+        assert len(reports) == math.floor(rec.time_s[-1] - rec.time_s[0])
         assert all(doubts == {} for _, doubts in reports)
         # Hard shaking lifts a second's mean up to 5 g (trial 18): no unit sign.
         assert all(8.0 < norm < 60.0 for norm, _ in reports)
 
 
 def test_units_check_doubts_the_real_recordings_in_deg_s_and_g(broad_recordings):
-    for recording in broad_recordings:
-        reports = doubts_per_second(recording, gyro_scale=180.0 / math.pi,
-                                    accel_scale=1.0 / 9.80665)
+    for rec in broad_recordings:
+        reports = unit_doubts_per_second(in_units(rec, *DEG_S_AND_G))
         gyro = sum('gyro units' in doubts for _, doubts in reports)
         accel = sum('in g rather' in doubts.get('accel units', '') for _, doubts in reports)
         assert gyro >= 0.25 * len(reports) and accel >= 0.5 * len(reports)
@@ -119,3 +112,15 @@ def test_units_check_doubts_the_real_recordings_in_deg_s_and_g(broad_recordings)
 def test_units_check_reports_nothing_without_samples():
     norm, doubts = UnitsCheck().report()
     assert math.isnan(norm) and doubts == {}
+
+
+def test_the_offline_tools_warn_of_a_recording_in_deg_s_and_g(tmp_path, broad_recordings, capsys):
+    rec = broad_recordings[0]
+    assert recording_unit_doubts(rec) == []
+    recording.write_csv(in_units(rec, *DEG_S_AND_G), tmp_path / 'deg_s_g.csv')
+    recording.write_csv(rec, tmp_path / 'si.csv')
+    assert cli.main(['evaluate', str(tmp_path / 'si.csv'), str(tmp_path / 'deg_s_g.csv')]) == 0
+    warnings = [line for line in capsys.readouterr().err.splitlines()
+                if line.startswith('warning:')]
+    assert len(warnings) == 2 and all('deg_s_g.csv' in line for line in warnings), warnings
+    assert 'in g rather than m/s^2' in warnings[0] and 'gyro in deg/s' in warnings[1]
