@@ -668,11 +668,12 @@ class ImuDcmFusionNode(Node):
         # Every readable stamp counts, the inputs rejected later included:
         # only inputs that never arrived leave a longer step.
         step_s = t_s - self._last_input_s
-        if step_s > 0.0 or step_s < -self._gate.jump_back_s:
-            self._last_input_s = t_s
+        if -self._gate.jump_back_s <= step_s <= 0.0:
+            return  # a duplicate or out of order: the later stamp stays the reference
+        self._last_input_s = t_s
         if 0.0 < step_s <= self._gate.max_gap_s:
             self._missing.observe(step_s)
-        elif step_s > 0.0 or step_s < -self._gate.jump_back_s:
+        else:
             self._missing.reset()  # a gap or a restart: the period is learnt anew
 
     # -- the filter step -------------------------------------------------------------
