@@ -168,9 +168,32 @@ class FilterSettings:
         0.5, "rest: time constant of the detector's low-passes, s", 0.0, 100.0,
         low_inclusive=False)
     rest_offset_tolerance_rad_s: float = _setting(
-        math.radians(2.0), 'rest: max distance of the low-passed gyro from the current offset '
-        'per axis, so that a slow turn is not learnt as offset, rad/s', 0.0, 100.0,
+        math.radians(2.0), "rest: the offset's vertical part (a slow turn about the vertical "
+        'reads the same) is learnt only within 3 sigma of the estimate plus this, rad/s',
+        0.0, 100.0)
+    rest_horizontal_tolerance_rad_s: float = _setting(
+        math.radians(0.1), "rest: the offset's horizontal part follows readings within 3 "
+        'sigma of the estimate plus this (a drift); further ones only once the rest proves '
+        'them (see docs/bias.md), so that the start of a slow turn is not learnt, rad/s',
+        0.0, 100.0)
+    rest_tilt_tolerance_rad: float = _setting(
+        math.radians(1.0), 'rest: max turn of the gravity direction since the rest began, '
+        'so that a slow turn about a horizontal axis is not a rest, rad', 0.0, 1.0,
         low_inclusive=False)
+    rest_offset_noise_rad_s: float = _setting(
+        0.0, 'rest: error of the offset measured by 1 s of rest beyond the '
+        'white noise (tremor, vibration), rad/s*sqrt(s); T seconds give this / sqrt(T)',
+        0.0, 1.0)
+    offset_in_motion: bool = _setting(
+        True, 'learn the gyro offset in motion too, from the tilt error (pi estimator with '
+        'accel_time_constant_s > 0)')
+    tilt_noise_rad: float = _setting(
+        math.radians(0.25), 'offset in motion: tilt error per accelerometer time constant '
+        'that the offset does not explain (linear acceleration, scale errors), rad',
+        0.0, 1.0, low_inclusive=False)
+    gyro_offset_max_rad_s: float = _setting(
+        math.radians(20.0), 'bound on each axis of the learnt offset, rad/s '
+        '(MPU6050: +-20 deg/s zero-rate output)', 0.0, 100.0, low_inclusive=False)
     gyro_noise_density_rad_s: float = _setting(
         math.radians(0.005), 'gyro white-noise density, rad/s/sqrt(Hz) (MPU6050: 0.005 deg/s)',
         0.0, 1.0, low_inclusive=False)
@@ -178,7 +201,8 @@ class FilterSettings:
         math.radians(0.003), 'random walk of the gyro offset, rad/s/sqrt(s): how fast the '
         'rest estimate follows a drifting offset', 0.0, 1.0)
     offset_sigma_max_rad_s: float = _setting(
-        math.radians(0.5), 'cap on the uncertainty of the gyro offset, rad/s', 0.0, 100.0,
+        math.radians(3.0), 'uncertainty of an unknown gyro offset (a start without '
+        'calibration or stored offset) and cap on its growth, rad/s', 0.0, 100.0,
         low_inclusive=False)
     calibration_gyro_tolerance_rad_s: float = _setting(
         0.05, 'calibration aborts (moving) if a gyro sample is further than this from the '
@@ -219,7 +243,7 @@ class FilterSettings:
     def paper(cls, **changes):
         """Return the paper's plain PI filter (Kp = 0.1, Ki = 0, raw accelerometer, no rest)."""
         plain = dict(kp=0.1, ki=0.0, accel_time_constant_s=0.0, integral_limit_rad_s=1e3,
-                     rest_detection=False)
+                     rest_detection=False, offset_in_motion=False)
         plain.update(changes)
         return cls(**plain)
 
@@ -258,6 +282,12 @@ class FilterSettings:
         params[kernel.P_MAX_GYRO] = self.max_gyro_rad_s
         params[kernel.P_MAX_ACCEL] = self.max_accel_m_s2
         params[kernel.P_MAX_DT] = self.max_dt_s
+        params[kernel.P_MOTION] = self.offset_in_motion
+        params[kernel.P_TILT_NOISE] = self.tilt_noise_rad
+        params[kernel.P_REST_NOISE] = self.rest_offset_noise_rad_s
+        params[kernel.P_REST_TILT_TOL] = self.rest_tilt_tolerance_rad
+        params[kernel.P_OFFSET_MAX] = self.gyro_offset_max_rad_s
+        params[kernel.P_REST_HORIZONTAL_TOL] = self.rest_horizontal_tolerance_rad_s
         return [float(value) for value in params]
 
 
@@ -291,6 +321,9 @@ class FilterStatus(NamedTuple):
     """Why this sample, or its accelerometer part, was not used; '' when all of it was."""
     at_rest: bool
     """True while the rest detector sees the sensor at rest."""
+    gyro_offset_sigma_rad_s: tuple
+    """Standard deviation of the offset estimate per axis, rad/s: ``offset_sigma_max_rad_s``
+    while unknown, small after a calibration, a rest or enough rotation."""
 
     @property
     def calibrating(self):
@@ -353,6 +386,7 @@ class DcmFilter:
     def reset(self):
         """Forget the orientation, offset and integral; calibrate again from the next sample."""
         self._state = kernel.initial_state()
+        kernel.forget_offset(self._state, self._params)
         if self._settings.calibration_time > 0.0:
             kernel.start_calibration(self._state)
 
@@ -363,6 +397,45 @@ class DcmFilter:
         previous offset stays, and the status says ``moving``.
         """
         kernel.start_calibration(self._state)
+
+    def set_gyro_offset(self, offset_rad_s, uncertainty_rad_s):
+        """Start from a known gyro offset, such as one stored after an earlier calibration.
+
+        The estimator then learns from this offset at the pace its
+        uncertainty allows: an honest uncertainty matters, as a confident
+        wrong offset is unlearnt only slowly.  A calibration window that is
+        running keeps going; if it aborts, this offset is the one kept.
+
+        Parameters
+        ----------
+        offset_rad_s : sequence of 3 float
+            Offset per body axis, rad/s.
+        uncertainty_rad_s : float or sequence of 3 float
+            Its standard deviation, rad/s, for all axes or per axis.
+
+        Raises
+        ------
+        ValueError
+            If a value is not finite, an offset axis is beyond
+            ``gyro_offset_max_rad_s`` or an uncertainty is not positive.
+
+        """
+        offset = _float_triple('offset_rad_s', offset_rad_s)
+        if max(abs(v) for v in offset) > self._settings.gyro_offset_max_rad_s:
+            raise ValueError(f'offset_rad_s beyond gyro_offset_max_rad_s '
+                             f'({self._settings.gyro_offset_max_rad_s!r}): {offset!r}')
+        if np.ndim(uncertainty_rad_s) == 0:
+            uncertainty_rad_s = (uncertainty_rad_s,) * 3
+        sigma = _float_triple('uncertainty_rad_s', uncertainty_rad_s)
+        if min(sigma) <= 0.0:
+            raise ValueError(f'uncertainty_rad_s must be positive, got {sigma!r}')
+        s = self._state
+        for i in range(3):
+            s[kernel.S_OFF + i] = offset[i]
+            s[kernel.S_INT + i] = 0.0
+            if s[kernel.S_CALIBRATING]:
+                s[kernel.S_OFF_BEFORE + i] = offset[i]
+        kernel.set_offset_sigma(s, *sigma)
 
     def update(self, gyro_rad_s, accel_m_s2, dt_s):
         """Advance the filter by one sample.
@@ -406,6 +479,7 @@ class DcmFilter:
             integral=tuple(s[kernel.S_INT:kernel.S_INT + 3]),
             rejected=rejected,
             at_rest=bool(s[kernel.S_AT_REST]),
+            gyro_offset_sigma_rad_s=kernel.offset_sigma(s),
         )
 
     def _calibration(self):
@@ -471,6 +545,17 @@ class DcmFilter:
             run(state, np.array(self._params), gyro, accel, dt, out, codes)
             self._state = state.tolist()
         return out
+
+
+def _float_triple(name, values):
+    """Return three finite floats, or raise ValueError naming the argument."""
+    try:
+        triple = tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} must be 3 numbers, got {values!r}') from None
+    if len(triple) != 3 or not all(math.isfinite(v) for v in triple):
+        raise ValueError(f'{name} must be 3 finite numbers, got {values!r}')
+    return triple
 
 
 def _compiled_run():

@@ -66,7 +66,7 @@ P_REST_GYRO_TOL = 11      # max |gyro - its low-pass| at rest, rad/s
 P_REST_ACCEL_TOL = 12     # max |accel - its low-pass| at rest, m/s^2
 P_REST_MIN_TIME = 13      # steady this long before it counts as rest, s
 P_REST_TAU = 14           # time constant of the rest detector's low-passes, s
-P_REST_OFFSET_TOL = 15    # max |gyro low-pass - offset| per axis at rest, rad/s
+P_REST_OFFSET_TOL = 15    # rest: the gate on the offset's vertical part, beyond 3 sigma, rad/s
 P_GYRO_NOISE = 16         # gyro white-noise density, rad/s/sqrt(Hz)
 P_OFFSET_WALK = 17        # random walk of the gyro offset, rad/s/sqrt(s)
 P_OFFSET_SIGMA_MAX = 18   # cap on the offset's standard deviation, rad/s
@@ -74,7 +74,13 @@ P_ACCEL_SATURATION = 19   # an accel axis at or above this is clipped, m/s^2 (0:
 P_MAX_GYRO = 20           # gyro readings above this are implausible, rad/s
 P_MAX_ACCEL = 21          # accel readings above this are implausible, m/s^2
 P_MAX_DT = 22             # longer gaps are not integrated, s
-N_PARAMS = 23
+P_MOTION = 23             # 1: learn the gyro offset in motion from the tilt loop
+P_TILT_NOISE = 24         # motion: std of the loop's tilt error not explained by the offset, rad
+P_REST_NOISE = 25         # rest: how well a rest of 1 s measures the offset, rad/s*sqrt(s)
+P_REST_TILT_TOL = 26      # rest: max turn of the gravity direction within a rest, rad
+P_OFFSET_MAX = 27         # bound on each axis of the offset, rad/s
+P_REST_HORIZONTAL_TOL = 28  # rest: the gate on the offset's horizontal part, beyond 3 sigma, rad/s
+N_PARAMS = 29
 
 # State vector.
 S_QW, S_QX, S_QY, S_QZ = 0, 1, 2, 3          # orientation, body->ENU
@@ -93,12 +99,21 @@ S_REST_GYRO = 27                             # 27..29 rest detector's gyro low-p
 S_REST_ACCEL = 30                            # 30..32 rest detector's accel low-pass, m/s^2
 S_REST_TIME = 33                             # how long the signals have been steady, s
 S_AT_REST = 34                               # 1 while at rest
-S_OFF_VAR = 35                               # variance of the offset estimate, (rad/s)^2
-S_CORR = 36                                  # 36..38 correction waiting for the next step, rad/s
-S_DECAY_DT = 39                              # dt the two low-pass gains below are for, s
-S_DECAY_ACCEL = 40                           # 1 - exp(-dt / accel tau)
-S_DECAY_REST = 41                            # 1 - exp(-dt / rest tau)
-N_STATE = 42
+S_CORR = 35                                  # 35..37 correction waiting for the next step, rad/s
+S_DECAY_DT = 38                              # dt the two low-pass gains below are for, s
+S_DECAY_ACCEL = 39                           # 1 - exp(-dt / accel tau)
+S_DECAY_REST = 40                            # 1 - exp(-dt / rest tau)
+# The offset's estimator (see _offset_in_motion): covariance, the tilt loop's
+# shadow (its response to each offset axis, 2x3 row by row, and to the
+# estimate itself) and the rest detector's gravity direction.
+S_OFF_COV = 41                               # 41..46 covariance xx xy xz yy yz zz, (rad/s)^2
+S_SHADOW_X = 47                              # 47..52 loop's filtered tilt per unit offset, s
+S_SHADOW_PHI = 53                            # 53..58 loop's tilt per unit offset, s
+S_SHADOW_MX = 59                             # 59..60 filtered tilt from the estimate, rad
+S_SHADOW_MPHI = 61                           # 61..62 tilt from the estimate, rad
+S_REST_UP = 63                               # 63..65 gravity direction at the rest's start
+S_REST_MEAN = 66                             # 66..68 mean gyro since the rest began, rad/s
+N_STATE = 69
 
 # Outcome of a sample, for the caller's diagnostics.  Below REJECTED the
 # sample was used, at least its gyro part; from it on it left the state alone.
@@ -166,8 +181,6 @@ def _calibrate(state, params, gx, gy, gz, ax, ay, az, dt_s):
         state[S_CAL_ACCEL + i] += (a[i] - state[S_CAL_ACCEL + i]) / n
         state[S_OFF + i] = state[S_CAL_GYRO + i]
         state[S_INT + i] = 0.0
-    # The offset is a mean of n white samples of variance N^2 / (2 dt).
-    state[S_OFF_VAR] = params[P_GYRO_NOISE] ** 2 / (2.0 * dt_s) / n
     state[S_CAL_ELAPSED] += dt_s
     if state[S_CAL_ELAPSED] >= params[P_CAL_TIME]:
         state[S_CALIBRATING] = 0.0
@@ -228,49 +241,264 @@ def _detect_rest(state, params, gx, gy, gz, ax, ay, az, dt_s):
     """Update the rest detector; return True at rest.
 
     At rest the gyro and the accelerometer stay within tolerances of their
-    own low-passes for a minimum time, and the gyro's low-pass stays near
-    the current offset: a slow turn is not mistaken for an offset.
+    own low-passes for a minimum time, and the low-passed gravity direction
+    turns by less than ``P_REST_TILT_TOL`` since the rest began: a slow turn
+    about a horizontal axis is not a rest.  A slow turn about the vertical
+    looks like an offset in 6D; :func:`_offset_at_rest` gates that part.
     """
     k = state[S_DECAY_REST]
     g = (gx, gy, gz)
     a = (ax, ay, az)
     dg2 = 0.0
     da2 = 0.0
-    near_offset = True
     for i in range(3):
         state[S_REST_GYRO + i] += k * (g[i] - state[S_REST_GYRO + i])
         state[S_REST_ACCEL + i] += k * (a[i] - state[S_REST_ACCEL + i])
         dg2 += (g[i] - state[S_REST_GYRO + i]) ** 2
         da2 += (a[i] - state[S_REST_ACCEL + i]) ** 2
-        if abs(state[S_REST_GYRO + i] - state[S_OFF + i]) > params[P_REST_OFFSET_TOL]:
-            near_offset = False
+    fx, fy, fz = state[S_REST_ACCEL], state[S_REST_ACCEL + 1], state[S_REST_ACCEL + 2]
+    norm = math.sqrt(fx * fx + fy * fy + fz * fz)
     steady = (dg2 <= params[P_REST_GYRO_TOL] ** 2 and da2 <= params[P_REST_ACCEL_TOL] ** 2
-              and near_offset)
-    state[S_REST_TIME] = state[S_REST_TIME] + dt_s if steady else 0.0
+              and norm >= params[P_MIN_ACCEL] and norm > 0.0)
+    if steady:
+        ux, uy, uz = fx / norm, fy / norm, fz / norm
+        if state[S_REST_TIME] == 0.0:
+            for i in range(3):
+                state[S_REST_UP + i] = (ux, uy, uz)[i]
+                state[S_REST_MEAN + i] = 0.0
+        # cos(angle) >= 1 - tol^2 / 2 bounds the angle by the tolerance to
+        # within tol^3 / 24, without an arccosine per sample.
+        cos_angle = ux * state[S_REST_UP] + uy * state[S_REST_UP + 1] + uz * state[S_REST_UP + 2]
+        steady = cos_angle >= 1.0 - 0.5 * params[P_REST_TILT_TOL] ** 2
+    if steady:
+        state[S_REST_TIME] += dt_s
+        weight = dt_s / state[S_REST_TIME]
+        for i in range(3):
+            state[S_REST_MEAN + i] += weight * (g[i] - state[S_REST_MEAN + i])
+    else:
+        state[S_REST_TIME] = 0.0
     return state[S_REST_TIME] >= params[P_REST_MIN_TIME]
 
 
 @_jitable
-def _refine_offset_at_rest(state, params, gx, gy, gz, dt_s, at_rest):
-    """Track the gyro offset as a random walk; at rest, measure it by the raw gyro.
+def forget_offset(state, params):
+    """Make the offset's uncertainty that of an unknown offset (``P_OFFSET_SIGMA_MAX``)."""
+    sigma = params[P_OFFSET_SIGMA_MAX]
+    set_offset_sigma(state, sigma, sigma, sigma)
 
-    A scalar Kalman filter per axis (shared variance): at rest the gyro
-    reads offset plus white noise of variance N^2 / (2 dt), so the update
-    is the optimal running mean, which keeps what earlier rests learnt.
-    The integral term is folded into the offset, since both are a rate.
+
+@_jitable
+def set_offset_sigma(state, sx, sy, sz):
+    """Set the offset's covariance to independent axes with these standard deviations, rad/s."""
+    c = S_OFF_COV
+    state[c] = sx * sx
+    state[c + 1] = 0.0
+    state[c + 2] = 0.0
+    state[c + 3] = sy * sy
+    state[c + 4] = 0.0
+    state[c + 5] = sz * sz
+
+
+@_jitable
+def offset_sigma(state):
+    """Return the standard deviations of the offset estimate per axis, rad/s."""
+    c = S_OFF_COV
+    return (math.sqrt(max(state[c], 0.0)), math.sqrt(max(state[c + 3], 0.0)),
+            math.sqrt(max(state[c + 5], 0.0)))
+
+
+@_jitable
+def _cov_times(state, hx, hy, hz):
+    """Product P h of the offset's covariance with a body vector."""
+    c = S_OFF_COV
+    return (state[c] * hx + state[c + 1] * hy + state[c + 2] * hz,
+            state[c + 1] * hx + state[c + 3] * hy + state[c + 4] * hz,
+            state[c + 2] * hx + state[c + 4] * hy + state[c + 5] * hz)
+
+
+@_jitable
+def _cov_subtract(state, k, a):
+    """P -= (k a^T + a k^T) / 2; summed over a Kalman update's terms, that is K H P."""
+    c = S_OFF_COV
+    state[c] -= k[0] * a[0]
+    state[c + 1] -= 0.5 * (k[0] * a[1] + k[1] * a[0])
+    state[c + 2] -= 0.5 * (k[0] * a[2] + k[2] * a[0])
+    state[c + 3] -= k[1] * a[1]
+    state[c + 4] -= 0.5 * (k[1] * a[2] + k[2] * a[1])
+    state[c + 5] -= k[2] * a[2]
+
+
+@_jitable
+def _clip_offset(state, params):
+    """Keep each axis of the offset within the sensor's possible range."""
+    bound = params[P_OFFSET_MAX]
+    for i in range(3):
+        state[S_OFF + i] = min(max(state[S_OFF + i], -bound), bound)
+
+
+@_jitable
+def _offset_predict(state, params, dt_s):
+    """Let the offset's variance grow by its random walk, up to ``P_OFFSET_SIGMA_MAX``."""
+    walk = params[P_OFFSET_WALK] ** 2 * dt_s
+    cap = params[P_OFFSET_SIGMA_MAX] ** 2
+    for j in (0, 3, 5):
+        if state[S_OFF_COV + j] < cap:
+            state[S_OFF_COV + j] = min(state[S_OFF_COV + j] + walk, cap)
+
+
+@_jitable
+def _rest_variance(params, duration_s):
+    """Variance of the offset measured by a rest of this length, (rad/s)^2.
+
+    The gyro's white noise (density N, so N^2 / 2 per second of mean) plus
+    what a real rest adds (tremor, vibration, the detector's own lag).
     """
-    var = state[S_OFF_VAR] + params[P_OFFSET_WALK] ** 2 * dt_s
-    var = min(var, params[P_OFFSET_SIGMA_MAX] ** 2)
-    if at_rest:
-        noise_var = params[P_GYRO_NOISE] ** 2 / (2.0 * dt_s)
-        gain = var / (var + noise_var)
-        g = (gx, gy, gz)
-        for i in range(3):
-            offset = state[S_OFF + i] - params[P_KI] * state[S_INT + i]
-            state[S_OFF + i] = offset + gain * (g[i] - offset)
-            state[S_INT + i] = 0.0
-        var *= 1.0 - gain
-    state[S_OFF_VAR] = var
+    return (0.5 * params[P_GYRO_NOISE] ** 2 + params[P_REST_NOISE] ** 2) / duration_s
+
+
+@_jitable
+def _offset_calibrated(state, params):
+    """After a full calibration window: its mean is the offset, known to a rest's variance."""
+    sigma = math.sqrt(_rest_variance(params, state[S_CAL_ELAPSED]))
+    set_offset_sigma(state, sigma, sigma, sigma)
+
+
+@_jitable
+def _scalar_update(state, hx, hy, hz, z, variance):
+    """Kalman update of the offset by one measurement z = h . offset + noise."""
+    a = _cov_times(state, hx, hy, hz)
+    s = hx * a[0] + hy * a[1] + hz * a[2] + variance
+    innovation = z - (hx * state[S_OFF] + hy * state[S_OFF + 1] + hz * state[S_OFF + 2])
+    for i in range(3):
+        state[S_OFF + i] += a[i] * innovation / s
+    _cov_subtract(state, (a[0] / s, a[1] / s, a[2] / s), a)
+
+
+@_jitable
+def _offset_at_rest(state, params, dt_s):
+    """Measure the offset at rest by the low-passed gyro, per direction in the body frame.
+
+    Each direction's reading is used only while it agrees with the estimate
+    within 3 sigma plus a tolerance: an uncertain offset (a start without
+    calibration) is learnt at any distance, a known one follows a drift,
+    and neither is dragged along by the start of a slow turn, which the
+    rest detector sees only once gravity has turned by its tolerance.
+    About the vertical, a turn and an offset read the same in 6D, and the
+    tolerance ``P_REST_OFFSET_TOL`` is all there is.  About a horizontal
+    axis, gravity tells them apart: a rest of T seconds in which it turned
+    by less than ``P_REST_TILT_TOL`` leaves a turn of at most that angle
+    over T, so a mean gyro over the rest further than twice tol / T from
+    the estimate is an offset, however far (the factor covers the lag of
+    the detector's low-pass).  The integral term is folded into the offset
+    first, since both are a rate.
+    """
+    ki = params[P_KI]
+    for i in range(3):
+        state[S_OFF + i] -= ki * state[S_INT + i]
+        state[S_INT + i] = 0.0
+    fx, fy, fz = state[S_REST_ACCEL], state[S_REST_ACCEL + 1], state[S_REST_ACCEL + 2]
+    inverse = 1.0 / math.sqrt(fx * fx + fy * fy + fz * fz)
+    ux, uy, uz = fx * inverse, fy * inverse, fz * inverse
+    # h1 = u x (the body axis least along u), h2 = u x h1: both horizontal.
+    if abs(ux) <= abs(uy) and abs(ux) <= abs(uz):
+        h1x, h1y, h1z = 0.0, uz, -uy
+    elif abs(uy) <= abs(uz):
+        h1x, h1y, h1z = -uz, 0.0, ux
+    else:
+        h1x, h1y, h1z = uy, -ux, 0.0
+    inverse = 1.0 / math.sqrt(h1x * h1x + h1y * h1y + h1z * h1z)
+    h1x, h1y, h1z = h1x * inverse, h1y * inverse, h1z * inverse
+    h2x, h2y, h2z = uy * h1z - uz * h1y, uz * h1x - ux * h1z, ux * h1y - uy * h1x
+    # A per-sample variance of V / dt gives a rest of T seconds the variance V / T.
+    variance = _rest_variance(params, dt_s)
+    proof = 2.0 * params[P_REST_TILT_TOL] / state[S_REST_TIME]
+    _gated_rest_update(state, h1x, h1y, h1z, variance, params[P_REST_HORIZONTAL_TOL], proof)
+    _gated_rest_update(state, h2x, h2y, h2z, variance, params[P_REST_HORIZONTAL_TOL], proof)
+    _gated_rest_update(state, ux, uy, uz, variance, params[P_REST_OFFSET_TOL], math.inf)
+    _clip_offset(state, params)
+
+
+@_jitable
+def _gated_rest_update(state, hx, hy, hz, variance, tolerance, proof):
+    """Update along h at rest if the reading is near the estimate or the mean proves it far."""
+    reading = hx * state[S_REST_GYRO] + hy * state[S_REST_GYRO + 1] + hz * state[S_REST_GYRO + 2]
+    estimate = hx * state[S_OFF] + hy * state[S_OFF + 1] + hz * state[S_OFF + 2]
+    a = _cov_times(state, hx, hy, hz)
+    sigma3 = 3.0 * math.sqrt(max(hx * a[0] + hy * a[1] + hz * a[2], 0.0))
+    mean = hx * state[S_REST_MEAN] + hy * state[S_REST_MEAN + 1] + hz * state[S_REST_MEAN + 2]
+    if abs(reading - estimate) <= sigma3 + tolerance or abs(mean - estimate) > sigma3 + proof:
+        _scalar_update(state, hx, hy, hz, reading, variance)
+
+
+@_jitable
+def _shadow_filter(state, k):
+    """Run the shadow's half of the earth-frame low-pass step, x += k (phi - x)."""
+    for j in range(6):
+        state[S_SHADOW_X + j] += k * (state[S_SHADOW_PHI + j] - state[S_SHADOW_X + j])
+    for j in range(2):
+        state[S_SHADOW_MX + j] += k * (state[S_SHADOW_MPHI + j] - state[S_SHADOW_MX + j])
+
+
+@_jitable
+def _shadow_integrate(state, r, kp, bx, by, bz, dt_s):
+    """Run the shadow's half of the gyro step, phi += dt (R_xy input - kp x).
+
+    ``bx, by, bz`` is the offset the gyro step has just subtracted.
+    """
+    for row in range(2):
+        for col in range(3):
+            j = 3 * row + col
+            state[S_SHADOW_PHI + j] += dt_s * (r[3 * row + col] - kp * state[S_SHADOW_X + j])
+        driven = r[3 * row] * bx + r[3 * row + 1] * by + r[3 * row + 2] * bz
+        state[S_SHADOW_MPHI + row] += dt_s * (driven - kp * state[S_SHADOW_MX + row])
+
+
+@_jitable
+def _offset_in_motion(state, params, dt_s):
+    """Kalman update of the offset by the tilt loop's error, in any motion.
+
+    Linearised, the estimate's small earth-frame tilt error phi (2 axes)
+    obeys ``phi' = R_xy (b - b_hat) - kp x`` with ``tau x' = phi - x`` the
+    earth-frame low-pass whose direction gives the error (Eqs. 13-15 with
+    ``v`` low-passed): x is ``b - b_hat`` seen through the loop
+    ``1 / (tau s^2 + s + kp)``, applied to the time-varying rows R_xy of the
+    rotation.  The loop is linear in b, so the shadow runs the same loop on
+    each column of R_xy (the regressor H, 2x3) and on ``R_xy b_hat`` (m):
+    then ``x + m = H b`` up to noise, a measurement of the offset that holds
+    at every rotation rate.  At rest H sees the two axes perpendicular to
+    gravity; a rotating sensor shows all three over time.  Linear
+    acceleration a enters x only through its low-pass a_xy / g, which the
+    measurement noise covers; the per-sample variance ``sigma^2 tau / dt``
+    counts one independent error per time constant.
+    """
+    e = S_ACCEL_EARTH
+    norm = math.sqrt(state[e] ** 2 + state[e + 1] ** 2 + state[e + 2] ** 2)
+    if norm == 0.0:
+        return
+    z0 = -state[e + 1] / norm + state[S_SHADOW_MX]
+    z1 = state[e] / norm + state[S_SHADOW_MX + 1]
+    h = S_SHADOW_X
+    a0 = _cov_times(state, state[h], state[h + 1], state[h + 2])
+    a1 = _cov_times(state, state[h + 3], state[h + 4], state[h + 5])
+    w = params[P_TILT_NOISE] ** 2 * params[P_ACCEL_TAU] / dt_s
+    s00 = state[h] * a0[0] + state[h + 1] * a0[1] + state[h + 2] * a0[2] + w
+    s01 = state[h] * a1[0] + state[h + 1] * a1[1] + state[h + 2] * a1[2]
+    s11 = state[h + 3] * a1[0] + state[h + 4] * a1[1] + state[h + 5] * a1[2] + w
+    det = s00 * s11 - s01 * s01
+    r0 = z0 - (state[h] * state[S_OFF] + state[h + 1] * state[S_OFF + 1]
+               + state[h + 2] * state[S_OFF + 2])
+    r1 = z1 - (state[h + 3] * state[S_OFF] + state[h + 4] * state[S_OFF + 1]
+               + state[h + 5] * state[S_OFF + 2])
+    # K = A S^-1 with A = P H^T; the offset moves by K r, P by K A^T.
+    k0 = ((s11 * a0[0] - s01 * a1[0]) / det, (s11 * a0[1] - s01 * a1[1]) / det,
+          (s11 * a0[2] - s01 * a1[2]) / det)
+    k1 = ((s00 * a1[0] - s01 * a0[0]) / det, (s00 * a1[1] - s01 * a0[1]) / det,
+          (s00 * a1[2] - s01 * a0[2]) / det)
+    for i in range(3):
+        state[S_OFF + i] += k0[i] * r0 + k1[i] * r1
+    _cov_subtract(state, k0, a0)
+    _cov_subtract(state, k1, a1)
+    _clip_offset(state, params)
 
 
 @_jitable
@@ -390,8 +618,6 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
             for i in range(3):
                 state[S_REST_GYRO + i] = (gx, gy, gz)[i]
                 state[S_REST_ACCEL + i] = (ax, ay, az)[i]
-            # Without a calibration the offset is unknown to its full range.
-            state[S_OFF_VAR] = params[P_OFFSET_SIGMA_MAX] ** 2
             state[S_INITIALIZED] = 1.0
         return outcome
 
@@ -404,6 +630,8 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
     calibrating = state[S_CALIBRATING] != 0.0
     if calibrating:
         _calibrate(state, params, gx, gy, gz, ax, ay, az, dt_s)
+        if state[S_CAL_RESULT] == CAL_DONE:
+            _offset_calibrated(state, params)
 
     estimator = params[P_ESTIMATOR]
     if estimator == ACCEL:
@@ -414,19 +642,28 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
     at_rest = False
     if params[P_REST] != 0.0:
         at_rest = _detect_rest(state, params, gx, gy, gz, ax, ay, az, dt_s) and not calibrating
-        if not calibrating:
-            _refine_offset_at_rest(state, params, gx, gy, gz, dt_s, at_rest)
+    if not calibrating:
+        _offset_predict(state, params, dt_s)
+        if at_rest:
+            _offset_at_rest(state, params, dt_s)
     state[S_AT_REST] = 1.0 if at_rest else 0.0
 
     # sigma_gyro = (omega - omega_off) dt (Eq. 10), as a rate for now.
-    wx = gx - state[S_OFF]
-    wy = gy - state[S_OFF + 1]
-    wz = gz - state[S_OFF + 2]
+    bx, by, bz = state[S_OFF], state[S_OFF + 1], state[S_OFF + 2]
+    wx = gx - bx
+    wy = gy - by
+    wz = gz - bz
     ex = ey = ez = 0.0
+    low_pass = estimator == PI and params[P_ACCEL_TAU] > 0.0
+    in_motion = low_pass and params[P_MOTION] != 0.0
+    r = _rotation(state)
     if has_gravity and estimator != GYRO:
         # The paper's full correction uses the raw accelerometer (Eq. 11).
-        low_pass = estimator == PI and params[P_ACCEL_TAU] > 0.0
-        ex, ey, ez = _error(state, params, _rotation(state), ax, ay, az, low_pass)
+        ex, ey, ez = _error(state, params, r, ax, ay, az, low_pass)
+        if in_motion:
+            _shadow_filter(state, state[S_DECAY_ACCEL])
+            if not calibrating:
+                _offset_in_motion(state, params, dt_s)
 
     if estimator == FULL:
         # Eq. 14 adds the whole error as an angle each sample.
@@ -455,6 +692,10 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
             cx, state[S_CORR] = state[S_CORR], cx
             cy, state[S_CORR + 1] = state[S_CORR + 1], cy
             cz, state[S_CORR + 2] = state[S_CORR + 2], cz
+        if in_motion:
+            # The rate the step removes: the offset less the integral's share.
+            _shadow_integrate(state, r, kp, bx - ki * state[S_INT], by - ki * state[S_INT + 1],
+                              bz - ki * state[S_INT + 2], dt_s)
     _integrate(state, (wx + cx) * dt_s, (wy + cy) * dt_s, (wz + cz) * dt_s, params[P_DCM_PATH])
     return outcome
 

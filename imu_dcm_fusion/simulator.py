@@ -151,6 +151,62 @@ class SwingMotion:
         return acc
 
 
+@dataclasses.dataclass(frozen=True)
+class WanderMotion:
+    """Turning all the time about every axis, never at rest (a sensor carried around).
+
+    Roll and pitch are sinusoids, yaw a sinusoid on top of a steady turn;
+    the periods are not multiples of one another, so over minutes the body
+    takes many attitudes.  An optional translation adds zero-mean linear
+    acceleration along world x and y.
+
+    Attributes
+    ----------
+    tilt_amplitude_rad : float
+        Roll amplitude; pitch swings by 0.7 of it.
+    periods_s : tuple of float
+        Periods of the roll, pitch and yaw sinusoids.
+    yaw_amplitude_rad : float
+        Amplitude of the yaw sinusoid.
+    yaw_rate_rad_s : float
+        Steady turn about the vertical.
+    linear_accel_m_s2 : float
+        Peak linear acceleration of the translation (0 for none).
+    linear_accel_hz : float
+        Its frequency.
+
+    """
+
+    tilt_amplitude_rad: float = math.radians(40.0)
+    periods_s: tuple = (7.0, 11.0, 17.0)
+    yaw_amplitude_rad: float = math.radians(60.0)
+    yaw_rate_rad_s: float = math.radians(5.0)
+    linear_accel_m_s2: float = 0.0
+    linear_accel_hz: float = 1.1
+
+    def moving(self, t_s):
+        """Return True everywhere: it never stops."""
+        return np.ones(len(t_s), dtype=bool)
+
+    def orientation(self, t_s):
+        """Return the orientation at each time in ``t_s``."""
+        t = np.asarray(t_s, dtype=float)
+        w = 2.0 * np.pi / np.asarray(self.periods_s)
+        roll = self.tilt_amplitude_rad * np.sin(w[0] * t)
+        pitch = 0.7 * self.tilt_amplitude_rad * np.sin(w[1] * t + 1.0)
+        yaw = self.yaw_amplitude_rad * np.sin(w[2] * t + 2.0) + self.yaw_rate_rad_s * t
+        return quaternion.from_euler(roll, pitch, yaw)
+
+    def linear_acceleration(self, t_s):
+        """Return the translation's acceleration: x at the set frequency, y at 0.6 of it."""
+        t = np.asarray(t_s, dtype=float)
+        w = 2.0 * np.pi * self.linear_accel_hz
+        acc = np.zeros((len(t), 3))
+        acc[:, 0] = self.linear_accel_m_s2 * np.sin(w * t)
+        acc[:, 1] = 0.5 * self.linear_accel_m_s2 * np.sin(0.6 * w * t + 1.0)
+        return acc
+
+
 def ideal_imu(motion, t_s, dt_s, gravity_m_s2=STANDARD_GRAVITY_M_S2):
     """Noise-free gyro and accelerometer readings of a motion.
 

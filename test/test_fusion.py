@@ -154,8 +154,13 @@ def test_motion_during_calibration_is_reported_and_the_offset_kept():
     statuses = [f.update(g, a, dt).status
                 for g, a, dt in zip(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)]
     assert statuses[-1].calibration is Calibration.MOVING
-    assert statuses[-1].gyro_offset_rad_s == (0.0, 0.0, 0.0)
     assert not statuses[-1].calibrating
+    # At the abort the offset is the one from before the window, still unknown;
+    # from there on the estimator may learn it in motion.
+    aborted = next(s for s in statuses if s.calibration is Calibration.MOVING)
+    assert aborted.gyro_offset_rad_s == (0.0, 0.0, 0.0)
+    unknown = FilterSettings().offset_sigma_max_rad_s
+    np.testing.assert_allclose(aborted.gyro_offset_sigma_rad_s, unknown, rtol=1e-12)
 
 
 def test_start_calibration_at_rest_replaces_the_offset(static_rec):
