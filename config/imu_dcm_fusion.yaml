@@ -54,8 +54,9 @@
     # defaults (test_node.py checks).
     # Proportional gain of the PI correction (Eq. 15), 1/s. Range 0 to 10000.
     kp: 0.55
-    # Integral gain of the PI correction (Eq. 15), 1/s^2. Range 0 to 10000.
-    ki: 0.005
+    # Integral gain of the PI correction (Eq. 15), 1/s^2; the offset estimator does its work by
+    # default. Range 0 to 10000.
+    ki: 0.0
     # Gyro-offset averaging window at start, at rest, s (Eq. 10); 0 = none. Range 0 to 3600.
     calibration_time: 1.0
     # Estimator of the paper: 'gyro', 'accel', 'full' or 'pi'.
@@ -77,16 +78,36 @@
     rest_min_time_s: 1.5
     # Rest: time constant of the detector's low-passes, s. Range 0 to 100.
     rest_time_constant_s: 0.5
-    # Rest: max distance of the low-passed gyro from the current offset per axis, so that a slow
-    # turn is not learnt as offset, rad/s. Range 0 to 100.
+    # Rest: the offset's vertical part (a slow turn about the vertical reads the same) is learnt
+    # only within 3 sigma of the estimate plus this, rad/s. Range 0 to 100.
     rest_offset_tolerance_rad_s: 0.03490658503988659
+    # Rest: the offset's horizontal part follows readings within 3 sigma of the estimate plus
+    # this (a drift); further ones only once the rest proves them (see docs/bias.md), so that the
+    # start of a slow turn is not learnt, rad/s. Range 0 to 100.
+    rest_horizontal_tolerance_rad_s: 0.0017453292519943296
+    # Rest: max turn of the gravity direction since the rest began, so that a slow turn about a
+    # horizontal axis is not a rest, rad. Range 0 to 1.
+    rest_tilt_tolerance_rad: 0.017453292519943295
+    # Rest: error of the offset measured by 1 s of rest beyond the white noise (tremor,
+    # vibration), rad/s*sqrt(s); T seconds give this / sqrt(T). Range 0 to 1.
+    rest_offset_noise_rad_s: 0.0
+    # Learn the gyro offset in motion too, from the tilt error (pi estimator with
+    # accel_time_constant_s > 0).
+    offset_in_motion: true
+    # Offset in motion: tilt error per accelerometer time constant that the offset does not
+    # explain (linear acceleration, scale errors), rad. Range 0 to 1.
+    tilt_noise_rad: 0.007155849933176751
+    # Bound on each axis of the learnt offset, rad/s (MPU6050: +-20 deg/s zero-rate output).
+    # Range 0 to 100.
+    gyro_offset_max_rad_s: 0.3490658503988659
     # Gyro white-noise density, rad/s/sqrt(Hz) (MPU6050: 0.005 deg/s). Range 0 to 1.
     gyro_noise_density_rad_s: 8.726646259971648e-05
-    # Random walk of the gyro offset, rad/s/sqrt(s): how fast the rest estimate follows a
-    # drifting offset. Range 0 to 1.
-    offset_random_walk_rad_s: 5.235987755982989e-05
-    # Cap on the uncertainty of the gyro offset, rad/s. Range 0 to 100.
-    offset_sigma_max_rad_s: 0.008726646259971648
+    # Random walk of the gyro offset, rad/s/sqrt(s): how fast the estimate follows a drifting
+    # offset. Range 0 to 1.
+    offset_random_walk_rad_s: 0.00010821041362364843
+    # Uncertainty of an unknown gyro offset (a start without calibration or stored offset) and
+    # cap on its growth, rad/s. Range 0 to 100.
+    offset_sigma_max_rad_s: 0.17
     # Calibration aborts (moving) if a gyro sample is further than this from the window's mean,
     # rad/s. Range 0 to 100.
     calibration_gyro_tolerance_rad_s: 0.05

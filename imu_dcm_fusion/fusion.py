@@ -141,7 +141,8 @@ class FilterSettings:
     kp: float = _setting(
         0.55, 'proportional gain of the PI correction (Eq. 15), 1/s', 0.0, 1e4)
     ki: float = _setting(
-        0.005, 'integral gain of the PI correction (Eq. 15), 1/s^2', 0.0, 1e4)
+        0.0, 'integral gain of the PI correction (Eq. 15), 1/s^2; the offset estimator does '
+        'its work by default', 0.0, 1e4)
     calibration_time: float = _setting(
         1.0, 'gyro-offset averaging window at start, at rest, s (Eq. 10); 0 = none', 0.0, 3600.0)
     estimator: Estimator = _setting(
@@ -188,7 +189,7 @@ class FilterSettings:
         True, 'learn the gyro offset in motion too, from the tilt error (pi estimator with '
         'accel_time_constant_s > 0)')
     tilt_noise_rad: float = _setting(
-        math.radians(0.25), 'offset in motion: tilt error per accelerometer time constant '
+        math.radians(0.41), 'offset in motion: tilt error per accelerometer time constant '
         'that the offset does not explain (linear acceleration, scale errors), rad',
         0.0, 1.0, low_inclusive=False)
     gyro_offset_max_rad_s: float = _setting(
@@ -198,10 +199,10 @@ class FilterSettings:
         math.radians(0.005), 'gyro white-noise density, rad/s/sqrt(Hz) (MPU6050: 0.005 deg/s)',
         0.0, 1.0, low_inclusive=False)
     offset_random_walk_rad_s: float = _setting(
-        math.radians(0.003), 'random walk of the gyro offset, rad/s/sqrt(s): how fast the '
-        'rest estimate follows a drifting offset', 0.0, 1.0)
+        math.radians(0.0062), 'random walk of the gyro offset, rad/s/sqrt(s): how fast the '
+        'estimate follows a drifting offset', 0.0, 1.0)
     offset_sigma_max_rad_s: float = _setting(
-        math.radians(3.0), 'uncertainty of an unknown gyro offset (a start without '
+        0.17, 'uncertainty of an unknown gyro offset (a start without '
         'calibration or stored offset) and cap on its growth, rad/s', 0.0, 100.0,
         low_inclusive=False)
     calibration_gyro_tolerance_rad_s: float = _setting(

@@ -397,8 +397,10 @@ def _offset_at_rest(state, params, dt_s):
         state[S_OFF + i] -= ki * state[S_INT + i]
         state[S_INT + i] = 0.0
     fx, fy, fz = state[S_REST_ACCEL], state[S_REST_ACCEL + 1], state[S_REST_ACCEL + 2]
-    inverse = 1.0 / math.sqrt(fx * fx + fy * fy + fz * fz)
-    ux, uy, uz = fx * inverse, fy * inverse, fz * inverse
+    norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+    if norm == 0.0:
+        return  # only with rest_min_time_s = 0, which calls anything a rest
+    ux, uy, uz = fx / norm, fy / norm, fz / norm
     # h1 = u x (the body axis least along u), h2 = u x h1: both horizontal.
     if abs(ux) <= abs(uy) and abs(ux) <= abs(uz):
         h1x, h1y, h1z = 0.0, uz, -uy
@@ -411,7 +413,8 @@ def _offset_at_rest(state, params, dt_s):
     h2x, h2y, h2z = uy * h1z - uz * h1y, uz * h1x - ux * h1z, ux * h1y - uy * h1x
     # A per-sample variance of V / dt gives a rest of T seconds the variance V / T.
     variance = _rest_variance(params, dt_s)
-    proof = 2.0 * params[P_REST_TILT_TOL] / state[S_REST_TIME]
+    rest_s = state[S_REST_TIME]
+    proof = 2.0 * params[P_REST_TILT_TOL] / rest_s if rest_s > 0.0 else math.inf
     _gated_rest_update(state, h1x, h1y, h1z, variance, params[P_REST_HORIZONTAL_TOL], proof)
     _gated_rest_update(state, h2x, h2y, h2z, variance, params[P_REST_HORIZONTAL_TOL], proof)
     _gated_rest_update(state, ux, uy, uz, variance, params[P_REST_OFFSET_TOL], math.inf)

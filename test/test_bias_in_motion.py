@@ -138,13 +138,20 @@ def test_uncertainty_is_large_when_unknown_and_small_after_a_calibration():
     f.update_batch(rec.gyro_rad_s[:10], rec.accel_m_s2[:10], rec.dt_s[:10])
     assert f.status.calibration is Calibration.RUNNING
     assert f.status.gyro_offset_sigma_rad_s == (unknown,) * 3
-    f.update_batch(rec.gyro_rad_s[10:], rec.accel_m_s2[10:], rec.dt_s[10:])
+    k = 10
+    while f.update(rec.gyro_rad_s[k], rec.accel_m_s2[k], rec.dt_s[k]).status.calibrating:
+        k += 1
     assert f.status.calibration is Calibration.DONE
     # One second of white noise of density N leaves N / sqrt(2) on the mean.
     expected = f.settings.gyro_noise_density_rad_s / math.sqrt(2.0)
-    np.testing.assert_allclose(f.status.gyro_offset_sigma_rad_s, expected, rtol=0.3)
+    np.testing.assert_allclose(f.status.gyro_offset_sigma_rad_s, expected, rtol=0.05)
+    # At rest afterwards it stays of that size: the random walk against the rest's readings.
+    f.update_batch(rec.gyro_rad_s[k + 1:], rec.accel_m_s2[k + 1:], rec.dt_s[k + 1:])
+    assert f.status.at_rest
+    sigma = np.array(f.status.gyro_offset_sigma_rad_s)
+    assert np.all(sigma < 2.0 * expected)
     error = np.array(f.status.gyro_offset_rad_s) - np.radians([0.5, -0.3, 0.8])
-    assert np.abs(error).max() < 4.0 * expected
+    assert np.all(np.abs(error) < 4.0 * sigma)
 
 
 def test_a_far_offset_is_learnt_at_rest_without_a_calibration():
