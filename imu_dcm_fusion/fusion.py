@@ -30,8 +30,11 @@ Barraza-Madrigal et al. (2014):
 Beyond the paper, each a setting (``FilterSettings.paper()`` turns them
 off): ``v`` from the accelerometer low-passed in the estimated earth frame
 (``accel_time_constant_s``), the gyro offset re-estimated whenever the
-sensor is at rest (``rest_*``), and the integral bounded and paused at rest
-(``integral_limit_rad_s``).  The per-sample arithmetic lives in
+sensor is at rest (``rest_*``) and learnt in motion from the tilt loop's
+error (``offset_in_motion``; docs/bias.md derives it), with its
+uncertainty in ``FilterStatus`` and a stored offset accepted by
+:meth:`DcmFilter.set_gyro_offset`, and the integral bounded and paused at
+rest (``integral_limit_rad_s``).  The per-sample arithmetic lives in
 :mod:`imu_dcm_fusion.kernel`; this module validates settings and wraps the
 state.
 
