@@ -481,24 +481,25 @@ def _offset_in_motion(state, params, dt_s):
     z0 = -state[e + 1] / norm + state[S_SHADOW_MX]
     z1 = state[e] / norm + state[S_SHADOW_MX + 1]
     h = S_SHADOW_X
-    a0 = _cov_times(state, state[h], state[h + 1], state[h + 2])
-    a1 = _cov_times(state, state[h + 3], state[h + 4], state[h + 5])
+    h00, h01, h02 = state[h], state[h + 1], state[h + 2]
+    h10, h11, h12 = state[h + 3], state[h + 4], state[h + 5]
+    bx, by, bz = state[S_OFF], state[S_OFF + 1], state[S_OFF + 2]
+    a0 = _cov_times(state, h00, h01, h02)
+    a1 = _cov_times(state, h10, h11, h12)
     w = params[P_TILT_NOISE] ** 2 * params[P_ACCEL_TAU] / dt_s
-    s00 = state[h] * a0[0] + state[h + 1] * a0[1] + state[h + 2] * a0[2] + w
-    s01 = state[h] * a1[0] + state[h + 1] * a1[1] + state[h + 2] * a1[2]
-    s11 = state[h + 3] * a1[0] + state[h + 4] * a1[1] + state[h + 5] * a1[2] + w
-    det = s00 * s11 - s01 * s01
-    r0 = z0 - (state[h] * state[S_OFF] + state[h + 1] * state[S_OFF + 1]
-               + state[h + 2] * state[S_OFF + 2])
-    r1 = z1 - (state[h + 3] * state[S_OFF] + state[h + 4] * state[S_OFF + 1]
-               + state[h + 5] * state[S_OFF + 2])
+    s00 = h00 * a0[0] + h01 * a0[1] + h02 * a0[2] + w
+    s01 = h00 * a1[0] + h01 * a1[1] + h02 * a1[2]
+    s11 = h10 * a1[0] + h11 * a1[1] + h12 * a1[2] + w
+    inverse_det = 1.0 / (s00 * s11 - s01 * s01)
+    r0 = z0 - (h00 * bx + h01 * by + h02 * bz)
+    r1 = z1 - (h10 * bx + h11 * by + h12 * bz)
     # K = A S^-1 with A = P H^T; the offset moves by K r, P by K A^T.
-    k0 = ((s11 * a0[0] - s01 * a1[0]) / det, (s11 * a0[1] - s01 * a1[1]) / det,
-          (s11 * a0[2] - s01 * a1[2]) / det)
-    k1 = ((s00 * a1[0] - s01 * a0[0]) / det, (s00 * a1[1] - s01 * a0[1]) / det,
-          (s00 * a1[2] - s01 * a0[2]) / det)
-    for i in range(3):
-        state[S_OFF + i] += k0[i] * r0 + k1[i] * r1
+    c0, c1, c2 = s11 * inverse_det, -s01 * inverse_det, s00 * inverse_det
+    k0 = (c0 * a0[0] + c1 * a1[0], c0 * a0[1] + c1 * a1[1], c0 * a0[2] + c1 * a1[2])
+    k1 = (c2 * a1[0] + c1 * a0[0], c2 * a1[1] + c1 * a0[1], c2 * a1[2] + c1 * a0[2])
+    state[S_OFF] = bx + k0[0] * r0 + k1[0] * r1
+    state[S_OFF + 1] = by + k0[1] * r0 + k1[1] * r1
+    state[S_OFF + 2] = bz + k0[2] * r0 + k1[2] * r1
     _cov_subtract(state, k0, a0)
     _cov_subtract(state, k1, a1)
     _clip_offset(state, params)

@@ -29,7 +29,7 @@ BENCH = Path(__file__).resolve().parent.parent / 'benchmarks' / 'bench_motion_st
 
 
 def bench_module():
-    """The benchmark's own definition of the development set (one source for both)."""
+    """Load the benchmark, whose definition of the development set the tests share."""
     spec = importlib.util.spec_from_file_location('bench_motion_start', BENCH)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
