@@ -76,7 +76,7 @@ VARIANTS = {
     'drift': {'offset_deg_s': DEV_OFFSET_DEG_S, 'swing_deg_s': 2.0, 'swing_period_s': 60.0},
 }
 CV_RANGES = ('tilt_noise_rad=0.0009:0.017', 'offset_sigma_max_rad_s=0.017:0.17',
-             'offset_random_walk_rad_s=5e-6:5e-4', 'ki=0:0.01')
+             'offset_random_walk_rad_s=5e-6:5e-4', 'initial_tilt_sigma_rad=0.009:0.17')
 CV_SETS = ('broad', 'dev', 'off2')
 CV_POINTS = 4
 CV_REFINE = 24

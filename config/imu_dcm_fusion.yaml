@@ -97,6 +97,10 @@
     # Offset in motion: tilt error per accelerometer time constant that the offset does not
     # explain (linear acceleration, scale errors), rad. Range 0 to 1.
     tilt_noise_rad: 0.007155849933176751
+    # Offset in motion: error of the first sample's tilt (linear acceleration at the start),
+    # estimated with the offset so that its decay through the loop is not taken for one, rad.
+    # Range 0 to 3.2.
+    initial_tilt_sigma_rad: 0.08726646259971647
     # Bound on each axis of the learnt offset, rad/s (MPU6050: +-20 deg/s zero-rate output).
     # Range 0 to 100.
     gyro_offset_max_rad_s: 0.3490658503988659

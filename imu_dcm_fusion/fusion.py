@@ -195,6 +195,10 @@ class FilterSettings:
         math.radians(0.41), 'offset in motion: tilt error per accelerometer time constant '
         'that the offset does not explain (linear acceleration, scale errors), rad',
         0.0, 1.0, low_inclusive=False)
+    initial_tilt_sigma_rad: float = _setting(
+        math.radians(5.0), "offset in motion: error of the first sample's tilt (linear "
+        'acceleration at the start), estimated with the offset so that its decay through the '
+        'loop is not taken for one, rad', 0.0, 3.2, low_inclusive=False)
     gyro_offset_max_rad_s: float = _setting(
         math.radians(20.0), 'bound on each axis of the learnt offset, rad/s '
         '(MPU6050: +-20 deg/s zero-rate output)', 0.0, 100.0, low_inclusive=False)
@@ -292,6 +296,7 @@ class FilterSettings:
         params[kernel.P_REST_TILT_TOL] = self.rest_tilt_tolerance_rad
         params[kernel.P_OFFSET_MAX] = self.gyro_offset_max_rad_s
         params[kernel.P_REST_HORIZONTAL_TOL] = self.rest_horizontal_tolerance_rad_s
+        params[kernel.P_INITIAL_TILT_SIGMA] = self.initial_tilt_sigma_rad
         return [float(value) for value in params]
 
 

@@ -80,7 +80,8 @@ P_REST_NOISE = 25         # rest: how well a rest of 1 s measures the offset, ra
 P_REST_TILT_TOL = 26      # rest: max turn of the gravity direction within a rest, rad
 P_OFFSET_MAX = 27         # bound on each axis of the offset, rad/s
 P_REST_HORIZONTAL_TOL = 28  # rest: the gate on the offset's horizontal part, beyond 3 sigma, rad/s
-N_PARAMS = 29
+P_INITIAL_TILT_SIGMA = 29   # motion: std of the first sample's tilt error, rad
+N_PARAMS = 30
 
 # State vector.
 S_QW, S_QX, S_QY, S_QZ = 0, 1, 2, 3          # orientation, body->ENU
@@ -103,17 +104,23 @@ S_CORR = 35                                  # 35..37 correction waiting for the
 S_DECAY_DT = 38                              # dt the two low-pass gains below are for, s
 S_DECAY_ACCEL = 39                           # 1 - exp(-dt / accel tau)
 S_DECAY_REST = 40                            # 1 - exp(-dt / rest tau)
-# The offset's estimator (see _offset_in_motion): covariance, the tilt loop's
-# shadow (its response to each offset axis, 2x3 row by row, and to the
-# estimate itself) and the rest detector's gravity direction.
-S_OFF_COV = 41                               # 41..46 covariance xx xy xz yy yz zz, (rad/s)^2
-S_SHADOW_X = 47                              # 47..52 loop's filtered tilt per unit offset, s
-S_SHADOW_PHI = 53                            # 53..58 loop's tilt per unit offset, s
-S_SHADOW_MX = 59                             # 59..60 filtered tilt from the estimate, rad
-S_SHADOW_MPHI = 61                           # 61..62 tilt from the estimate, rad
-S_REST_UP = 63                               # 63..65 gravity direction at the rest's start
-S_REST_MEAN = 66                             # 66..68 mean gyro since the rest began, rad/s
-N_STATE = 69
+# The offset's estimator (see _offset_in_motion): its covariance, over the
+# offset and the first sample's tilt error; the tilt loop's shadow (its
+# response to each offset axis, 2x3 row by row, to the estimate itself and
+# to a tilt error); the rest detector's gravity direction.
+S_OFF_COV = 41                               # 41..65 covariance 5x5 row by row, (rad/s)^2, rad^2
+S_SHADOW_X = 66                              # 66..71 loop's filtered tilt per unit offset, s
+S_SHADOW_PHI = 72                            # 72..77 loop's tilt per unit offset, s
+S_SHADOW_MX = 78                             # 78..79 filtered tilt from the estimate, rad
+S_SHADOW_MPHI = 80                           # 80..81 tilt from the estimate, rad
+S_SHADOW_FREE = 82                           # 82..83 loop's free response (phi, x) to a tilt
+S_TILT0 = 84                                 # 84..85 first tilt error estimate, rad
+S_REST_UP = 86                               # 86..88 gravity direction at the rest's start
+S_REST_MEAN = 89                             # 89..91 mean gyro since the rest began, rad/s
+N_STATE = 92
+
+# The estimator's vector: offset x, y, z (rad/s), first tilt error x, y (rad).
+_N_EST = 5
 
 # Outcome of a sample, for the caller's diagnostics.  Below REJECTED the
 # sample was used, at least its gyro part; from it on it left the state alone.
@@ -282,7 +289,7 @@ def _detect_rest(state, params, gx, gy, gz, ax, ay, az, dt_s):
 
 @_jitable
 def forget_offset(state, params):
-    """Make the offset's uncertainty that of an unknown offset (``P_OFFSET_SIGMA_MAX``)."""
+    """Make the offset unknown: standard deviation ``P_OFFSET_SIGMA_MAX`` per axis."""
     sigma = params[P_OFFSET_SIGMA_MAX]
     set_offset_sigma(state, sigma, sigma, sigma)
 
@@ -291,41 +298,77 @@ def forget_offset(state, params):
 def set_offset_sigma(state, sx, sy, sz):
     """Set the offset's covariance to independent axes with these standard deviations, rad/s."""
     c = S_OFF_COV
-    state[c] = sx * sx
-    state[c + 1] = 0.0
-    state[c + 2] = 0.0
-    state[c + 3] = sy * sy
-    state[c + 4] = 0.0
-    state[c + 5] = sz * sz
+    sigma = (sx, sy, sz)
+    for i in range(3):
+        for j in range(_N_EST):
+            state[c + _N_EST * i + j] = 0.0
+            state[c + _N_EST * j + i] = 0.0
+        state[c + _N_EST * i + i] = sigma[i] * sigma[i]
+
+
+@_jitable
+def _restart_shadow(state, tilt_sigma_rad):
+    """Start the loop's shadow afresh where the tilt was just set, with that tilt's error.
+
+    Setting the tilt also settles the earth-frame low-pass: the loop's
+    history of the offset starts again from zero, and what remains is the
+    free response to the new tilt's error, of standard deviation
+    ``tilt_sigma_rad`` (estimated along with the offset).
+    """
+    for j in range(S_SHADOW_X, S_SHADOW_MPHI + 2):
+        state[j] = 0.0
+    state[S_SHADOW_FREE] = 1.0
+    state[S_SHADOW_FREE + 1] = 0.0
+    c = S_OFF_COV
+    for i in range(3, _N_EST):
+        state[S_TILT0 + i - 3] = 0.0
+        for j in range(_N_EST):
+            state[c + _N_EST * i + j] = 0.0
+            state[c + _N_EST * j + i] = 0.0
+        state[c + _N_EST * i + i] = tilt_sigma_rad * tilt_sigma_rad
 
 
 @_jitable
 def offset_sigma(state):
     """Return the standard deviations of the offset estimate per axis, rad/s."""
     c = S_OFF_COV
-    return (math.sqrt(max(state[c], 0.0)), math.sqrt(max(state[c + 3], 0.0)),
-            math.sqrt(max(state[c + 5], 0.0)))
+    return (math.sqrt(max(state[c], 0.0)), math.sqrt(max(state[c + _N_EST + 1], 0.0)),
+            math.sqrt(max(state[c + 2 * _N_EST + 2], 0.0)))
 
 
 @_jitable
-def _cov_times(state, hx, hy, hz):
-    """Product P h of the offset's covariance with a body vector."""
-    c = S_OFF_COV
-    return (state[c] * hx + state[c + 1] * hy + state[c + 2] * hz,
-            state[c + 1] * hx + state[c + 3] * hy + state[c + 4] * hz,
-            state[c + 2] * hx + state[c + 4] * hy + state[c + 5] * hz)
+def _cov_row(state, i, h):
+    """Row i of P times h."""
+    row = S_OFF_COV + _N_EST * i
+    return (state[row] * h[0] + state[row + 1] * h[1] + state[row + 2] * h[2]
+            + state[row + 3] * h[3] + state[row + 4] * h[4])
+
+
+@_jitable
+def _cov_times(state, h):
+    """Product P h of the estimator's covariance with a 5-vector."""
+    return (_cov_row(state, 0, h), _cov_row(state, 1, h), _cov_row(state, 2, h),
+            _cov_row(state, 3, h), _cov_row(state, 4, h))
 
 
 @_jitable
 def _cov_subtract(state, k, a):
     """P -= (k a^T + a k^T) / 2; summed over a Kalman update's terms, that is K H P."""
-    c = S_OFF_COV
-    state[c] -= k[0] * a[0]
-    state[c + 1] -= 0.5 * (k[0] * a[1] + k[1] * a[0])
-    state[c + 2] -= 0.5 * (k[0] * a[2] + k[2] * a[0])
-    state[c + 3] -= k[1] * a[1]
-    state[c + 4] -= 0.5 * (k[1] * a[2] + k[2] * a[1])
-    state[c + 5] -= k[2] * a[2]
+    for i in range(_N_EST):
+        for j in range(i, _N_EST):
+            d = 0.5 * (k[i] * a[j] + a[i] * k[j])
+            state[S_OFF_COV + _N_EST * i + j] -= d
+            if j != i:
+                state[S_OFF_COV + _N_EST * j + i] -= d
+
+
+@_jitable
+def _correct_estimate(state, d):
+    """Add a 5-vector correction to the offset and the first tilt error."""
+    for i in range(3):
+        state[S_OFF + i] += d[i]
+    state[S_TILT0] += d[3]
+    state[S_TILT0 + 1] += d[4]
 
 
 @_jitable
@@ -341,9 +384,10 @@ def _offset_predict(state, params, dt_s):
     """Let the offset's variance grow by its random walk, up to ``P_OFFSET_SIGMA_MAX``."""
     walk = params[P_OFFSET_WALK] ** 2 * dt_s
     cap = params[P_OFFSET_SIGMA_MAX] ** 2
-    for j in (0, 3, 5):
-        if state[S_OFF_COV + j] < cap:
-            state[S_OFF_COV + j] = min(state[S_OFF_COV + j] + walk, cap)
+    for i in range(3):
+        j = S_OFF_COV + (_N_EST + 1) * i
+        if state[j] < cap:
+            state[j] = min(state[j] + walk, cap)
 
 
 @_jitable
@@ -358,20 +402,26 @@ def _rest_variance(params, duration_s):
 
 @_jitable
 def _offset_calibrated(state, params):
-    """After a full calibration window: its mean is the offset, known to a rest's variance."""
+    """After a full calibration window: its mean is the offset, known to a rest's variance.
+
+    The window also set the tilt from its mean accelerometer, at rest: a
+    tilt whose error the estimator takes as nil.
+    """
     sigma = math.sqrt(_rest_variance(params, state[S_CAL_ELAPSED]))
     set_offset_sigma(state, sigma, sigma, sigma)
+    _restart_shadow(state, 0.0)
 
 
 @_jitable
 def _scalar_update(state, hx, hy, hz, z, variance):
-    """Kalman update of the offset by one measurement z = h . offset + noise."""
-    a = _cov_times(state, hx, hy, hz)
-    s = hx * a[0] + hy * a[1] + hz * a[2] + variance
+    """Kalman update by one measurement of the offset, z = h . offset + noise."""
+    a = _cov_times(state, (hx, hy, hz, 0.0, 0.0))
+    gain = 1.0 / (hx * a[0] + hy * a[1] + hz * a[2] + variance)
     innovation = z - (hx * state[S_OFF] + hy * state[S_OFF + 1] + hz * state[S_OFF + 2])
-    for i in range(3):
-        state[S_OFF + i] += a[i] * innovation / s
-    _cov_subtract(state, (a[0] / s, a[1] / s, a[2] / s), a)
+    k = (a[0] * gain, a[1] * gain, a[2] * gain, a[3] * gain, a[4] * gain)
+    _correct_estimate(state, (k[0] * innovation, k[1] * innovation, k[2] * innovation,
+                              k[3] * innovation, k[4] * innovation))
+    _cov_subtract(state, k, a)
 
 
 @_jitable
@@ -426,7 +476,7 @@ def _gated_rest_update(state, hx, hy, hz, variance, tolerance, proof):
     """Update along h at rest if the reading is near the estimate or the mean proves it far."""
     reading = hx * state[S_REST_GYRO] + hy * state[S_REST_GYRO + 1] + hz * state[S_REST_GYRO + 2]
     estimate = hx * state[S_OFF] + hy * state[S_OFF + 1] + hz * state[S_OFF + 2]
-    a = _cov_times(state, hx, hy, hz)
+    a = _cov_times(state, (hx, hy, hz, 0.0, 0.0))
     sigma3 = 3.0 * math.sqrt(max(hx * a[0] + hy * a[1] + hz * a[2], 0.0))
     mean = hx * state[S_REST_MEAN] + hy * state[S_REST_MEAN + 1] + hz * state[S_REST_MEAN + 2]
     if abs(reading - estimate) <= sigma3 + tolerance or abs(mean - estimate) > sigma3 + proof:
@@ -440,6 +490,7 @@ def _shadow_filter(state, k):
         state[S_SHADOW_X + j] += k * (state[S_SHADOW_PHI + j] - state[S_SHADOW_X + j])
     for j in range(2):
         state[S_SHADOW_MX + j] += k * (state[S_SHADOW_MPHI + j] - state[S_SHADOW_MX + j])
+    state[S_SHADOW_FREE + 1] += k * (state[S_SHADOW_FREE] - state[S_SHADOW_FREE + 1])
 
 
 @_jitable
@@ -454,6 +505,7 @@ def _shadow_integrate(state, r, kp, bx, by, bz, dt_s):
             state[S_SHADOW_PHI + j] += dt_s * (r[3 * row + col] - kp * state[S_SHADOW_X + j])
         driven = r[3 * row] * bx + r[3 * row + 1] * by + r[3 * row + 2] * bz
         state[S_SHADOW_MPHI + row] += dt_s * (driven - kp * state[S_SHADOW_MX + row])
+    state[S_SHADOW_FREE] -= dt_s * kp * state[S_SHADOW_FREE + 1]
 
 
 @_jitable
@@ -478,28 +530,33 @@ def _offset_in_motion(state, params, dt_s):
     norm = math.sqrt(state[e] ** 2 + state[e + 1] ** 2 + state[e + 2] ** 2)
     if norm == 0.0:
         return
-    z0 = -state[e + 1] / norm + state[S_SHADOW_MX]
-    z1 = state[e] / norm + state[S_SHADOW_MX + 1]
+    # The measurement's rows: the offset's regressor H, then the first
+    # tilt error's free response g (the same for both axes).
+    g = state[S_SHADOW_FREE + 1]
     h = S_SHADOW_X
-    h00, h01, h02 = state[h], state[h + 1], state[h + 2]
-    h10, h11, h12 = state[h + 3], state[h + 4], state[h + 5]
+    row0 = (state[h], state[h + 1], state[h + 2], g, 0.0)
+    row1 = (state[h + 3], state[h + 4], state[h + 5], 0.0, g)
     bx, by, bz = state[S_OFF], state[S_OFF + 1], state[S_OFF + 2]
-    a0 = _cov_times(state, h00, h01, h02)
-    a1 = _cov_times(state, h10, h11, h12)
+    r0 = (-state[e + 1] / norm + state[S_SHADOW_MX]
+          - (row0[0] * bx + row0[1] * by + row0[2] * bz + g * state[S_TILT0]))
+    r1 = (state[e] / norm + state[S_SHADOW_MX + 1]
+          - (row1[0] * bx + row1[1] * by + row1[2] * bz + g * state[S_TILT0 + 1]))
+    a0 = _cov_times(state, row0)
+    a1 = _cov_times(state, row1)
     w = params[P_TILT_NOISE] ** 2 * params[P_ACCEL_TAU] / dt_s
-    s00 = h00 * a0[0] + h01 * a0[1] + h02 * a0[2] + w
-    s01 = h00 * a1[0] + h01 * a1[1] + h02 * a1[2]
-    s11 = h10 * a1[0] + h11 * a1[1] + h12 * a1[2] + w
+    s00 = (row0[0] * a0[0] + row0[1] * a0[1] + row0[2] * a0[2] + g * a0[3]) + w
+    s01 = row0[0] * a1[0] + row0[1] * a1[1] + row0[2] * a1[2] + g * a1[3]
+    s11 = (row1[0] * a1[0] + row1[1] * a1[1] + row1[2] * a1[2] + g * a1[4]) + w
     inverse_det = 1.0 / (s00 * s11 - s01 * s01)
-    r0 = z0 - (h00 * bx + h01 * by + h02 * bz)
-    r1 = z1 - (h10 * bx + h11 * by + h12 * bz)
-    # K = A S^-1 with A = P H^T; the offset moves by K r, P by K A^T.
+    # K = A S^-1 with A = P H^T; the estimate moves by K r, P by K A^T.
     c0, c1, c2 = s11 * inverse_det, -s01 * inverse_det, s00 * inverse_det
-    k0 = (c0 * a0[0] + c1 * a1[0], c0 * a0[1] + c1 * a1[1], c0 * a0[2] + c1 * a1[2])
-    k1 = (c2 * a1[0] + c1 * a0[0], c2 * a1[1] + c1 * a0[1], c2 * a1[2] + c1 * a0[2])
-    state[S_OFF] = bx + k0[0] * r0 + k1[0] * r1
-    state[S_OFF + 1] = by + k0[1] * r0 + k1[1] * r1
-    state[S_OFF + 2] = bz + k0[2] * r0 + k1[2] * r1
+    k0 = (c0 * a0[0] + c1 * a1[0], c0 * a0[1] + c1 * a1[1], c0 * a0[2] + c1 * a1[2],
+          c0 * a0[3] + c1 * a1[3], c0 * a0[4] + c1 * a1[4])
+    k1 = (c2 * a1[0] + c1 * a0[0], c2 * a1[1] + c1 * a0[1], c2 * a1[2] + c1 * a0[2],
+          c2 * a1[3] + c1 * a0[3], c2 * a1[4] + c1 * a0[4])
+    _correct_estimate(state, (k0[0] * r0 + k1[0] * r1, k0[1] * r0 + k1[1] * r1,
+                              k0[2] * r0 + k1[2] * r1, k0[3] * r0 + k1[3] * r1,
+                              k0[4] * r0 + k1[4] * r1))
     _cov_subtract(state, k0, a0)
     _cov_subtract(state, k1, a1)
     _clip_offset(state, params)
@@ -619,6 +676,7 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
         # then there is nothing to integrate from.
         if has_gravity:
             _set_tilt(state, ax, ay, az, 0.0)
+            _restart_shadow(state, params[P_INITIAL_TILT_SIGMA])
             for i in range(3):
                 state[S_REST_GYRO + i] = (gx, gy, gz)[i]
                 state[S_REST_ACCEL + i] = (ax, ay, az)[i]

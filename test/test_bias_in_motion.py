@@ -113,6 +113,21 @@ def test_linear_acceleration_is_not_learnt_as_offset():
     assert np.degrees(np.abs(f.status.gyro_offset_rad_s)).max() < 0.2
 
 
+def test_a_start_during_linear_acceleration_is_not_learnt_as_offset():
+    """3 m/s^2 at the first sample tilts the start by 8 deg: a transient, not an offset."""
+    rec = wander_trial((0.0, 0.0, 0.0), seed=9, linear_accel_m_s2=3.0, duration_s=60.0)
+    first = np.degrees(metrics.inclination_error_rad(
+        quaternion.from_accelerometer(rec.accel_m_s2[0]), rec.truth_wxyz[0]))
+    assert first > 5.0
+    f = DcmFilter()
+    q = f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+    assert np.degrees(np.abs(f.status.gyro_offset_rad_s)).max() < 0.2
+    without = DcmFilter(FilterSettings(offset_in_motion=False)).update_batch(
+        rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+    ours, plain = (metrics.score(x, rec)['inclination_rmse_deg'] for x in (q, without))
+    assert ours < 1.5 * plain, (ours, plain)
+
+
 def test_batch_paths_agree_with_the_estimator_at_work():
     rec = wander_trial((10.0, -6.0, 4.0), seed=4, linear_accel_m_s2=2.0, duration_s=20.0)
     results = []
