@@ -117,7 +117,9 @@ S_SHADOW_FREE = 82                           # 82..83 loop's free response (phi,
 S_TILT0 = 84                                 # 84..85 first tilt error estimate, rad
 S_REST_UP = 86                               # 86..88 gravity direction at the rest's start
 S_REST_MEAN = 89                             # 89..91 mean gyro since the rest began, rad/s
-N_STATE = 92
+S_REST_DUE = 92                              # time at rest since the last rest update, s
+S_MOTION_DUE = 93                            # time since the last update in motion, s
+N_STATE = 94
 
 # The estimator's vector: offset x, y, z (rad/s), first tilt error x, y (rad).
 _N_EST = 5
@@ -142,6 +144,13 @@ _SERIES_NORM2_TOL = 1e-4
 
 # A motion check against a mean of a single sample would only see noise.
 _CAL_MIN_SAMPLES = 4
+
+# The offset's Kalman updates run at most this often, each with the
+# information of the time since the previous one (their variances scale as
+# 1 / time).  What they read is smooth on that scale (the rest detector's
+# 0.5 s low-pass; a tilt loop with a time constant of seconds), so 50 Hz
+# loses nothing and keeps the per-sample cost of a fast sensor low.
+_OFFSET_UPDATE_PERIOD_S = 0.02
 
 
 def initial_state():
@@ -707,7 +716,12 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
     if not calibrating:
         _offset_predict(state, params, dt_s)
         if at_rest:
-            _offset_at_rest(state, params, dt_s)
+            state[S_REST_DUE] += dt_s
+            if state[S_REST_DUE] >= _OFFSET_UPDATE_PERIOD_S:
+                _offset_at_rest(state, params, state[S_REST_DUE])
+                state[S_REST_DUE] = 0.0
+        else:
+            state[S_REST_DUE] = 0.0
     state[S_AT_REST] = 1.0 if at_rest else 0.0
 
     # sigma_gyro = (omega - omega_off) dt (Eq. 10), as a rate for now.
@@ -725,7 +739,10 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
         if in_motion:
             _shadow_filter(state, state[S_DECAY_ACCEL])
             if not calibrating:
-                _offset_in_motion(state, params, dt_s)
+                state[S_MOTION_DUE] += dt_s
+                if state[S_MOTION_DUE] >= _OFFSET_UPDATE_PERIOD_S:
+                    _offset_in_motion(state, params, state[S_MOTION_DUE])
+                    state[S_MOTION_DUE] = 0.0
 
     if estimator == FULL:
         # Eq. 14 adds the whole error as an angle each sample.
