@@ -75,10 +75,12 @@ VARIANTS = {
                                  / np.linalg.norm(DEV_OFFSET_DEG_S))},
     'drift': {'offset_deg_s': DEV_OFFSET_DEG_S, 'swing_deg_s': 2.0, 'swing_period_s': 60.0},
 }
-CV_RANGES = ('tilt_noise_rad=0.0009:0.017', 'offset_sigma_max_rad_s=0.017:0.17',
-             'offset_random_walk_rad_s=5e-6:5e-4', 'initial_tilt_sigma_rad=0.009:0.17')
+# The two priors are not fitted: the data cannot tell them apart (the
+# objective is flat over them) and they are facts about the sensor and the
+# start, which the 14 gentle trial starts do not show; see docs/bias.md.
+CV_RANGES = ('tilt_noise_rad=0.0009:0.017', 'offset_random_walk_rad_s=5e-6:5e-4')
 CV_SETS = ('broad', 'dev', 'off2')
-CV_POINTS = 4
+CV_POINTS = 6
 CV_REFINE = 24
 
 # Datasets, filled in by main() before the worker pool forks.

@@ -96,7 +96,7 @@
     offset_in_motion: true
     # Offset in motion: tilt error per accelerometer time constant that the offset does not
     # explain (linear acceleration, scale errors), rad. Range 0 to 1.
-    tilt_noise_rad: 0.007155849933176751
+    tilt_noise_rad: 0.005061454830783556
     # Offset in motion: error of the first sample's tilt (linear acceleration at the start),
     # estimated with the offset so that its decay through the loop is not taken for one, rad.
     # Range 0 to 3.2.
@@ -108,10 +108,10 @@
     gyro_noise_density_rad_s: 8.726646259971648e-05
     # Random walk of the gyro offset, rad/s/sqrt(s): how fast the estimate follows a drifting
     # offset. Range 0 to 1.
-    offset_random_walk_rad_s: 0.00010821041362364843
+    offset_random_walk_rad_s: 7.853981633974483e-05
     # Uncertainty of an unknown gyro offset (a start without calibration or stored offset) and
     # cap on its growth, rad/s. Range 0 to 100.
-    offset_sigma_max_rad_s: 0.17
+    offset_sigma_max_rad_s: 0.17453292519943295
     # Calibration aborts (moving) if a gyro sample is further than this from the window's mean,
     # rad/s. Range 0 to 100.
     calibration_gyro_tolerance_rad_s: 0.05

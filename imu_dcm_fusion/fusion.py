@@ -192,7 +192,7 @@ class FilterSettings:
         True, 'learn the gyro offset in motion too, from the tilt error (pi estimator with '
         'accel_time_constant_s > 0)')
     tilt_noise_rad: float = _setting(
-        math.radians(0.41), 'offset in motion: tilt error per accelerometer time constant '
+        math.radians(0.29), 'offset in motion: tilt error per accelerometer time constant '
         'that the offset does not explain (linear acceleration, scale errors), rad',
         0.0, 1.0, low_inclusive=False)
     initial_tilt_sigma_rad: float = _setting(
@@ -206,10 +206,10 @@ class FilterSettings:
         math.radians(0.005), 'gyro white-noise density, rad/s/sqrt(Hz) (MPU6050: 0.005 deg/s)',
         0.0, 1.0, low_inclusive=False)
     offset_random_walk_rad_s: float = _setting(
-        math.radians(0.0062), 'random walk of the gyro offset, rad/s/sqrt(s): how fast the '
+        math.radians(0.0045), 'random walk of the gyro offset, rad/s/sqrt(s): how fast the '
         'estimate follows a drifting offset', 0.0, 1.0)
     offset_sigma_max_rad_s: float = _setting(
-        0.17, 'uncertainty of an unknown gyro offset (a start without '
+        math.radians(10.0), 'uncertainty of an unknown gyro offset (a start without '
         'calibration or stored offset) and cap on its growth, rad/s', 0.0, 100.0,
         low_inclusive=False)
     calibration_gyro_tolerance_rad_s: float = _setting(
