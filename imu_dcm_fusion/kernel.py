@@ -149,8 +149,11 @@ _CAL_MIN_SAMPLES = 4
 # information of the time since the previous one (their variances scale as
 # 1 / time).  What they read is smooth on that scale (the rest detector's
 # 0.5 s low-pass; a tilt loop with a time constant of seconds), so 50 Hz
-# loses nothing and keeps the per-sample cost of a fast sensor low.
+# loses nothing and keeps the per-sample cost of a fast sensor low.  The
+# slack makes a rate whose period divides it fire on the same sample
+# whatever the last bit of its dt (stamps in ns or in s).
 _OFFSET_UPDATE_PERIOD_S = 0.02
+_OFFSET_UPDATE_DUE_S = _OFFSET_UPDATE_PERIOD_S - 1e-9
 
 
 def initial_state():
@@ -717,7 +720,7 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
         _offset_predict(state, params, dt_s)
         if at_rest:
             state[S_REST_DUE] += dt_s
-            if state[S_REST_DUE] >= _OFFSET_UPDATE_PERIOD_S:
+            if state[S_REST_DUE] >= _OFFSET_UPDATE_DUE_S:
                 _offset_at_rest(state, params, state[S_REST_DUE])
                 state[S_REST_DUE] = 0.0
         else:
@@ -740,7 +743,7 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
             _shadow_filter(state, state[S_DECAY_ACCEL])
             if not calibrating:
                 state[S_MOTION_DUE] += dt_s
-                if state[S_MOTION_DUE] >= _OFFSET_UPDATE_PERIOD_S:
+                if state[S_MOTION_DUE] >= _OFFSET_UPDATE_DUE_S:
                     _offset_in_motion(state, params, state[S_MOTION_DUE])
                     state[S_MOTION_DUE] = 0.0
 

@@ -95,7 +95,10 @@ def flat_then_tilted(t0_ns, tilt_rad, rate_hz=100, flat=10, tilted=300):
 
 def test_gains_are_set_live_and_bad_values_are_rejected(start_node, peer):
     from rclpy.parameter import Parameter
-    node = start_node('source:=topic', 'calibration_time:=0.0', 'kp:=0.1', 'ki:=0.0')
+    # Only kp may act here: the offset estimator would take the accelerometer's
+    # step without any rotation for an offset.
+    node = start_node('source:=topic', 'calibration_time:=0.0', 'kp:=0.1', 'ki:=0.0',
+                      'offset_in_motion:=false')
     peer.wait_connected()
 
     def roll_after_tilt(t0_ns):
