@@ -12,11 +12,11 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""A register-level MPU-6050 behind the smbus2 bus methods, fed by a known motion.
+"""A register-level MPU-6050 family chip behind the smbus2 bus methods, fed by a known motion.
 
 Use it wherever an ``smbus2.SMBus`` goes::
 
-    emu = Mpu6050Emulator(SwingMotion(), gyro_bias_rad_s=(0.01, 0.0, 0.0))
+    emu = Mpu6050Emulator(SwingMotion(), gyro_bias_rad_s=(0.01, 0.0, 0.0), chip='mpu6500')
     imu = Mpu6050(emu, settings, clock_s=emu.time_s, sleep_s=emu.advance)
     imu.configure(); imu.start_fifo()
     emu.advance(0.005); batch = imu.read_fifo()
@@ -27,17 +27,26 @@ so tests are deterministic and run faster than real time.
 :meth:`Mpu6050Emulator.realtime` makes emulated time follow
 ``time.monotonic()`` instead, for a live node without hardware.
 
-What is modelled: power-on reset values (asleep, WHO_AM_I 0x68),
-DEVICE_RESET, SLEEP, SMPLRT_DIV with the 8 kHz / 1 kHz gyro output rate
-chosen by DLPF_CFG, FS_SEL / AFS_SEL ranges with saturation at full scale,
-sensor registers that a burst read sees from one sampling instant, the
-FIFO with its FIFO_EN flags, 1024-byte limit (the oldest bytes are dropped),
-FIFO_OFLOW_INT and DATA_RDY_INT (cleared by reading INT_STATUS), the
-latched FIFO count, and an empty FIFO returning its last byte.  White noise
-at the datasheet densities over the DLPF bandwidth, a gyro bias, and a
-sample clock off its nominal rate (``sample_clock_error``).  Not
-modelled: the low-pass filter's delay and smoothing of the signal, self
-test, the auxiliary I2C master, interrupts pins, the DMP.
+The chip is one of :data:`registers.PROFILES` (``chip``; or chosen by
+``who_am_i``): its WHO_AM_I, FIFO size, temperature scale, DLPF tables and
+accelerometer DLPF register (CONFIG, or ACCEL_CONFIG2 on the MPU-6500
+family), and whether SMPLRT_DIV applies at DLPF_CFG 0.
+
+What is modelled: power-on reset values (asleep), DEVICE_RESET, SLEEP,
+SMPLRT_DIV with the 8 kHz / 1 kHz gyro output rate chosen by DLPF_CFG,
+FS_SEL / AFS_SEL ranges with saturation at full scale, sensor registers
+that a burst read sees from one sampling instant, the FIFO with its
+FIFO_EN flags and size (the oldest bytes are dropped), FIFO_OFLOW_INT and
+DATA_RDY_INT (cleared by reading INT_STATUS), the latched FIFO count, and
+an empty FIFO returning its last byte.  The low-pass filter's delay: a
+sample that enters the registers at ``t`` holds the gyroscope signal of
+``t - gyro delay`` and the accelerometer's of ``t - accel delay`` (the
+datasheet delays of the DLPF settings in effect), so a step appears late
+as on the chip.  White noise at the datasheet densities over the DLPF
+bandwidth, a gyro bias, and a sample clock off its nominal rate
+(``sample_clock_error``).  Not modelled: the filter's smoothing of the
+signal (only its delay), self test, the auxiliary I2C master, interrupt
+pins, the DMP, the offset registers.
 
 Faults: transient ``OSError`` (errno 121 EREMOTEIO or 5 EIO) with
 ``error_probability`` or :meth:`fail_next`; a FIFO read that fails may have
@@ -66,20 +75,17 @@ import time
 
 import numpy as np
 
-from imu_dcm_fusion import mpu6050 as reg
+from imu_dcm_fusion import registers as reg
 from imu_dcm_fusion.simulator import (MPU6050_ACCEL_NOISE_DENSITY_M_S2,
                                       MPU6050_GYRO_NOISE_DENSITY_RAD_S, StaticMotion,
                                       STANDARD_GRAVITY_M_S2, ideal_imu)
 
-# DLPF_CFG -> (accelerometer, gyroscope) bandwidth in Hz, RM-MPU-6000A
-# register 26; 7 (reserved) behaves as 0 here.
-DLPF_BANDWIDTH_HZ = {0: (260.0, 256.0), 1: (184.0, 188.0), 2: (94.0, 98.0), 3: (44.0, 42.0),
-                     4: (21.0, 20.0), 5: (10.0, 10.0), 6: (5.0, 5.0), 7: (260.0, 256.0)}
 POWER_ON_RESET = {reg.PWR_MGMT_1: 0x40}
 # Errors of a bus handle whose adapter is gone: raised before any transfer
 # reaches the chip, so a FIFO read that fails with them consumed nothing.
 ADAPTER_ERRNOS = (errno.ENODEV, errno.EBADF)
-READ_ONLY = set(range(reg.INT_STATUS, reg.GYRO_XOUT_H + 6)) | {0x72, 0x73, reg.WHO_AM_I}
+READ_ONLY = (set(range(reg.INT_STATUS, reg.GYRO_XOUT_H + 6))
+             | {reg.FIFO_COUNTH, reg.FIFO_COUNTH + 1, reg.WHO_AM_I})
 CHUNK_SAMPLES = 1024
 
 
@@ -96,16 +102,20 @@ class EmulatorTruth:
     Attributes
     ----------
     time_s : numpy.ndarray, shape (N,)
-        Sampling instants in emulated time.
+        Instants of measurement in emulated time: when the gyroscope signal
+        the sample holds was true (``fifo_time_s`` minus the gyro delay).
     q_wxyz : numpy.ndarray, shape (N, 4)
-        True orientation, body->ENU.
+        True orientation, body->ENU, at ``time_s``.
     gyro_rad_s, accel_m_s2 : numpy.ndarray, shape (N, 3)
-        Noise-free, bias-free readings (:func:`simulator.ideal_imu`).
+        Noise-free, bias-free readings (:func:`simulator.ideal_imu`), each
+        at its sensor's instant of measurement.
     gyro_counts, accel_counts : numpy.ndarray, shape (N, 3)
         What the sensor registers held: with noise and bias, quantised
         and saturated at the range then configured.
     in_fifo : numpy.ndarray of bool, shape (N,)
         Whether the sample was written into the FIFO.
+    fifo_time_s : numpy.ndarray, shape (N,)
+        When the sample entered the sensor registers and the FIFO.
 
     """
 
@@ -116,10 +126,11 @@ class EmulatorTruth:
     gyro_counts: np.ndarray
     accel_counts: np.ndarray
     in_fifo: np.ndarray
+    fifo_time_s: np.ndarray
 
 
 class Mpu6050Emulator:
-    """An emulated MPU-6050 on an emulated I2C bus.
+    """An emulated chip of the MPU-6050 family on an emulated I2C bus.
 
     Parameters
     ----------
@@ -135,8 +146,12 @@ class Mpu6050Emulator:
         Add white noise at the datasheet densities.
     temperature_c : float
         Die temperature reported.
-    who_am_i : int
-        What WHO_AM_I reads (0x68 for a genuine MPU-6050).
+    who_am_i : int or None
+        What WHO_AM_I reads; None: the chip's own ID.  An ID other than the
+        chip's emulates a part that answers with it (a clone, a fault).
+    chip : str, registers.ChipProfile or None
+        The part emulated, a profile name (``'mpu6500'``); None: the profile
+        of ``who_am_i`` if one has it, else the MPU-6050.
     clock_s : callable or None
         None: time moves only with :meth:`advance`.  Otherwise emulated
         time is ``clock_s()`` minus its value at construction.
@@ -160,20 +175,23 @@ class Mpu6050Emulator:
         Bus calls that failed with an ``OSError``.
     buses_opened : int
         Handles returned by :meth:`open_bus`.
+    chip : registers.ChipProfile
+        The part emulated.
 
     """
 
     def __init__(self, motion=None, address=0x68, seed=0, gyro_bias_rad_s=(0.0, 0.0, 0.0),
-                 noise=True, temperature_c=25.0, who_am_i=reg.WHO_AM_I_MPU6050, clock_s=None,
+                 noise=True, temperature_c=25.0, who_am_i=None, clock_s=None,
                  record_truth=True, gravity_m_s2=STANDARD_GRAVITY_M_S2,
-                 sample_clock_error=0.0):
+                 sample_clock_error=0.0, chip=None):
         """Create the emulator at power-on reset (asleep) at emulated time 0."""
+        self.chip = _profile(chip, who_am_i)
+        self.who_am_i = who_am_i if who_am_i is not None else self.chip.who_am_i[0]
         self.motion = motion if motion is not None else StaticMotion()
         self.address = address
         self.gyro_bias_rad_s = np.asarray(gyro_bias_rad_s, dtype=float)
         self.noise = noise
         self.temperature_c = temperature_c
-        self.who_am_i = who_am_i
         self.record_truth = record_truth
         self.gravity_m_s2 = gravity_m_s2
         _check_clock_error(sample_clock_error)
@@ -239,9 +257,12 @@ class Mpu6050Emulator:
     def _start_grid(self, now_s):
         """(Re)start the sample clock: first sample one period after ``now_s``."""
         dlpf = self._regs[reg.CONFIG] & reg.CONFIG_DLPF_MASK
-        period = ((1 + self._regs[reg.SMPLRT_DIV]) / reg.gyro_output_rate_hz(dlpf)
-                  / (1.0 + self.sample_clock_error))
-        self._grid = {'origin_s': now_s, 'period_s': period, 'next_k': 1, 'dlpf': dlpf}
+        accel_dlpf = self._regs[self.chip.accel_dlpf_register] & reg.CONFIG_DLPF_MASK
+        divider = 1 + self._regs[reg.SMPLRT_DIV] if self.chip.divider_applies(dlpf) else 1
+        period = divider / reg.gyro_output_rate_hz(dlpf) / (1.0 + self.sample_clock_error)
+        self._grid = {'origin_s': now_s, 'period_s': period, 'next_k': 1,
+                      'gyro_dlpf': self.chip.gyro_dlpf[dlpf],
+                      'accel_dlpf': self.chip.accel_dlpf[accel_dlpf]}
         self._cache = None
 
     def set_sample_clock_error(self, sample_clock_error):
@@ -288,17 +309,24 @@ class Mpu6050Emulator:
         if self._cache is not None and self._cache['start'] == start:
             return self._cache
         t = g['origin_s'] + np.arange(start, start + CHUNK_SAMPLES) * g['period_s']
-        q, gyro, accel = ideal_imu(self.motion, t, g['period_s'], self.gravity_m_s2)
+        gyro_dlpf, accel_dlpf = g['gyro_dlpf'], g['accel_dlpf']
+        # The filter's delay: each sensor's register holds its signal of a while ago.
+        t_gyro = t - gyro_dlpf.delay_s
+        q, gyro, accel = ideal_imu(self.motion, t_gyro, g['period_s'], self.gravity_m_s2)
+        if accel_dlpf.delay_s != gyro_dlpf.delay_s:
+            accel = ideal_imu(self.motion, t - accel_dlpf.delay_s, g['period_s'],
+                              self.gravity_m_s2)[2]
         gyro_meas = gyro + self.gyro_bias_rad_s
         accel_meas = accel.copy()
         if self.noise:
-            accel_bw_hz, gyro_bw_hz = DLPF_BANDWIDTH_HZ[g['dlpf']]
             gyro_meas += self._rng.normal(
-                0.0, MPU6050_GYRO_NOISE_DENSITY_RAD_S * math.sqrt(gyro_bw_hz), gyro.shape)
+                0.0, MPU6050_GYRO_NOISE_DENSITY_RAD_S * math.sqrt(gyro_dlpf.bandwidth_hz),
+                gyro.shape)
             accel_meas += self._rng.normal(
-                0.0, MPU6050_ACCEL_NOISE_DENSITY_M_S2 * math.sqrt(accel_bw_hz), accel.shape)
-        self._cache = {'start': start, 't': t, 'q': q, 'gyro': gyro, 'accel': accel,
-                       'gyro_meas': gyro_meas, 'accel_meas': accel_meas}
+                0.0, MPU6050_ACCEL_NOISE_DENSITY_M_S2 * math.sqrt(accel_dlpf.bandwidth_hz),
+                accel.shape)
+        self._cache = {'start': start, 't': t, 't_gyro': t_gyro, 'q': q, 'gyro': gyro,
+                       'accel': accel, 'gyro_meas': gyro_meas, 'accel_meas': accel_meas}
         return self._cache
 
     def _emit(self, k_first, k_last):
@@ -313,7 +341,7 @@ class Mpu6050Emulator:
         accel_lsb = reg.ACCEL_LSB_PER_G[accel_fs] / STANDARD_GRAVITY_M_S2
         gyro_counts = np.clip(np.round(c['gyro_meas'][sl] * gyro_lsb), -32768, 32767)
         accel_counts = np.clip(np.round(c['accel_meas'][sl] * accel_lsb), -32768, 32767)
-        temp_count = round((self.temperature_c - reg.TEMP_OFFSET_C) * reg.TEMP_LSB_PER_C)
+        temp_count = self.chip.temperature_counts(self.temperature_c)
         n = len(gyro_counts)
         temp_counts = np.full((n, 1), temp_count)
         last = np.concatenate([accel_counts[-1], [temp_count], gyro_counts[-1]])
@@ -321,9 +349,9 @@ class Mpu6050Emulator:
         self._regs[reg.INT_STATUS] |= reg.INT_STATUS_DATA_RDY
         in_fifo = self._push_fifo(accel_counts, temp_counts, gyro_counts)
         if self.record_truth:
-            self._truth.append((c['t'][sl], c['q'][sl], c['gyro'][sl], c['accel'][sl],
+            self._truth.append((c['t_gyro'][sl], c['q'][sl], c['gyro'][sl], c['accel'][sl],
                                 gyro_counts.astype(np.int16), accel_counts.astype(np.int16),
-                                np.full(n, in_fifo)))
+                                np.full(n, in_fifo), c['t'][sl]))
 
     def _push_fifo(self, accel_counts, temp_counts, gyro_counts):
         """Write the enabled measurements into the FIFO, in register order."""
@@ -338,7 +366,7 @@ class Mpu6050Emulator:
             return False
         data = np.hstack(columns).astype('>i2').tobytes()
         self._fifo += data
-        excess = len(self._fifo) - reg.FIFO_SIZE_BYTES
+        excess = len(self._fifo) - self.chip.fifo_bytes
         if excess > 0:
             del self._fifo[:excess]
             self._regs[reg.INT_STATUS] |= reg.INT_STATUS_FIFO_OFLOW
@@ -351,7 +379,7 @@ class Mpu6050Emulator:
             empty3 = np.zeros((0, 3))
             return EmulatorTruth(np.zeros(0), np.zeros((0, 4)), empty3, empty3,
                                  empty3.astype(np.int16), empty3.astype(np.int16),
-                                 np.zeros(0, dtype=bool))
+                                 np.zeros(0, dtype=bool), np.zeros(0))
         columns = [np.concatenate(parts) for parts in zip(*self._truth)]
         return EmulatorTruth(*columns)
 
@@ -525,8 +553,20 @@ class Mpu6050Emulator:
             self._regs[register] = value & ~0x07
             return
         self._regs[register] = value
-        if register in (reg.SMPLRT_DIV, reg.CONFIG) and self._grid is not None:
+        if (register in (reg.SMPLRT_DIV, reg.CONFIG, reg.ACCEL_CONFIG2)
+                and self._grid is not None):
             self._start_grid(self.time_s())
+
+
+def _profile(chip, who_am_i):
+    """Return the profile of the ``chip`` argument (a name or a profile) or of ``who_am_i``."""
+    if isinstance(chip, reg.ChipProfile):
+        return chip
+    if chip is None:
+        return reg.BY_WHO_AM_I.get(who_am_i, reg.DEFAULT_PROFILE)
+    if chip not in reg.PROFILES:
+        raise ValueError(f'chip must be one of {", ".join(reg.PROFILES)}, got {chip!r}')
+    return reg.PROFILES[chip]
 
 
 class EmulatedBus:

@@ -12,20 +12,23 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Loss-free MPU-6050 driver over any smbus2-like bus, raw counts to SI units.
+"""Loss-free driver of the MPU-6050 family over any smbus2-like bus, raw counts to SI units.
 
 Public API (stable; no ROS in here)::
 
     settings = Mpu6050Settings(bus=1, address=0x68, gyro_range_dps=250,
-                               accel_range_g=2, dlpf_cfg=3, sample_rate_hz=200.0)
+                               accel_range_g=2, dlpf_cfg=3, sample_rate_hz=200.0,
+                               chip='auto', accept_who_am_i='')
     imu = Mpu6050.open(settings)  # smbus2.SMBus(settings.bus), re-opened if it is lost
     imu.start()                # configure() and start_fifo(), retrying transfer errors
     #   or imu.start_later():  poll() starts it once the chip answers (hot-plug)
-    #   configure():           WHO_AM_I check, reset, wake (PLL), DLPF, divider, ranges
-    #   start_fifo():          accel + gyro into the FIFO, time base anchored on clock_s()
-    batch = imu.poll()         # every few ms: all new samples, errors handled (see below)
+    #   configure():           WHO_AM_I -> chip profile, reset, wake (PLL), DLPF, divider, ranges
+    #   start_fifo():          accel + temperature + gyro into the FIFO, time base anchored
+    imu.chip                   # the registers.ChipProfile found; str(imu.chip): its part name
+    batch = imu.poll()         # every few ms: all new samples, errors handled
     for t_s, gyro_rad_s, accel_m_s2 in batch: ...
-    imu.diagnostics()          # dict: state, counters, last error, settings, clock
+    batch.temperature_c        # die temperature of every sample
+    imu.diagnostics()          # dict: state, chip, counters, last error, settings, clock
     imu.close()
 
 ``read_fifo()`` is ``poll()`` without the recovery policy: it raises
@@ -37,83 +40,13 @@ gives the delay before the next attempt.
 The bus is anything with the smbus2 ``SMBus`` methods ``read_byte_data``,
 ``write_byte_data``, ``read_i2c_block_data`` and ``close``: a real
 ``smbus2.SMBus(bus)`` or :class:`imu_dcm_fusion.emulator.Mpu6050Emulator`.
-``Mpu6050(bus, settings)`` keeps that one bus for good;
-``Mpu6050(bus, settings, bus_factory=...)`` (what :meth:`Mpu6050.open`
-builds) can replace it with a new one when its adapter vanishes.
 
-Decisions
----------
-* Register addresses and bit fields are those of InvenSense RM-MPU-6000A
-  rev. 4.2.  Only WHO_AM_I 0x68 (MPU-6000/MPU-6050) is accepted.  The
-  MPU-6500 family (0x70 MPU-6500, 0x71 MPU-9250, 0x73 MPU-9255) shares the
-  register addresses but not the temperature scale, the FIFO size or the
-  accelerometer DLPF register, so it is refused with a message naming it.
-* ``sample_rate_hz`` must be given exactly by a divider:
-  ``rate = gyro output rate / (1 + SMPLRT_DIV)``, gyro output rate 8 kHz
-  for DLPF_CFG 0 and 1 kHz otherwise.  A silently rounded rate would make
-  every time stamp wrong; the error names the nearest valid rates
-  (:func:`valid_sample_rates_hz`).  Rates above 1 kHz are refused: the
-  accelerometer updates at 1 kHz and the I2C bus cannot drain more.
-* FIFO frames are 12 bytes (accel x, y, z, gyro x, y, z; no temperature),
-  read in bursts of at most two frames (24 bytes) with
-  ``read_i2c_block_data``, which every SMBus adapter and the emulator
-  support; smbus2 limits that call to 32 bytes.
-* Time stamps come from the sample count, not from when Python ran, on a
-  period that follows the host clock.  The chip's sample clock is its own
-  oscillator, off by up to about +-1 % and drifting with temperature: with
-  the nominal period the stamps would drift from ``clock_s()`` by up to
-  36 s an hour.  So each new sample is stamped one *step* after the
-  previous one, and the step is steered by a clock servo:
-
-  - Anchor.  When the FIFO is (re)started at ``t_a`` the next sample is
-    stamped ``t_a + step / 2`` (its true instant lies in
-    ``(t_a, t_a + period]``).  Re-anchoring (start, overflow, reconnect)
-    is the only time a stamp may jump.
-  - Measurement.  ``clock_s()`` read just after FIFO_COUNT is never
-    earlier than the newest sample counted; read latency and stalls only
-    delay it.  So ``offset = t_count - stamp(newest)`` lies above the true
-    phase error, and its minimum over a window of ``CLOCK_WINDOW_S``
-    (the lower envelope) measures the phase error, plus the smallest
-    sample-to-poll delay of the window (a small fraction of a period
-    when polls are not locked to the samples).
-  - Servo.  Once per window a proportional-integral loop (as in NTP or
-    PTP servos) updates the period estimate from the phase error and
-    slews the phase out through the step: ``step = period_est + Kp *
-    phase / n`` with ``n`` the samples of a window.  The gains place both
-    poles of the loop at ``1 - CLOCK_WINDOW_S / CLOCK_TIME_CONSTANT_S``
-    (critically damped; no ringing).  The period estimate is kept within
-    +-3 % of nominal and the slew within +-1 %, so stamps always increase.
-    The step changes only once per window: by at most 0.2 % of a period
-    while pulling in a 1 % error, by about 10^-5 of one once locked.
-  - Convergence.  A chip 1 % off (1 kHz, polls 1-12 ms apart, emulated)
-    gives a stamp error peaking near 40 ms some 10 s after the start,
-    below 1 ms after about 70 s, and about 15 us once locked.  A rate
-    drifting (with temperature) by ``r`` (relative) per second is
-    followed with a lag of ``r * CLOCK_TIME_CONSTANT_S ** 2`` (the
-    integrator's steady state; 1e-4 a minute: 0.2 ms; on the emulator a
-    ramp of 0.4 % in ten minutes lags by 0.68 ms, as derived).  The
-    period estimate survives re-anchoring (it is the same oscillator).
-
-  ``diagnostics()`` reports ``sample_rate_est_hz`` (``1 / period_est``)
-  and ``clock_offset_s`` (the last window's lower-envelope ``offset``:
-  host time minus stamp).
-* Overflow (INT_STATUS FIFO_OFLOW_INT, or a count above 85 frames) leaves
-  the FIFO misaligned, so it is reset, never read; so is the FIFO after
-  an I2C error in the middle of a read.  The samples lost are estimated
-  from the elapsed time, counted, and skipped in the sample index.
-* A stuck FIFO (more frames than the elapsed time allows, frames of one
-  repeated byte, the signature of reading an empty FIFO, or a long-run
-  frame rate far from the sample rate) is a fault that needs a device
-  reset.
-* Two kinds of bus error.  EREMOTEIO (no ACK), EIO and ENXIO come from
-  the chip on a working bus (absent, flaky): retried on the same bus.
-  ENODEV, EBADF and ESHUTDOWN (what some USB-I2C drivers return once
-  their device is gone) mean the descriptor is dead (a USB-I2C adapter
-  unplugged); nothing on it can work again, so with a ``bus_factory`` the
-  bus is closed at once (close errors ignored) and the next
-  re-initialisation opens a new one (ENOENT there: ``/dev/i2c-N`` is not
-  back yet, tried again after the back-off).  Without a factory they are
-  retried like the others.
+Stamps are the instant of measurement: the sample count on a servoed
+period (:mod:`imu_dcm_fusion.clock`) minus the group delay of the
+configured gyroscope low-pass filter of the chip found.  The register map
+and the chip profiles are in :mod:`imu_dcm_fusion.registers`; the design
+(chip identification, stamps, overflow, faults, bus loss) is explained in
+docs/driver.md.
 """
 
 import dataclasses
@@ -124,66 +57,15 @@ import time
 
 import numpy as np
 
-STANDARD_GRAVITY_M_S2 = 9.80665
+from imu_dcm_fusion import clock as stamp_clock
+from imu_dcm_fusion import registers as reg
+from imu_dcm_fusion.registers import STANDARD_GRAVITY_M_S2  # noqa: F401 (public name)
 
-# Register map, RM-MPU-6000A rev. 4.2, section 3.
-SMPLRT_DIV = 0x19
-CONFIG = 0x1A
-GYRO_CONFIG = 0x1B
-ACCEL_CONFIG = 0x1C
-FIFO_EN = 0x23
-INT_STATUS = 0x3A
-ACCEL_XOUT_H = 0x3B
-GYRO_XOUT_H = 0x43
-USER_CTRL = 0x6A
-PWR_MGMT_1 = 0x6B
-FIFO_COUNTH = 0x72
-FIFO_R_W = 0x74
-WHO_AM_I = 0x75
-
-REGISTER_NAMES = {
-    SMPLRT_DIV: 'SMPLRT_DIV', CONFIG: 'CONFIG', GYRO_CONFIG: 'GYRO_CONFIG',
-    ACCEL_CONFIG: 'ACCEL_CONFIG', FIFO_EN: 'FIFO_EN', INT_STATUS: 'INT_STATUS',
-    ACCEL_XOUT_H: 'ACCEL_XOUT_H', USER_CTRL: 'USER_CTRL', PWR_MGMT_1: 'PWR_MGMT_1',
-    FIFO_COUNTH: 'FIFO_COUNTH', FIFO_R_W: 'FIFO_R_W', WHO_AM_I: 'WHO_AM_I',
-}
-
-# Bit fields.
-PWR_MGMT_1_DEVICE_RESET = 0x80
-PWR_MGMT_1_SLEEP = 0x40
-PWR_MGMT_1_CLKSEL_PLL_GYRO_X = 0x01
-USER_CTRL_FIFO_EN = 0x40
-USER_CTRL_FIFO_RESET = 0x04
-FIFO_EN_TEMP = 0x80
-FIFO_EN_XG = 0x40
-FIFO_EN_YG = 0x20
-FIFO_EN_ZG = 0x10
-FIFO_EN_ACCEL = 0x08
-INT_STATUS_FIFO_OFLOW = 0x10
-INT_STATUS_DATA_RDY = 0x01
-CONFIG_DLPF_MASK = 0x07
-FS_SEL_SHIFT = 3
-
-WHO_AM_I_MPU6050 = 0x68
-OTHER_PARTS = {0x70: 'MPU-6500', 0x71: 'MPU-9250', 0x73: 'MPU-9255'}
-
-GYRO_RANGES_DPS = (250, 500, 1000, 2000)
-GYRO_LSB_PER_DPS = {250: 131.0, 500: 65.5, 1000: 32.8, 2000: 16.4}
-ACCEL_RANGES_G = (2, 4, 8, 16)
-ACCEL_LSB_PER_G = {2: 16384.0, 4: 8192.0, 8: 4096.0, 16: 2048.0}
-TEMP_LSB_PER_C = 340.0
-TEMP_OFFSET_C = 36.53
-ADDRESSES = (0x68, 0x69)
-
-FIFO_SIZE_BYTES = 1024
-FRAME_BYTES = 12
-FIFO_FRAMES_MAX = FIFO_SIZE_BYTES // FRAME_BYTES
-FRAMES_PER_READ = 32 // FRAME_BYTES
-BURST_BYTES = 14
 MAX_SAMPLE_RATE_HZ = 1000.0
+CHIP_AUTO = 'auto'
 
 # A dead descriptor (the adapter went away) and a missing device node on
-# re-opening: only a new bus can work.  See "Two kinds of bus error" above.
+# re-opening: only a new bus can work (docs/driver.md, "Two kinds of bus error").
 BUS_LOST_ERRNOS = frozenset((errno_codes.ENODEV, errno_codes.EBADF, errno_codes.ENOENT,
                              errno_codes.ESHUTDOWN))
 
@@ -192,28 +74,27 @@ BUS_LOST_ERRNOS = frozenset((errno_codes.ENODEV, errno_codes.EBADF, errno_codes.
 START_ATTEMPTS = 3
 START_RETRY_S = 0.1
 
-# Clock servo (see "Time stamps" above).  Windows of a second hold enough
-# polls for their lower envelope to find the phase; ten windows for the
-# time constant keep a window's envelope noise out of the step.
-CLOCK_WINDOW_S = 1.0
-CLOCK_TIME_CONSTANT_S = 10.0
-CLOCK_MAX_RATE_ERROR = 0.03
-CLOCK_MAX_SLEW = 0.01
-
 # RM-MPU-6000A: wait 100 ms after DEVICE_RESET; PS-MPU-6000A: gyro
 # start-up time 30 ms.
 RESET_WAIT_S = 0.1
 STARTUP_WAIT_S = 0.05
 
 
-def gyro_output_rate_hz(dlpf_cfg):
-    """Gyro output rate the sample-rate divider divides (Register 25)."""
-    return 8000.0 if dlpf_cfg in (0, 7) else 1000.0
+def valid_sample_rates_hz(dlpf_cfg, chip=None):
+    """All sample rates up to 1 kHz a divider gives with this DLPF_CFG, fastest first.
 
+    Parameters
+    ----------
+    dlpf_cfg : int
+    chip : registers.ChipProfile or None
+        None: the MPU-6050.  On chips that ignore the divider at this
+        DLPF_CFG (the MPU-6500 family at 0) there is none.
 
-def valid_sample_rates_hz(dlpf_cfg):
-    """All sample rates up to 1 kHz a divider gives with this DLPF_CFG, fastest first."""
-    base = gyro_output_rate_hz(dlpf_cfg)
+    """
+    chip = chip if chip is not None else reg.DEFAULT_PROFILE
+    if not chip.divider_applies(dlpf_cfg):
+        return []
+    base = reg.gyro_output_rate_hz(dlpf_cfg)
     rates = [base / (1 + div) for div in range(256)]
     return [r for r in rates if r <= MAX_SAMPLE_RATE_HZ]
 
@@ -222,9 +103,44 @@ def _is_int(value):
     return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
+def parse_who_am_i_list(value):
+    """Parse an accept list: ``'0x72, 0x98'``, ``'114'``, or a sequence of ints.
+
+    Returns
+    -------
+    tuple of int
+        Sorted, without repeats.
+
+    Raises
+    ------
+    ValueError
+        For an entry that is not an int 0x01-0xFE (0x00 and 0xFF are what a
+        missing chip or a dead bus reads: never accepted).
+
+    """
+    if isinstance(value, str):
+        items = [item.strip() for item in value.replace(';', ',').split(',') if item.strip()]
+    else:
+        items = list(value)
+    ids = set()
+    for item in items:
+        try:
+            number = int(item, 0) if isinstance(item, str) else item
+        except ValueError:
+            raise ValueError(f'accept_who_am_i: {item!r} is not a number '
+                             f'(write 0x72 or 114)') from None
+        if not _is_int(number) or not 0 <= number <= 0xFF:
+            raise ValueError(f'accept_who_am_i: {item!r} is not a byte')
+        if number in reg.NEVER_ACCEPTED_IDS:
+            raise ValueError(f'accept_who_am_i: 0x{number:02X} is what an absent chip or a '
+                             f'dead bus reads; it is never accepted')
+        ids.add(int(number))
+    return tuple(sorted(ids))
+
+
 @dataclasses.dataclass(frozen=True)
 class Mpu6050Settings:
-    """Validated MPU-6050 configuration.
+    """Validated configuration of a chip of the MPU-6050 family.
 
     Attributes
     ----------
@@ -237,9 +153,17 @@ class Mpu6050Settings:
     accel_range_g : int
         Full scale +-2, 4, 8 or 16 g (the paper: 2).
     dlpf_cfg : int
-        Digital low-pass filter DLPF_CFG 0-6 (3: 44 Hz accel, 42 Hz gyro).
+        Digital low-pass filter DLPF_CFG 0-6 (3: 44 Hz accel, 42 Hz gyro on
+        the MPU-6050); its delay is taken off the stamps.
     sample_rate_hz : float
         Output data rate; must be one of :func:`valid_sample_rates_hz`.
+    chip : str
+        ``auto``: the profile is chosen by WHO_AM_I; or a profile name of
+        :data:`registers.PROFILES` to drive whatever answers as that part.
+    accept_who_am_i : str
+        WHO_AM_I values to accept besides the known ones, comma-separated
+        (``0x72,0x98``): a chip you vouch for.  It is driven with the
+        ``chip`` profile, or the MPU-6050's with ``auto``.
 
     Raises
     ------
@@ -254,22 +178,28 @@ class Mpu6050Settings:
     accel_range_g: int = 2
     dlpf_cfg: int = 3
     sample_rate_hz: float = 200.0
+    chip: str = CHIP_AUTO
+    accept_who_am_i: str = ''
 
     def __post_init__(self):
         """Check every field."""
         if not _is_int(self.bus) or self.bus < 0:
             raise ValueError(f'bus must be a non-negative int, got {self.bus!r}')
-        if not _is_int(self.address) or self.address not in ADDRESSES:
+        if not _is_int(self.address) or self.address not in reg.ADDRESSES:
             raise ValueError(f'address must be 0x68 (AD0 low) or 0x69 (AD0 high), '
                              f'got {self.address!r}')
-        if not _is_int(self.gyro_range_dps) or self.gyro_range_dps not in GYRO_RANGES_DPS:
-            raise ValueError(f'gyro_range_dps must be one of {GYRO_RANGES_DPS}, '
+        if not _is_int(self.gyro_range_dps) or self.gyro_range_dps not in reg.GYRO_RANGES_DPS:
+            raise ValueError(f'gyro_range_dps must be one of {reg.GYRO_RANGES_DPS}, '
                              f'got {self.gyro_range_dps!r}')
-        if not _is_int(self.accel_range_g) or self.accel_range_g not in ACCEL_RANGES_G:
-            raise ValueError(f'accel_range_g must be one of {ACCEL_RANGES_G}, '
+        if not _is_int(self.accel_range_g) or self.accel_range_g not in reg.ACCEL_RANGES_G:
+            raise ValueError(f'accel_range_g must be one of {reg.ACCEL_RANGES_G}, '
                              f'got {self.accel_range_g!r}')
         if not _is_int(self.dlpf_cfg) or not 0 <= self.dlpf_cfg <= 6:
             raise ValueError(f'dlpf_cfg must be an int 0-6, got {self.dlpf_cfg!r}')
+        if self.chip != CHIP_AUTO and self.chip not in reg.PROFILES:
+            raise ValueError(f'chip must be {CHIP_AUTO!r} or one of '
+                             f'{", ".join(reg.PROFILES)}, got {self.chip!r}')
+        parse_who_am_i_list(self.accept_who_am_i)
         rate = self.sample_rate_hz
         if (isinstance(rate, bool) or not isinstance(rate, (int, float, np.number))
                 or not math.isfinite(rate) or rate <= 0):
@@ -277,7 +207,7 @@ class Mpu6050Settings:
         if rate > MAX_SAMPLE_RATE_HZ:
             raise ValueError(f'sample_rate_hz must be at most {MAX_SAMPLE_RATE_HZ:g} '
                              f'(the accelerometer output rate), got {rate!r}')
-        base = gyro_output_rate_hz(self.dlpf_cfg)
+        base = reg.gyro_output_rate_hz(self.dlpf_cfg)
         div = round(base / rate) - 1
         if not 0 <= div <= 255 or not math.isclose(base / (1 + div), rate, rel_tol=1e-9):
             near = sorted(valid_sample_rates_hz(self.dlpf_cfg), key=lambda r: abs(r - rate))
@@ -285,34 +215,51 @@ class Mpu6050Settings:
                 f'sample_rate_hz {rate!r} is not {base:g} Hz / (1 + SMPLRT_DIV) for '
                 f'dlpf_cfg {self.dlpf_cfg}; nearest: '
                 + ', '.join(f'{r:.6g}' for r in near[:3]))
+        if self.chip != CHIP_AUTO:
+            problem = self.unsupported_by(reg.PROFILES[self.chip])
+            if problem:
+                raise ValueError(problem)
+
+    def unsupported_by(self, chip):
+        """Say why a chip cannot run these settings, or return ``''``."""
+        if not chip.divider_applies(self.dlpf_cfg):
+            return (f'dlpf_cfg {self.dlpf_cfg} on the {chip.part}: the chip ignores '
+                    f'SMPLRT_DIV there and samples at 8 kHz, more than the bus can drain; '
+                    f'use dlpf_cfg 1-6')
+        return ''
+
+    @property
+    def accepted_ids(self):
+        """Return the accept list as a tuple of ints."""
+        return parse_who_am_i_list(self.accept_who_am_i)
 
     @property
     def smplrt_div(self):
         """SMPLRT_DIV register value."""
-        return round(gyro_output_rate_hz(self.dlpf_cfg) / self.sample_rate_hz) - 1
+        return round(reg.gyro_output_rate_hz(self.dlpf_cfg) / self.sample_rate_hz) - 1
 
     @property
     def sample_period_s(self):
         """Exact sample period from the divider."""
-        return (1 + self.smplrt_div) / gyro_output_rate_hz(self.dlpf_cfg)
+        return (1 + self.smplrt_div) / reg.gyro_output_rate_hz(self.dlpf_cfg)
 
     @property
     def gyro_scale_rad_s(self):
         """Rad/s per count at the configured range."""
-        return math.radians(1.0) / GYRO_LSB_PER_DPS[self.gyro_range_dps]
+        return math.radians(1.0) / reg.GYRO_LSB_PER_DPS[self.gyro_range_dps]
 
     @property
     def accel_scale_m_s2(self):
         """M/s^2 per count at the configured range."""
-        return STANDARD_GRAVITY_M_S2 / ACCEL_LSB_PER_G[self.accel_range_g]
+        return STANDARD_GRAVITY_M_S2 / reg.ACCEL_LSB_PER_G[self.accel_range_g]
 
     def register_values(self):
-        """Return the configuration registers and their values, in write order."""
+        """Return the configuration registers SMPLRT_DIV..ACCEL_CONFIG, in write order."""
         return {
-            SMPLRT_DIV: self.smplrt_div,
-            CONFIG: self.dlpf_cfg,
-            GYRO_CONFIG: GYRO_RANGES_DPS.index(self.gyro_range_dps) << FS_SEL_SHIFT,
-            ACCEL_CONFIG: ACCEL_RANGES_G.index(self.accel_range_g) << FS_SEL_SHIFT,
+            reg.SMPLRT_DIV: self.smplrt_div,
+            reg.CONFIG: self.dlpf_cfg,
+            reg.GYRO_CONFIG: reg.GYRO_RANGES_DPS.index(self.gyro_range_dps) << reg.FS_SEL_SHIFT,
+            reg.ACCEL_CONFIG: reg.ACCEL_RANGES_G.index(self.accel_range_g) << reg.FS_SEL_SHIFT,
         }
 
 
@@ -338,12 +285,16 @@ class Mpu6050Error(Exception):
 
 
 class DeviceIdError(Mpu6050Error):
-    """WHO_AM_I did not read 0x68; ``found`` holds what it read."""
+    """WHO_AM_I read an ID that is not accepted; ``found`` holds what it read."""
 
     def __init__(self, message, found):
         """Store the message and the WHO_AM_I value found."""
-        super().__init__(message, register=WHO_AM_I)
+        super().__init__(message, register=reg.WHO_AM_I)
         self.found = found
+
+
+class ChipSettingsError(DeviceIdError):
+    """The chip found cannot run the settings (the MPU-6500 family at DLPF_CFG 0)."""
 
 
 @dataclasses.dataclass
@@ -405,6 +356,8 @@ class SampleBatch:
     gyro_rad_s, accel_m_s2 : numpy.ndarray, shape (N, 3)
     lost : int
         Samples estimated lost just before this batch.
+    temperature_c : numpy.ndarray, shape (N,)
+        Die temperature of each sample (from the FIFO frame).
 
     Iterating yields ``(time_s, gyro_rad_s, accel_m_s2)`` per sample.
     """
@@ -414,6 +367,7 @@ class SampleBatch:
     gyro_rad_s: np.ndarray
     accel_m_s2: np.ndarray
     lost: int = 0
+    temperature_c: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
     def __len__(self):
         """Return the number of samples."""
@@ -431,7 +385,7 @@ def _describe(exc):
 
 def _empty_batch(lost=0):
     return SampleBatch(np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 3)),
-                       np.zeros((0, 3)), lost)
+                       np.zeros((0, 3)), lost, np.zeros(0))
 
 
 class Backoff:
@@ -481,7 +435,7 @@ _LOST_BUS = _LostBus()
 
 
 class Mpu6050:
-    """MPU-6050 over an smbus2-like bus; see the module docstring for the API.
+    """A chip of the MPU-6050 family over an smbus2-like bus; see the module docstring.
 
     Parameters
     ----------
@@ -503,11 +457,21 @@ class Mpu6050:
         With it, a bus failing with ENODEV or EBADF is closed and the next
         :meth:`configure` (so :meth:`reinitialise`) opens a new one.  None:
         ``bus`` is kept whatever fails.
+    servo : clock.ServoSettings or None
+        The stamp clock's servo.
+
+    Attributes
+    ----------
+    chip : registers.ChipProfile or None
+        The profile in use, from the last :meth:`configure`; ``str()`` of it
+        is the part name.
+    who_am_i : int or None
+        What WHO_AM_I read at the last :meth:`configure`.
 
     """
 
     def __init__(self, bus, settings=None, clock_s=time.monotonic, sleep_s=time.sleep,
-                 errors_before_reinit=3, backoff=None, bus_factory=None):
+                 errors_before_reinit=3, backoff=None, bus_factory=None, servo=None):
         """Wrap the bus; nothing is sent until :meth:`configure`."""
         self.bus = bus
         self.bus_factory = bus_factory
@@ -526,15 +490,11 @@ class Mpu6050:
         self._next_index = 0
         self._pending_lost = 0
         self._last_count_s = 0.0
-        # Clock servo: stamp(i) = _ref_stamp_s + (i - _ref_index) * _step_s.
-        self._period_est_s = self.settings.sample_period_s
-        self._step_s = self._period_est_s
-        self._ref_index = -1
-        self._ref_stamp_s = 0.0
-        self._servo_start_s = 0.0
-        self._servo_index = 0
-        self._envelope_s = math.inf
-        self._clock_offset_s = 0.0
+        self.chip = None
+        self.who_am_i = None
+        self._stamp_delay_s = 0.0
+        self._last_temperature_c = math.nan
+        self._clock = stamp_clock.StampClock(self.settings.sample_period_s, servo)
         self._window_start_s = 0.0
         self._window_index = 0
 
@@ -568,9 +528,9 @@ class Mpu6050:
     def _fail(self, action, register, exc):
         self.counters.i2c_errors += 1
         self._consecutive_errors += 1
-        name = REGISTER_NAMES.get(register, f'0x{register:02X}')
+        name = reg.REGISTER_NAMES.get(register, f'0x{register:02X}')
         err = Mpu6050Error(
-            f'I2C {action} {name} (0x{register:02X}) of the MPU-6050 at '
+            f'I2C {action} {name} (0x{register:02X}) of the {self._part_name} at '
             f'0x{self.settings.address:02X} on bus {self.settings.bus} failed: '
             f'{_describe(exc)}', register=register, errno=exc.errno)
         self.last_error = str(err)
@@ -621,44 +581,94 @@ class Mpu6050:
 
     # -- configuration ---------------------------------------------------------------
 
-    def check_who_am_i(self):
-        """Read WHO_AM_I; raise :class:`DeviceIdError` unless it is an MPU-6050."""
-        found = self._read_byte(WHO_AM_I)
-        if found == WHO_AM_I_MPU6050:
-            return found
-        where = f'at 0x{self.settings.address:02X} on bus {self.settings.bus}'
-        if found in OTHER_PARTS:
-            why = (f'an {OTHER_PARTS[found]} (MPU-6500 family), whose temperature scale, '
-                   f'FIFO and DLPF registers differ; this driver supports the MPU-6050/6000 only')
-        else:
-            why = 'not an MPU-6050 (check the address, AD0 and the wiring)'
-        err = DeviceIdError(f'WHO_AM_I {where} reads 0x{found:02X}, expected 0x68: {why}',
-                            found)
+    @property
+    def _profile(self):
+        """Return the chip's profile; the MPU-6050's until one was identified."""
+        return self.chip if self.chip is not None else reg.DEFAULT_PROFILE
+
+    @property
+    def _part_name(self):
+        return self._profile.part
+
+    def _refuse(self, err):
         self.last_error = str(err)
-        raise err
+        return err
+
+    def identify(self):
+        """Read WHO_AM_I and choose the chip profile; nothing is written.
+
+        An ID is accepted if a profile knows it or the settings'
+        ``accept_who_am_i`` lists it; 0x00 and 0xFF never are.  The profile
+        is the one named by the ``chip`` setting, else the ID's, else
+        (an accepted unknown ID) the MPU-6050's.
+
+        Returns
+        -------
+        registers.ChipProfile
+
+        Raises
+        ------
+        DeviceIdError
+            The message names the ID read, the IDs known and the override.
+
+        """
+        found = self._read_byte(reg.WHO_AM_I)
+        s = self.settings
+        where = f'at 0x{s.address:02X} on bus {s.bus}'
+        if found in reg.NEVER_ACCEPTED_IDS:
+            raise self._refuse(DeviceIdError(
+                f'WHO_AM_I {where} reads 0x{found:02X}: no chip answers (check the address, '
+                f'AD0, power and the wiring); this value is never accepted', found))
+        if found not in reg.BY_WHO_AM_I and found not in s.accepted_ids:
+            raise self._refuse(DeviceIdError(
+                f'WHO_AM_I {where} reads 0x{found:02X}, not a known chip of the MPU-6050 '
+                f'family (known: {reg.describe_ids()}).  If you vouch for this chip, accept '
+                f'it with accept_who_am_i=0x{found:02X} (parameter mpu6050.accept_who_am_i) '
+                f'and choose its profile with chip=<{"|".join(reg.PROFILES)}> (parameter '
+                f'mpu6050.chip; auto drives it as an MPU-6050)', found))
+        if s.chip != CHIP_AUTO:
+            chip = reg.PROFILES[s.chip]
+        else:
+            chip = reg.BY_WHO_AM_I.get(found, reg.DEFAULT_PROFILE)
+        problem = s.unsupported_by(chip)
+        if problem:
+            raise self._refuse(ChipSettingsError(
+                f'WHO_AM_I {where} reads 0x{found:02X} ({chip.part}): {problem}', found))
+        self.who_am_i = found
+        self.chip = chip
+        self._stamp_delay_s = chip.stamp_delay_s(s.dlpf_cfg)
+        return chip
 
     def configure(self):
         """Identify, reset and configure the chip; it then samples but the FIFO is off.
 
         WHO_AM_I is read before anything is written, so that another device
         at 0x68 (an RTC, say) is never written to.  A bus lost with its
-        adapter is first opened again from the ``bus_factory``.
+        adapter is first opened again from the ``bus_factory``.  On the
+        MPU-6500 family ACCEL_CONFIG2 gets the same DLPF_CFG as CONFIG.
         """
         if self.bus_lost:
             self._reopen_bus()
-        self.check_who_am_i()
-        self._write(PWR_MGMT_1, PWR_MGMT_1_DEVICE_RESET)
+        chip = self.identify()
+        self._write(reg.PWR_MGMT_1, reg.PWR_MGMT_1_DEVICE_RESET)
         self.sleep_s(RESET_WAIT_S)
-        self._write(PWR_MGMT_1, PWR_MGMT_1_CLKSEL_PLL_GYRO_X)
+        self._write(reg.PWR_MGMT_1, reg.PWR_MGMT_1_CLKSEL_PLL_GYRO_X)
         values = self.settings.register_values()
         for register, value in values.items():
             self._write(register, value)
+        accel_config2 = chip.accel_dlpf_register == reg.ACCEL_CONFIG2
+        if accel_config2 or chip.write_accel_config2:
+            self._write(reg.ACCEL_CONFIG2, self.settings.dlpf_cfg)
         # A device that acknowledges but drops writes would otherwise stream
-        # at the wrong scale; one 4-byte read checks all four registers.
-        readback = list(self._read(SMPLRT_DIV, 4))
-        if readback != list(values.values()):
-            raise Mpu6050Error(f'configuration read back as {readback}, wrote '
-                               f'{list(values.values())}', register=SMPLRT_DIV)
+        # at the wrong scale; one burst read checks the registers.  A clone's
+        # ACCEL_CONFIG2 may not exist, so only a datasheet part's is checked.
+        expected = list(values.values())
+        if accel_config2 and chip.datasheet:
+            expected.append(self.settings.dlpf_cfg)
+        readback = list(self._read(reg.SMPLRT_DIV, len(expected)))
+        if readback != expected:
+            raise Mpu6050Error(f'configuration read back as {readback}, wrote {expected}',
+                               register=reg.SMPLRT_DIV)
         self.sleep_s(STARTUP_WAIT_S)
         self._state = 'configured'
 
@@ -680,7 +690,7 @@ class Mpu6050:
                 self.configure()
                 self.start_fifo()
                 return
-            except DeviceIdError:
+            except DeviceIdError:  # a wrong chip, or one that cannot run the settings
                 raise
             except Mpu6050Error:
                 if attempt + 1 == attempts:
@@ -700,7 +710,7 @@ class Mpu6050:
         self._retry_at_s = self.clock_s()
 
     def start_fifo(self):
-        """Reset the FIFO, stream accel + gyro into it and anchor the time base."""
+        """Reset the FIFO, stream accel, temperature and gyro into it, anchor the time base."""
         self._next_index = 0
         self._pending_lost = 0
         self._reset_fifo(count_lost=False)
@@ -710,67 +720,27 @@ class Mpu6050:
     def _reset_fifo(self, count_lost=True):
         """Empty and re-enable the FIFO (sequence of InvenSense's reference driver)."""
         self._needs_fifo_reset = True
-        self._write(FIFO_EN, 0)
-        self._write(USER_CTRL, 0)
-        self._write(USER_CTRL, USER_CTRL_FIFO_RESET)
-        self._read_byte(INT_STATUS)  # clears a stale FIFO_OFLOW_INT
-        self._write(USER_CTRL, USER_CTRL_FIFO_EN)
-        self._write(FIFO_EN, FIFO_EN_ACCEL | FIFO_EN_XG | FIFO_EN_YG | FIFO_EN_ZG)
+        self._write(reg.FIFO_EN, 0)
+        self._write(reg.USER_CTRL, 0)
+        self._write(reg.USER_CTRL, reg.USER_CTRL_FIFO_RESET)
+        self._read_byte(reg.INT_STATUS)  # clears a stale FIFO_OFLOW_INT
+        self._write(reg.USER_CTRL, reg.USER_CTRL_FIFO_EN)
+        self._write(reg.FIFO_EN, reg.FIFO_EN_STREAM)
         self._anchor(self.clock_s(), count_lost)
         self._needs_fifo_reset = False
 
     def _anchor(self, t_anchor_s, count_lost):
         """Stamp the next sample ``t_anchor_s + period / 2``, skipping those lost since."""
-        period = self._period_est_s
         if count_lost:
-            lost = max(0, math.floor((t_anchor_s - self._time_of(self._next_index)) / period) + 1)
+            elapsed_s = t_anchor_s - self._clock.stamp_s(self._next_index)
+            lost = max(0, math.floor(elapsed_s / self._clock.period_est_s) + 1)
             self._next_index += lost
             self._pending_lost += lost
             self.counters.lost_samples += lost
-        # The phase slew belonged to the old anchor; the period is the chip's.
-        self._step_s = period
-        self._ref_index = self._next_index - 1
-        self._ref_stamp_s = t_anchor_s - 0.5 * period
-        self._servo_start_s = t_anchor_s
-        self._servo_index = self._next_index
-        self._envelope_s = math.inf
+        self._clock.anchor(t_anchor_s, self._next_index)
         self._last_count_s = t_anchor_s
         self._window_start_s = t_anchor_s
         self._window_index = self._next_index
-
-    def _time_of(self, index):
-        return self._ref_stamp_s + (index - self._ref_index) * self._step_s
-
-    def _track_clock(self, t_count_s, newest_index):
-        """Feed the servo the offset of a poll; once a window, steer the step.
-
-        Called after the new samples are stamped, and re-based on the
-        newest, so the step changes only between batches and no stamp
-        given out moves.
-        """
-        self._envelope_s = min(self._envelope_s, t_count_s - self._time_of(newest_index))
-        samples = newest_index + 1 - self._servo_index
-        if t_count_s - self._servo_start_s < CLOCK_WINDOW_S or samples < 2:
-            return
-        phase_s = self._envelope_s
-        # Critically damped PI loop, both poles at a = 1 - window / tau:
-        # Kp = 2 (1 - a), Ki = (1 - a)^2 (module docstring).
-        # Scaled by the window's real length; capped so that polls stalled for
-        # long never make one envelope steer the loop dead-beat.
-        g = min(0.5, (t_count_s - self._servo_start_s) / CLOCK_TIME_CONSTANT_S)
-        nominal = self.settings.sample_period_s
-        lo, hi = nominal * (1 - CLOCK_MAX_RATE_ERROR), nominal * (1 + CLOCK_MAX_RATE_ERROR)
-        self._period_est_s = min(hi, max(lo, self._period_est_s + g * g * phase_s / samples))
-        slew = min(CLOCK_MAX_SLEW * nominal, max(-CLOCK_MAX_SLEW * nominal,
-                                                 2 * g * phase_s / samples))
-        # Re-base on the newest sample so that its stamp, already given out, stays.
-        self._ref_stamp_s = self._time_of(newest_index)
-        self._ref_index = newest_index
-        self._step_s = self._period_est_s + slew
-        self._clock_offset_s = phase_s
-        self._servo_start_s = t_count_s
-        self._servo_index = newest_index + 1
-        self._envelope_s = math.inf
 
     def reinitialise(self):
         """Reset and configure the chip again and, if it was streaming, restart the FIFO.
@@ -797,18 +767,18 @@ class Mpu6050:
             Stamped with ``clock_s()`` at the read.
 
         """
-        raw = self._read(ACCEL_XOUT_H, BURST_BYTES)
+        raw = self._read(reg.ACCEL_XOUT_H, reg.BURST_BYTES)
         t_s = self.clock_s()
         counts = np.frombuffer(bytes(raw), dtype='>i2').astype(float)
         s = self.settings
         return Sample(t_s, counts[4:7] * s.gyro_scale_rad_s, counts[0:3] * s.accel_scale_m_s2,
-                      counts[3] / TEMP_LSB_PER_C + TEMP_OFFSET_C)
+                      self._profile.temperature_c(counts[3]))
 
     def _fifo_fault(self, message):
         self.counters.fifo_faults += 1
         self._needs_fifo_reset = True
         err = Mpu6050Error(f'FIFO fault: {message}; the device needs a reset',
-                           register=FIFO_COUNTH)
+                           register=reg.FIFO_COUNTH)
         self.last_error = str(err)
         return err
 
@@ -844,12 +814,12 @@ class Mpu6050:
         if self._needs_fifo_reset:
             self.counters.fifo_resets += 1
             self._reset_fifo(count_lost=True)
-        high, low = self._read(FIFO_COUNTH, 2)
+        high, low = self._read(reg.FIFO_COUNTH, 2)
         t_count_s = self.clock_s()
         count = (high << 8) | low
-        if count > FIFO_FRAMES_MAX * FRAME_BYTES:
+        if count > self._fifo_frames_max * reg.FRAME_BYTES:
             return self._overflowed()
-        frames = count // FRAME_BYTES
+        frames = count // reg.FRAME_BYTES
         rate = self.settings.sample_rate_hz
         # The previous read left less than a frame, so no more can have
         # arrived than the elapsed time allows (1 % clock tolerance + slack).
@@ -860,40 +830,50 @@ class Mpu6050:
         self._last_count_s = t_count_s
         self._needs_fifo_reset = True
         chunks = []
-        for first in range(0, frames, FRAMES_PER_READ):
-            n = min(FRAMES_PER_READ, frames - first)
-            chunks.append(bytes(self._read(FIFO_R_W, n * FRAME_BYTES)))
+        for first in range(0, frames, reg.FRAMES_PER_READ):
+            n = min(reg.FRAMES_PER_READ, frames - first)
+            chunks.append(bytes(self._read(reg.FIFO_R_W, n * reg.FRAME_BYTES)))
         # Checked after the data: an overflow during the read would have
         # shifted the bytes just read.
-        if self._read_byte(INT_STATUS) & INT_STATUS_FIFO_OFLOW:
+        if self._read_byte(reg.INT_STATUS) & reg.INT_STATUS_FIFO_OFLOW:
             return self._overflowed()
         self._needs_fifo_reset = False
-        raw = np.frombuffer(b''.join(chunks), dtype=np.uint8).reshape(frames, FRAME_BYTES)
+        raw = np.frombuffer(b''.join(chunks), dtype=np.uint8).reshape(frames, reg.FRAME_BYTES)
         if frames and np.any(np.all(raw == raw[:, :1], axis=1)):
             raise self._fifo_fault('a frame of one repeated byte (read from an empty FIFO)')
         self._check_rate(t_count_s, frames)
         counts = raw.view('>i2').astype(float)
         index = np.arange(self._next_index, self._next_index + frames)
-        t_s = self._time_of(index)
+        # The servo stamps the instant a sample entered the FIFO; the
+        # filter's delay before that is taken off (registers.ChipProfile).
+        t_s = self._clock.stamp_s(index) - self._stamp_delay_s
         if frames:
-            self._track_clock(t_count_s, index[-1])
+            self._clock.track(t_count_s, index[-1])
         self._next_index += frames
         self.counters.samples += frames
         s = self.settings
-        return SampleBatch(index, t_s, counts[:, 3:6] * s.gyro_scale_rad_s,
-                           counts[:, 0:3] * s.accel_scale_m_s2, self._take_lost())
+        temperature_c = self._profile.temperature_c(counts[:, 3])
+        if frames:
+            self._last_temperature_c = float(temperature_c[-1])
+        return SampleBatch(index, t_s, counts[:, 4:7] * s.gyro_scale_rad_s,
+                           counts[:, 0:3] * s.accel_scale_m_s2, self._take_lost(),
+                           temperature_c)
+
+    @property
+    def _fifo_frames_max(self):
+        return self._profile.fifo_bytes // reg.FRAME_BYTES
 
     def _check_rate(self, t_s, frames):
         """Fail if, over a window of a second or more, frames arrive far from the rate."""
         window_s = t_s - self._window_start_s
         period = self.settings.sample_period_s
-        if window_s < max(1.0, 2 * FIFO_FRAMES_MAX * period):
+        if window_s < max(1.0, 2 * self._fifo_frames_max * period):
             return
         received = self._next_index + frames - self._window_index
         expected = window_s / period
         self._window_start_s = t_s
         self._window_index = self._next_index + frames
-        if abs(received - expected) > 0.1 * expected + FIFO_FRAMES_MAX:
+        if abs(received - expected) > 0.1 * expected + self._fifo_frames_max:
             raise self._fifo_fault(f'{received} frames in {window_s:.2f} s, expected '
                                    f'{expected:.0f} (stuck FIFO?)')
 
@@ -939,15 +919,24 @@ class Mpu6050:
             return _empty_batch()
 
     def diagnostics(self):
-        """State, counters, settings and the clock servo as a flat dict (for /diagnostics)."""
+        """State, chip, counters, settings and the clock servo as a flat dict (for /diagnostics).
+
+        ``chip`` is the part name ('' before the first :meth:`configure`),
+        ``who_am_i`` what it read, ``stamp_delay_s`` the filter delay taken
+        off the stamps, ``temperature_c`` the newest sample's (NaN before one).
+        """
         info = {'state': self._state, 'last_error': self.last_error or '',
+                'chip': str(self.chip or ''),
+                'who_am_i': '' if self.who_am_i is None else f'0x{self.who_am_i:02X}',
                 'address': f'0x{self.settings.address:02X}', 'bus': self.settings.bus,
                 'sample_rate_hz': self.settings.sample_rate_hz,
                 'gyro_range_dps': self.settings.gyro_range_dps,
                 'accel_range_g': self.settings.accel_range_g,
                 'dlpf_cfg': self.settings.dlpf_cfg,
-                'sample_rate_est_hz': 1.0 / self._period_est_s,
-                'clock_offset_s': self._clock_offset_s}
+                'stamp_delay_s': self._stamp_delay_s,
+                'temperature_c': self._last_temperature_c,
+                'sample_rate_est_hz': 1.0 / self._clock.period_est_s,
+                'clock_offset_s': self._clock.offset_s}
         info.update(dataclasses.asdict(self.counters))
         return info
 

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Tests of the register-level MPU-6050 emulator against the register map."""
+"""Tests of the register-level emulator of the MPU-6050 family against the register maps."""
 
 import errno
 import math
@@ -27,6 +27,18 @@ from imu_dcm_fusion.simulator import StaticMotion, SwingMotion, ideal_imu
 
 A = 0x68
 G = 9.80665
+# Written out from the datasheets independently of registers.py (docs/driver.md):
+# WHO_AM_I, FIFO bytes, temperature LSB/deg C and offset, accelerometer DLPF
+# register, and (gyro, accel) delays in ms at DLPF_CFG 3 and 6.
+CHIPS = {
+    'mpu6050': (0x68, 1024, 340.0, 36.53, 0x1A, {3: (4.8, 4.9), 6: (18.6, 19.0)}),
+    'mpu6500': (0x70, 512, 333.87, 21.0, 0x1D, {3: (5.9, 11.8), 6: (33.48, 66.96)}),
+    'mpu9250': (0x71, 512, 333.87, 21.0, 0x1D, {3: (5.9, 11.8), 6: (33.48, 66.96)}),
+    'mpu9255': (0x73, 512, 333.87, 21.0, 0x1D, {3: (5.9, 11.8), 6: (33.48, 66.96)}),
+    'mpu6515': (0x74, 512, 333.87, 21.0, 0x1D, {3: (5.9, 11.8), 6: (33.48, 66.96)}),
+    'clone98': (0x98, 1024, 326.8, 25.0, 0x1D, {3: (5.9, 4.88), 6: (33.48, 32.48)}),
+    'clone72': (0x72, 1024, 340.0, 36.53, 0x1A, {3: (4.8, 4.9), 6: (18.6, 19.0)}),
+}
 
 
 def word(emu, register):
@@ -234,18 +246,71 @@ def test_sleep_bit_stops_sampling():
     assert len(emu.truth().time_s) == 10
 
 
-def test_truth_orientation_and_readings_are_the_motions():
+@pytest.mark.parametrize('chip', CHIPS)
+@pytest.mark.parametrize('dlpf', [3, 6])
+def test_truth_orientation_and_readings_are_the_motions_a_filter_delay_ago(chip, dlpf):
+    who_am_i, _, _, _, accel_register, delays_ms = CHIPS[chip]
+    gyro_delay_s, accel_delay_s = (d * 1e-3 for d in delays_ms[dlpf])
     motion = SwingMotion(rest_s=0.2)
-    emu = Mpu6050Emulator(motion)
-    wake(emu, div=4, dlpf=3)
+    emu = Mpu6050Emulator(motion, chip=chip)
+    wake(emu, div=4, dlpf=dlpf)
+    emu.write_byte_data(A, 0x1D, dlpf)  # the accelerometer's own filter where it has one
     emu.advance(2.0)
     truth = emu.truth()
-    np.testing.assert_allclose(truth.time_s, np.arange(1, 401) * 0.005, atol=1e-12)
-    q, gyro, accel = ideal_imu(motion, truth.time_s, 0.005)
+    grid = np.arange(1, 401) * 0.005
+    np.testing.assert_allclose(truth.fifo_time_s, grid, atol=1e-12)
+    np.testing.assert_allclose(truth.time_s, grid - gyro_delay_s, atol=1e-12)
+    q, gyro, _ = ideal_imu(motion, grid - gyro_delay_s, 0.005)
+    accel = ideal_imu(motion, grid - accel_delay_s, 0.005)[2]
     np.testing.assert_allclose(truth.q_wxyz, q, atol=1e-12)
     np.testing.assert_allclose(truth.gyro_rad_s, gyro, atol=1e-12)
     np.testing.assert_allclose(truth.accel_m_s2, accel, atol=1e-12)
     assert truth.in_fifo.all()
+
+
+@pytest.mark.parametrize('chip', CHIPS)
+def test_each_chip_answers_its_id_fifo_size_and_temperature_scale(chip):
+    who_am_i, fifo_bytes, lsb_per_c, offset_c, _, _ = CHIPS[chip]
+    emu = Mpu6050Emulator(StaticMotion(), noise=False, temperature_c=30.0, chip=chip)
+    assert emu.read_byte_data(A, 0x75) == who_am_i
+    wake(emu, div=9, dlpf=1, fifo_en=0xF8)  # 100 Hz, 14-byte frames
+    emu.advance(0.0101)
+    assert word(emu, 0x41) == round((30.0 - offset_c) * lsb_per_c)
+    emu.advance(2.0)
+    assert fifo_count(emu) == fifo_bytes  # full: the oldest bytes dropped
+    assert emu.read_byte_data(A, 0x3A) & 0x10
+
+
+@pytest.mark.parametrize('chip', CHIPS)
+def test_who_am_i_alone_chooses_the_chip(chip):
+    who_am_i = CHIPS[chip][0]
+    assert Mpu6050Emulator(who_am_i=who_am_i).chip.name == chip
+    # Another ID on a given part: what a clone of it answers.
+    emu = Mpu6050Emulator(who_am_i=0x55, chip=chip)
+    assert emu.read_byte_data(A, 0x75) == 0x55 and emu.chip.name == chip
+
+
+def test_mpu6500_family_ignores_the_divider_at_dlpf_cfg_0():
+    # RM-MPU-6500 register 25: SMPLRT_DIV applies only for DLPF_CFG 1-6.
+    emu = Mpu6050Emulator(chip='mpu6500')
+    wake(emu, div=7, dlpf=0)
+    emu.advance(0.01)
+    np.testing.assert_allclose(np.diff(emu.truth().time_s), 1 / 8000.0, rtol=1e-9)
+
+
+def test_mpu6500_family_takes_the_accel_filter_from_accel_config2():
+    motion = SwingMotion(rest_s=0.0)
+    emu = Mpu6050Emulator(motion, chip='mpu6500', noise=False)
+    wake(emu, div=4, dlpf=6)  # ACCEL_CONFIG2 still 0 after reset: 460 Hz, 1.94 ms
+    emu.advance(0.5)
+    truth = emu.truth()
+    accel = ideal_imu(motion, truth.fifo_time_s - 1.94e-3, 0.005)[2]
+    np.testing.assert_allclose(truth.accel_m_s2, accel, atol=1e-12)
+
+
+def test_unknown_chip_name_is_refused():
+    with pytest.raises(ValueError, match='mpu6500'):
+        Mpu6050Emulator(chip='mpu6051')
 
 
 def test_same_seed_same_samples_whatever_the_polling():
@@ -319,7 +384,8 @@ def test_wrong_address_and_long_blocks_are_refused():
 
 
 def test_who_am_i_can_be_wrong():
-    assert Mpu6050Emulator(who_am_i=0x71).read_byte_data(A, 0x75) == 0x71
+    emu = Mpu6050Emulator(who_am_i=0x12)
+    assert emu.read_byte_data(A, 0x75) == 0x12 and emu.chip.name == 'mpu6050'
 
 
 def test_stuck_fifo_count_never_changes_until_device_reset():

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Tests of the MPU-6050 driver against the register map and the emulator's truth."""
+"""Tests of the MPU-6050 family driver against the register maps and the emulator's truth."""
 
 import errno
 import math
@@ -23,8 +23,8 @@ import pytest
 from hypothesis import given, strategies as st
 
 from imu_dcm_fusion.emulator import Mpu6050Emulator
-from imu_dcm_fusion.mpu6050 import (Backoff, DeviceIdError, Mpu6050, Mpu6050Error,
-                                    Mpu6050Settings)
+from imu_dcm_fusion.mpu6050 import (Backoff, ChipSettingsError, DeviceIdError, Mpu6050,
+                                    Mpu6050Error, Mpu6050Settings)
 from imu_dcm_fusion.simulator import (MPU6050_GYRO_NOISE_DENSITY_RAD_S, StaticMotion,
                                       SwingMotion)
 
@@ -34,6 +34,19 @@ GYRO_CONFIG_VALUE = {250: 0x00, 500: 0x08, 1000: 0x10, 2000: 0x18}
 ACCEL_CONFIG_VALUE = {2: 0x00, 4: 0x08, 8: 0x10, 16: 0x18}
 GYRO_LSB = {250: 131.0, 500: 65.5, 1000: 32.8, 2000: 16.4}
 ACCEL_LSB = {2: 16384.0, 4: 8192.0, 8: 4096.0, 16: 2048.0}
+# Per chip, from the datasheets and Linux inv_mpu6050 (docs/driver.md), independently
+# of registers.py: WHO_AM_I, temperature LSB/deg C and offset, whether the accelerometer
+# filter is in ACCEL_CONFIG2 (0x1D), gyro delay in ms at DLPF_CFG 3 and 6.
+CHIPS = {
+    'mpu6050': (0x68, 340.0, 36.53, False, {3: 4.8, 6: 18.6}),
+    'mpu6500': (0x70, 333.87, 21.0, True, {3: 5.9, 6: 33.48}),
+    'mpu9250': (0x71, 333.87, 21.0, True, {3: 5.9, 6: 33.48}),
+    'mpu9255': (0x73, 333.87, 21.0, True, {3: 5.9, 6: 33.48}),
+    'mpu6515': (0x74, 333.87, 21.0, True, {3: 5.9, 6: 33.48}),
+    'clone98': (0x98, 326.8, 25.0, True, {3: 5.9, 6: 33.48}),
+    'clone72': (0x72, 340.0, 36.53, True, {3: 4.8, 6: 18.6}),
+}
+ONLY_DLPF_1_TO_6 = {'mpu6500', 'mpu9250', 'mpu9255', 'mpu6515', 'clone98', 'clone72'}
 
 
 def make(settings=None, **emu_kwargs):
@@ -148,17 +161,31 @@ def test_configure_writes_range_registers(gyro_dps, accel_g):
     assert emu.peek(0x1B) == GYRO_CONFIG_VALUE[gyro_dps]
     assert emu.peek(0x1C) == ACCEL_CONFIG_VALUE[accel_g]
     assert emu.peek(0x6B) == 0x01  # awake, CLKSEL = 1 (PLL, gyro X)
-    assert emu.peek(0x23) == 0x78  # XG, YG, ZG, ACCEL into the FIFO, no temperature
+    assert emu.peek(0x23) == 0xF8  # TEMP, XG, YG, ZG, ACCEL into the FIFO
     assert emu.peek(0x6A) == 0x40  # FIFO enabled
 
 
+@pytest.mark.parametrize('chip', CHIPS)
 @pytest.mark.parametrize('dlpf', range(7))
-@pytest.mark.parametrize('rate_hz', [1000.0, 200.0, 100.0, 50.0])
-def test_configure_writes_dlpf_and_divider(dlpf, rate_hz):
-    emu, _ = make(Mpu6050Settings(dlpf_cfg=dlpf, sample_rate_hz=rate_hz))
+@pytest.mark.parametrize('rate_hz', [1000.0, 200.0])
+def test_configure_writes_dlpf_and_divider(chip, dlpf, rate_hz):
+    settings = Mpu6050Settings(dlpf_cfg=dlpf, sample_rate_hz=rate_hz)
+    if dlpf == 0 and chip in ONLY_DLPF_1_TO_6:
+        # The divider does not apply: 8 kHz out.  Refused before any write.
+        emu = Mpu6050Emulator(chip=chip)
+        imu = Mpu6050(emu, settings, clock_s=emu.time_s, sleep_s=emu.advance)
+        with pytest.raises(ChipSettingsError, match='dlpf_cfg 0.*SMPLRT_DIV'):
+            imu.start()
+        assert emu.peek(0x6B) == 0x40
+        with pytest.raises(ValueError, match='dlpf_cfg 0'):
+            Mpu6050Settings(dlpf_cfg=0, sample_rate_hz=rate_hz, chip=chip)
+        return
+    emu, imu = make(settings, chip=chip)
     base_hz = 8000.0 if dlpf == 0 else 1000.0
     assert emu.peek(0x1A) == dlpf
     assert emu.peek(0x19) == round(base_hz / rate_hz) - 1
+    assert emu.peek(0x1D) == (dlpf if CHIPS[chip][3] else 0)
+    assert imu.chip.name == chip and imu.who_am_i == CHIPS[chip][0]
 
 
 def test_configure_identifies_before_writing_and_waits_after_reset():
@@ -184,16 +211,70 @@ def test_configure_detects_dropped_writes():
         imu.configure()
 
 
-@pytest.mark.parametrize('found, words', [(0x71, 'MPU-9250'), (0x70, 'MPU-6500'),
-                                          (0x73, 'MPU-9255'), (0x00, 'not an MPU-6050'),
-                                          (0xFF, 'not an MPU-6050')])
-def test_wrong_who_am_i_is_refused_before_any_write(found, words):
+@pytest.mark.parametrize('found', [0x12, 0x55, 0x69, 0x34])
+def test_unknown_who_am_i_is_refused_before_any_write_naming_the_override(found):
     emu = Mpu6050Emulator(who_am_i=found)
     imu = Mpu6050(emu, clock_s=emu.time_s, sleep_s=emu.advance)
-    with pytest.raises(DeviceIdError, match=f'0x{found:02X}.*{words}') as info:
+    with pytest.raises(DeviceIdError) as info:
         imu.configure()
+    message = str(info.value)
+    assert f'reads 0x{found:02X}' in message
+    for known in ('0x68', '0x70', '0x71', '0x72', '0x73', '0x74', '0x98'):
+        assert known in message
+    assert 'accept_who_am_i' in message and 'mpu6050.chip' in message
     assert info.value.found == found and info.value.register == 0x75
     assert emu.peek(0x6B) == 0x40  # still asleep: nothing was written
+    assert imu.chip is None
+
+
+@pytest.mark.parametrize('found', [0x00, 0xFF])
+def test_absent_chip_ids_are_refused_even_if_listed(found):
+    emu = Mpu6050Emulator(who_am_i=found)
+    imu = Mpu6050(emu, clock_s=emu.time_s, sleep_s=emu.advance)
+    with pytest.raises(DeviceIdError, match=f'0x{found:02X}: no chip answers'):
+        imu.configure()
+    assert emu.peek(0x6B) == 0x40
+    with pytest.raises(ValueError, match='never accepted'):
+        Mpu6050Settings(accept_who_am_i=f'0x{found:02X}')
+
+
+@pytest.mark.parametrize('chip', CHIPS)
+def test_every_known_id_is_accepted_with_its_profile(chip):
+    who_am_i = CHIPS[chip][0]
+    emu, imu = make(who_am_i=who_am_i)  # the emulator picks the part from the ID
+    assert imu.chip.name == chip and imu.who_am_i == who_am_i
+    assert str(imu.chip) == imu.diagnostics()['chip'] != ''
+    assert imu.diagnostics()['who_am_i'] == f'0x{who_am_i:02X}'
+
+
+def test_accept_list_and_chip_override_drive_an_unknown_id():
+    settings = Mpu6050Settings(accept_who_am_i='0x55, 0x12')
+    assert settings.accepted_ids == (0x12, 0x55)
+    emu, imu = make(settings, who_am_i=0x55)
+    assert imu.chip.name == 'mpu6050'  # auto: an accepted unknown ID is driven as an MPU-6050
+    emu.advance(0.05)
+    assert len(imu.poll()) == 10
+    # An MPU-6500 answering 0x55: the chip setting names its profile.
+    emu, imu = make(Mpu6050Settings(accept_who_am_i=[0x55], chip='mpu6500'), who_am_i=0x55,
+                    chip='mpu6500', temperature_c=40.0)
+    assert imu.chip.name == 'mpu6500' and emu.peek(0x1D) == 3
+    emu.advance(0.05)
+    batch = imu.poll()
+    assert len(batch) == 10
+    np.testing.assert_allclose(batch.temperature_c, 40.0, atol=0.5 / 333.87)
+    # The chip setting alone accepts no unknown ID.
+    emu = Mpu6050Emulator(who_am_i=0x55)
+    with pytest.raises(DeviceIdError, match='0x55'):
+        Mpu6050(emu, Mpu6050Settings(chip='mpu6500'), clock_s=emu.time_s,
+                sleep_s=emu.advance).configure()
+
+
+@pytest.mark.parametrize('field, value, words', [
+    ('chip', 'mpu6051', 'mpu6500'), ('accept_who_am_i', '0x72, zz', "'zz' is not a number"),
+    ('accept_who_am_i', '0x100', 'not a byte'), ('accept_who_am_i', [True], 'not a byte')])
+def test_chip_settings_are_validated(field, value, words):
+    with pytest.raises(ValueError, match=words):
+        Mpu6050Settings(**{field: value})
 
 
 # -- scaling, byte order, sign -----------------------------------------------------------
@@ -748,7 +829,7 @@ def test_start_retries_transfer_errors_and_reopens_a_lost_bus(lost_errno):
     with pytest.raises(Mpu6050Error, match='Errno 5'):
         imu.start(attempts=3)
     assert emu.calls == 3
-    imu = Mpu6050(Mpu6050Emulator(who_am_i=0x71), sleep_s=lambda s: pytest.fail('retried'))
+    imu = Mpu6050(Mpu6050Emulator(who_am_i=0x55), sleep_s=lambda s: pytest.fail('retried'))
     with pytest.raises(DeviceIdError):
         imu.start()
 
@@ -846,9 +927,10 @@ def frame_bytes(values):
     return b''.join((v & 0xFFFF).to_bytes(2, 'big') for v in values)
 
 
-# Twelve equal bytes are what an empty FIFO returns; the driver refuses them
-# (tested below), so the arbitrary frames here exclude them.
-FRAMES = st.lists(st.lists(st.integers(-32768, 32767), min_size=6, max_size=6).filter(
+# Fourteen equal bytes are what an empty FIFO returns; the driver refuses them
+# (tested below), so the arbitrary frames here exclude them.  A frame: accel x,
+# y, z, temperature, gyro x, y, z.
+FRAMES = st.lists(st.lists(st.integers(-32768, 32767), min_size=7, max_size=7).filter(
     lambda values: len(set(frame_bytes(values))) > 1), min_size=1, max_size=40)
 
 
@@ -865,15 +947,16 @@ def test_fifo_frames_decode_big_endian_in_register_order(frames, gyro_dps, accel
     np.testing.assert_allclose(batch.accel_m_s2, counts[:, :3] / ACCEL_LSB[accel_g] * G,
                                rtol=1e-12)
     np.testing.assert_allclose(batch.gyro_rad_s,
-                               np.radians(counts[:, 3:] / GYRO_LSB[gyro_dps]), rtol=1e-12)
+                               np.radians(counts[:, 4:] / GYRO_LSB[gyro_dps]), rtol=1e-12)
+    np.testing.assert_allclose(batch.temperature_c, counts[:, 3] / 340.0 + 36.53, rtol=1e-12)
     reads = [entry for entry in bus.log if entry[:2] == ('read', 0x74)]
-    assert all(length in (12, 24) for _, _, length in reads)
-    assert sum(length for _, _, length in reads) == 12 * len(frames)
+    assert all(length in (14, 28) for _, _, length in reads)
+    assert sum(length for _, _, length in reads) == 14 * len(frames)
 
 
 def test_frame_of_one_repeated_byte_is_refused():
-    good = frame_bytes([1, 2, 3, 4, 5, 6])
-    bus = FifoBus(good + bytes([0x5A]) * 12)
+    good = frame_bytes([1, 2, 3, 4, 5, 6, 7])
+    bus = FifoBus(good + bytes([0x5A]) * 14)
     clock = iter([0.0, 0.2])
     imu = Mpu6050(bus, clock_s=lambda: next(clock))
     imu.start_fifo()
