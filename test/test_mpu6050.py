@@ -486,14 +486,15 @@ def test_period_estimate_survives_an_overflow_and_stamps_jump_only_there():
     match_truth(emu, settings, t_s[after], gyro[after], accel[after])
 
 
-def test_overflow_is_detected_counted_and_recovered():
+@pytest.mark.parametrize('chip', CHIPS)
+def test_overflow_is_detected_counted_and_recovered(chip):
     settings = Mpu6050Settings(sample_rate_hz=1000.0, dlpf_cfg=1)
-    emu, imu = make(settings, motion=SwingMotion(), seed=3)
+    emu, imu = make(settings, motion=SwingMotion(), seed=3, chip=chip)
     batches = []
     for _ in range(200):
         emu.advance(0.005)
         batches.append(imu.read_fifo())
-    emu.advance(0.300)  # the FIFO holds 85 ms at 1 kHz
+    emu.advance(0.300)  # the FIFO holds 36 or 73 ms at 1 kHz
     stalled = imu.read_fifo()
     assert len(stalled) == 0 and imu.counters.overflows == 1
     for _ in range(200):
@@ -574,9 +575,10 @@ def test_error_while_reading_frames_costs_a_fifo_reset_not_a_torn_frame():
     match_truth(emu, settings, batch.time_s, batch.gyro_rad_s, batch.accel_m_s2)
 
 
-def test_transient_errors_never_yield_a_torn_sample():
+@pytest.mark.parametrize('chip', CHIPS)
+def test_transient_errors_never_yield_a_torn_sample(chip):
     settings = Mpu6050Settings(sample_rate_hz=500.0, dlpf_cfg=2)
-    emu, imu = make(settings, motion=SwingMotion(), seed=11)
+    emu, imu = make(settings, motion=SwingMotion(), seed=11, chip=chip)
     emu.error_probability = 0.03
     batches = []
     for _ in range(4000):
