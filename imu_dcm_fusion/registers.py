@@ -228,11 +228,13 @@ _MPU6500_LAYOUT = dict(fifo_bytes=512, temp_lsb_per_c=333.87, temp_offset_c=21.0
                        accel_offset_register=XA_OFFSET_H_MPU6500,
                        divider_dlpf_cfgs=tuple(range(1, 7)))
 
+# The MPU-9250 and MPU-9255 are an MPU-6500 die with an AK8963 magnetometer
+# beside it; the magnetometer is not used here.
 PROFILES = {p.name: p for p in (
     ChipProfile('mpu6050', 'MPU-6050/MPU-6000', (0x68,), **_MPU6050_LAYOUT),
     ChipProfile('mpu6500', 'MPU-6500', (0x70,), **_MPU6500_LAYOUT),
-    ChipProfile('mpu9250', 'MPU-9250 (magnetometer unused)', (0x71,), **_MPU6500_LAYOUT),
-    ChipProfile('mpu9255', 'MPU-9255 (magnetometer unused)', (0x73,), **_MPU6500_LAYOUT),
+    ChipProfile('mpu9250', 'MPU-9250', (0x71,), **_MPU6500_LAYOUT),
+    ChipProfile('mpu9255', 'MPU-9255', (0x73,), **_MPU6500_LAYOUT),
     ChipProfile('mpu6515', 'MPU-6515', (0x74,), **_MPU6500_LAYOUT),
     # Sold as MPU-6050; 0x98 is the ICM-20689's WHO_AM_I (Linux inv_mpu6050).
     # The FIFO size is unknown: the count check uses the largest plausible
