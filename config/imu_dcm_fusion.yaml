@@ -120,15 +120,26 @@
       dlpf_cfg: 3
       # Output data rate (Hz): 1 kHz (8 kHz for dlpf_cfg 0) / (1 + divider), at most 1000.
       sample_rate_hz: 200.0
+      # The chip profile: auto chooses it by WHO_AM_I (0x68 MPU-6050/6000, 0x70 MPU-6500,
+      # 0x71 MPU-9250, 0x72 and 0x98 clones sold as MPU-6050, 0x73 MPU-9255, 0x74 MPU-6515);
+      # or one of mpu6050, mpu6500, mpu9250, mpu9255, mpu6515, clone98, clone72 to drive
+      # the chip as that part (docs/driver.md, "Which chip do I have").
+      chip: auto
+      # WHO_AM_I values to accept besides the known ones, comma-separated ('0x55'): a chip you
+      # vouch for, driven with the chip profile (auto: as an MPU-6050).  0x00 and 0xFF never.
+      accept_who_am_i: ''
     # Source sim.
     sim:
       # Emulated motion: swing (5 s at rest, then +-90 deg about x, y, z) or static.  Read-only.
       motion: swing
       # Seed of the emulated sensor noise and faults.  Read-only.
       seed: 0
-      # What the emulated WHO_AM_I reads: 104 (0x68) is an MPU-6050; another value makes the
-      # node exit with code 4 (wrong device).  Read-only.
-      who_am_i: 104
+      # The part emulated: auto (the part of who_am_i; the MPU-6050 for -1 or an unknown ID)
+      # or a profile: mpu6050, mpu6500, mpu9250, mpu9255, mpu6515, clone98, clone72.  Read-only.
+      chip: auto
+      # What the emulated WHO_AM_I reads: -1 the part's own; an ID no profile knows (85 =
+      # 0x55) makes the node exit with code 4 (wrong device), unless accepted.  Read-only.
+      who_am_i: -1
       # The emulated gyro's zero-rate offset about x, y, z (deg/s): a typical MPU-6050 (the
       # datasheet allows +-20 deg/s), so the calibration has something to remove; its estimate
       # is "gyro offset (rad/s)" on /diagnostics.  [0.0, 0.0, 0.0] for an ideal gyro.  Read-only.

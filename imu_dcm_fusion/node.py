@@ -33,9 +33,10 @@ Sources (parameter ``source``, read-only):
 
 Topics (relative, remappable): ``imu/data`` (``sensor_msgs/Imu``),
 ``imu/rpy`` (``geometry_msgs/Vector3Stamped``, roll, pitch, yaw in rad,
-Eq. 16), ``imu/data_raw`` (published by the device sources, REP 145), and
-``/diagnostics``.  Services: ``~/calibrate`` and ``~/reset``
-(``std_srvs/Trigger``).
+Eq. 16), ``imu/data_raw`` (published by the device sources, REP 145),
+``imu/temperature`` (``sensor_msgs/Temperature``, the chip's die
+temperature about once a second, device sources), and ``/diagnostics``.
+Services: ``~/calibrate`` and ``~/reset`` (``std_srvs/Trigger``).
 
 QoS: the subscription asks for the weakest policies (BEST_EFFORT,
 VOLATILE, KEEP_LAST ``input_queue_depth``), so a RELIABLE and a
@@ -110,12 +111,13 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile
 from rclpy.qos import ReliabilityPolicy
 from rcl_interfaces.msg import SetParametersResult
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, Temperature
 from std_srvs.srv import Trigger
 
 from imu_dcm_fusion import cdr
 from imu_dcm_fusion import input_checks
 from imu_dcm_fusion import node_support as support
+from imu_dcm_fusion import registers
 from imu_dcm_fusion.fusion import Calibration, DcmFilter, FilterSettings, GYRO_ONLY_REASONS
 from imu_dcm_fusion.node_support import ParamSpec, UNKNOWN_YAW_VARIANCE_RAD2, Verdict
 
@@ -182,9 +184,13 @@ NODE_SPECS = (
               'x, y, z after 5 s at rest).', read_only=True, choices=SIM_MOTIONS),
     ParamSpec('sim.seed', 0, 'Source sim: seed of the emulated sensor noise and faults.',
               read_only=True, value_range=(0, 2 ** 31 - 1)),
-    ParamSpec('sim.who_am_i', 0x68, 'Source sim: what the emulated chip\'s WHO_AM_I reads '
-              '(104 = 0x68, an MPU-6050; anything else tests the wrong-device exit).',
-              read_only=True, value_range=(0, 255)),
+    ParamSpec('sim.chip', 'auto', 'Source sim: the part emulated (a profile of '
+              'imu_dcm_fusion.registers); auto: the part sim.who_am_i names, the MPU-6050 '
+              'for -1 or an unknown ID.', read_only=True,
+              choices=('auto',) + tuple(registers.PROFILES)),
+    ParamSpec('sim.who_am_i', -1, 'Source sim: what the emulated chip\'s WHO_AM_I reads; '
+              '-1: the part\'s own (an unknown ID tests the wrong-device exit).',
+              read_only=True, value_range=(-1, 255)),
     ParamSpec('sim.fault_error_probability', 0.0, 'Source sim: chance that an I2C transfer '
               'fails (EIO or EREMOTEIO), from the start of streaming.',
               value_range=(0.0, 1.0)),
@@ -206,6 +212,7 @@ SIM_FAULTS = ('sim.fault_error_probability', 'sim.fault_disconnected',
 CALIBRATION_MARGIN_S = 2.0
 # Idle wake-up of the executor loop in topic mode, so shutdown is noticed.
 IDLE_SPIN_S = 0.1
+TEMPERATURE_PERIOD_S = 1.0  # imu/temperature: the die warms over minutes
 WARN_THROTTLE_S = 5.0
 NO_COVARIANCE = (0.0,) * 9  # REP 145: unknown
 # imu/data_raw of the device sources: identity, covariance -1 (REP 145: no orientation).
@@ -232,6 +239,13 @@ class _CalibrationJob:
         self.success = success
         self.message = message
         self.done.set()
+
+
+def _chip_found(device):
+    """Say which part the driver found, for the log."""
+    return (f'{device.chip} (WHO_AM_I 0x{device.who_am_i:02X}, profile {device.chip.name}, '
+            f'stamps {device.diagnostics()["stamp_delay_s"] * 1e3:.2f} ms earlier for the '
+            f'DLPF delay)')
 
 
 def _format_vector(values, unit):
@@ -317,6 +331,7 @@ class ImuDcmFusionNode(Node):
         self._rpy_pub = self._publisher(Vector3Stamped, 'imu/rpy', reliable)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', reliable)
         self._raw_pub = None
+        self._temperature_pub = None
         self._device = None
         self._emulator = None
         self._gyro_limit_rad_s = math.inf
@@ -506,7 +521,7 @@ class ImuDcmFusionNode(Node):
                 # re-opening path as the real chip.
                 device = mpu6050.Mpu6050(emulated, settings, clock_s=emulated.time_s,
                                          bus_factory=emulated.open_bus)
-                where = f'an emulated MPU-6050 ({values["sim.motion"]} motion)'
+                where = f'an emulated {emulated.chip.part} ({values["sim.motion"]} motion)'
             else:
                 device = mpu6050.Mpu6050.open(settings, bus_missing_ok=values['wait_for_device'])
         except OSError as error:
@@ -541,8 +556,12 @@ class ImuDcmFusionNode(Node):
         self._next_poll_s = time.monotonic()
         if values['publish_raw']:
             self._raw_pub = self.create_publisher(Imu, 'imu/data_raw', QoSProfile(depth=10))
+        self._temperature_pub = self.create_publisher(Temperature, 'imu/temperature',
+                                                      QoSProfile(depth=10))
+        self._temperature_next_s = -math.inf
         if not self._device_waiting:
-            self.get_logger().info(f'reading {where} at {settings.sample_rate_hz} Hz')
+            self.get_logger().info(f'reading {where} at {settings.sample_rate_hz} Hz: '
+                                   f'{_chip_found(device)}')
 
     def _emulate(self, settings, values):
         """Return the real-time emulated MPU-6050 of source sim."""
@@ -556,7 +575,8 @@ class ImuDcmFusionNode(Node):
                   else simulator.StaticMotion())
         return emulator.Mpu6050Emulator.realtime(
             motion, address=settings.address, seed=values['sim.seed'],
-            who_am_i=values['sim.who_am_i'],
+            who_am_i=None if values['sim.who_am_i'] < 0 else values['sim.who_am_i'],
+            chip=None if values['sim.chip'] == 'auto' else values['sim.chip'],
             gyro_bias_rad_s=[math.radians(v) for v in offset_deg_s])
 
     def _use_full_scale(self, settings, values):
@@ -591,7 +611,8 @@ class ImuDcmFusionNode(Node):
             self._device_waiting = False
             self._device_bus_reopens = device.counters.bus_reopens  # a first opening
             self.get_logger().info(f'{self._device_where} answered: reading it at '
-                                   f'{device.settings.sample_rate_hz} Hz')
+                                   f'{device.settings.sample_rate_hz} Hz: '
+                                   f'{_chip_found(device)}')
         if not len(batch):
             if self._device_lost_s is None and device.diagnostics()['state'] == 'recovering':
                 self._device_lost_s = time.monotonic()
@@ -613,6 +634,12 @@ class ImuDcmFusionNode(Node):
             if max(abs(gyro[0]), abs(gyro[1]), abs(gyro[2])) >= gyro_limit:
                 self._caveat('gyro at full scale')
             self._process(t_s, sec, nanosec, gyro, accel, gyro_cov, accel_cov)
+        if t_s >= self._temperature_next_s:
+            self._temperature_next_s = t_s + TEMPERATURE_PERIOD_S
+            msg = Temperature(temperature=float(batch.temperature_c[-1]), variance=0.0)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+            msg.header.frame_id = self._frame_id
+            self._temperature_pub.publish(msg)
 
     def _device_back(self):
         device = self._device

@@ -333,12 +333,13 @@ def test_unknown_names_in_a_section_for_all_nodes_are_reported_not_fatal(
 
 def test_wrong_who_am_i_exits_with_its_own_code_and_one_message(start_node):
     from imu_dcm_fusion.node import EXIT_WRONG_DEVICE
-    node = start_node('sim.who_am_i:=112')
+    node = start_node('sim.who_am_i:=85')
     assert node.wait(timeout_s=20.0) == EXIT_WRONG_DEVICE
     log = node.log()
     errors = [line for line in log.splitlines() if 'ERROR' in line]
     assert len(errors) == 1, log
-    assert 'WHO_AM_I' in errors[0] and '0x70' in errors[0] and 'MPU-6500' in errors[0]
+    assert 'WHO_AM_I' in errors[0] and '0x55' in errors[0] and '0x70 MPU-6500' in errors[0]
+    assert 'mpu6050.accept_who_am_i' in errors[0] and 'mpu6050.chip' in errors[0]
 
 
 def test_wait_for_device_keeps_the_node_up_until_the_chip_answers(start_node, peer):
