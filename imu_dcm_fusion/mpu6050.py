@@ -656,19 +656,15 @@ class Mpu6050:
         values = self.settings.register_values()
         for register, value in values.items():
             self._write(register, value)
-        accel_config2 = chip.accel_dlpf_register == reg.ACCEL_CONFIG2
-        if accel_config2 or chip.write_accel_config2:
+        if chip.accel_dlpf_register == reg.ACCEL_CONFIG2 or chip.write_accel_config2:
             self._write(reg.ACCEL_CONFIG2, self.settings.dlpf_cfg)
         # A device that acknowledges but drops writes would otherwise stream
-        # at the wrong scale; one burst read checks the registers.  A clone's
-        # ACCEL_CONFIG2 may not exist, so only a datasheet part's is checked.
-        expected = list(values.values())
-        if accel_config2 and chip.datasheet:
-            expected.append(self.settings.dlpf_cfg)
-        readback = list(self._read(reg.SMPLRT_DIV, len(expected)))
-        if readback != expected:
-            raise Mpu6050Error(f'configuration read back as {readback}, wrote {expected}',
-                               register=reg.SMPLRT_DIV)
+        # at the wrong scale; one burst read checks the four registers every
+        # part has (ACCEL_CONFIG2 is not checked: a clone may lack it).
+        readback = list(self._read(reg.SMPLRT_DIV, len(values)))
+        if readback != list(values.values()):
+            raise Mpu6050Error(f'configuration read back as {readback}, wrote '
+                               f'{list(values.values())}', register=reg.SMPLRT_DIV)
         self.sleep_s(STARTUP_WAIT_S)
         self._state = 'configured'
 

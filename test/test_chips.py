@@ -251,3 +251,18 @@ def test_a_gyro_step_is_stamped_at_its_true_time_within_a_millisecond(chip, dlpf
     assert abs(error_s) < 1e-3
     # Without taking off the filter delay the step would come this late:
     assert registers.PROFILES[chip].gyro_dlpf[dlpf_cfg].delay_s > 4e-3
+
+
+@pytest.mark.parametrize('who_am_i', [0x70, 0x98, 0x72])
+def test_a_chip_without_accel_config2_still_starts(who_am_i):
+    bus = PlainChipBus(who_am_i, PARTS[who_am_i][0])
+    store = bus.write_byte_data
+
+    def drop_accel_config2(addr, register, value, force=None):
+        if register != 0x1D:  # a register model without it ignores the write
+            store(addr, register, value)
+    bus.write_byte_data = drop_accel_config2
+    imu = Mpu6050(bus, Mpu6050Settings(), clock_s=lambda: bus.now_s, sleep_s=bus.sleep)
+    imu.start()
+    bus.sleep(0.1)
+    assert len(imu.poll()) == 20
