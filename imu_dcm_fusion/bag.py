@@ -29,6 +29,14 @@ when a bag is touched.
   (``geometry_msgs/Vector3Stamped``: roll, pitch, yaw in rad, Eq. 16).
   Ground truth and the ``moving`` mask have no place in a bag and are not
   written.
+* A recording's die temperature (``temperature_c``) goes to
+  ``/imu/temperature`` as ``sensor_msgs/msg/Temperature``, one message per
+  sample with the sample's stamp.  Reading takes that topic when the bag
+  has it and gives each sample the temperature at its stamp, linear between
+  messages and held before the first and after the last (a driver that
+  publishes it about once a second, as the node does, is followed closely
+  enough: the die warms over minutes).  Without the topic the recording's
+  ``temperature_c`` is None.
 
 A path is a bag if it is a directory with ``metadata.yaml`` or a ``.mcap``
 or ``.db3`` file; otherwise it is read as a recording CSV.
@@ -45,8 +53,10 @@ from imu_dcm_fusion import quaternion, recording
 DEFAULT_TOPIC = '/imu/data_raw'
 ORIENTATION_TOPIC = '/imu/data'
 EULER_TOPIC = '/imu/rpy'
+TEMPERATURE_TOPIC = '/imu/temperature'
 IMU_TYPE = 'sensor_msgs/msg/Imu'
 EULER_TYPE = 'geometry_msgs/msg/Vector3Stamped'
+TEMPERATURE_TYPE = 'sensor_msgs/msg/Temperature'
 STORAGES = ('mcap', 'sqlite3')
 BAG_SUFFIXES = ('.mcap', '.db3')
 ESTIMATE_COLUMNS = ('time', 'qw', 'qx', 'qy', 'qz', 'roll', 'pitch', 'yaw',
@@ -96,7 +106,7 @@ def topic_name(topic):
     return topic if topic.startswith('/') else '/' + topic
 
 
-def read_recording(path, topic=DEFAULT_TOPIC):
+def read_recording(path, topic=DEFAULT_TOPIC, temperature_topic=TEMPERATURE_TOPIC):
     """Read a recording from a bag or a CSV, chosen by the path.
 
     Parameters
@@ -104,6 +114,8 @@ def read_recording(path, topic=DEFAULT_TOPIC):
     path : str or pathlib.Path
     topic : str
         The ``sensor_msgs/Imu`` topic, for bags.
+    temperature_topic : str
+        The ``sensor_msgs/Temperature`` topic, for bags; optional in the bag.
 
     Returns
     -------
@@ -115,10 +127,12 @@ def read_recording(path, topic=DEFAULT_TOPIC):
         If the file cannot be read; :class:`BagError` for bags.
 
     """
-    return read_bag(path, topic) if is_bag(path) else recording.read_csv(path)
+    if is_bag(path):
+        return read_bag(path, topic, temperature_topic)
+    return recording.read_csv(path)
 
 
-def read_bag(path, topic=DEFAULT_TOPIC):
+def read_bag(path, topic=DEFAULT_TOPIC, temperature_topic=TEMPERATURE_TOPIC):
     """Read the ``sensor_msgs/Imu`` samples of one topic from a rosbag2 bag.
 
     Parameters
@@ -126,18 +140,21 @@ def read_bag(path, topic=DEFAULT_TOPIC):
     path : str or pathlib.Path
         A bag directory, or its ``.mcap`` or ``.db3`` file.
     topic : str
+    temperature_topic : str
+        Die temperatures, if the bag has this topic.
 
     Returns
     -------
     BagRecording
-        No truth and no ``moving`` mask.
+        No truth and no ``moving`` mask; ``temperature_c`` when the bag
+        has the temperature topic.
 
     Raises
     ------
     BagError
         If the bag is missing, truncated or unreadable, lacks the topic
-        (the message lists the Imu topics it has), the topic has another
-        type, or the times do not increase.
+        (the message lists the Imu topics it has), the topic or the
+        temperature topic has another type, or the times do not increase.
 
     """
     from rosbags.rosbag2 import Reader
@@ -145,6 +162,7 @@ def read_bag(path, topic=DEFAULT_TOPIC):
 
     path = Path(path)
     topic = topic_name(topic)
+    temperature_topic = topic_name(temperature_topic)
     typestore = get_typestore(Stores.ROS2_JAZZY)
     try:
         with Reader(path) as reader:
@@ -160,6 +178,7 @@ def read_bag(path, topic=DEFAULT_TOPIC):
                                f'expected {IMU_TYPE}')
             rows = [_imu_row(typestore.deserialize_cdr(raw, IMU_TYPE), log_ns)
                     for _, log_ns, raw in reader.messages(connections=connections)]
+            temperatures = _read_temperatures(reader, typestore, path, temperature_topic)
     except BagError:
         raise
     except Exception as error:  # rosbags and its storages raise many kinds on bad files
@@ -175,7 +194,38 @@ def read_bag(path, topic=DEFAULT_TOPIC):
                        f'the one before ({stamp_ns[bad[0]]} ns then {stamp_ns[bad[0] + 1]} ns)')
     return BagRecording(time_s=stamp_ns / _NS_PER_S, gyro_rad_s=values[:, 0:3],
                         accel_m_s2=values[:, 3:6], name=f'{path}:{topic}',
+                        temperature_c=_temperature_at(stamp_ns, temperatures),
                         stamp_ns=stamp_ns, topic=topic)
+
+
+def _read_temperatures(reader, typestore, path, topic):
+    """Return (stamp_ns, deg C) sorted by stamp, or None without the topic or messages."""
+    connections = [c for c in reader.connections if c.topic == topic]
+    wrong = [c.msgtype for c in connections if c.msgtype != TEMPERATURE_TYPE]
+    if wrong:
+        raise BagError(f'{path}: topic {topic!r} has type {wrong[0]}, '
+                       f'expected {TEMPERATURE_TYPE}')
+    pairs = []
+    for _, log_ns, raw in reader.messages(connections=connections) if connections else ():
+        msg = typestore.deserialize_cdr(raw, TEMPERATURE_TYPE)
+        stamp_ns = msg.header.stamp.sec * _NS_PER_S + msg.header.stamp.nanosec
+        pairs.append((stamp_ns if stamp_ns != 0 else log_ns, msg.temperature))
+    if not pairs:
+        return None
+    pairs.sort()
+    return (np.array([p[0] for p in pairs], dtype=np.int64),
+            np.array([p[1] for p in pairs], dtype=float))
+
+
+def _temperature_at(stamp_ns, temperatures):
+    """Interpolate the temperature messages at the samples' stamps, held at the ends."""
+    if temperatures is None:
+        return None
+    when_ns, value_c = temperatures
+    # Relative to one origin, so float64 keeps the nanoseconds of epoch stamps.
+    origin = when_ns[0]
+    return np.interp((stamp_ns - origin).astype(float), (when_ns - origin).astype(float),
+                     value_c)
 
 
 def _imu_row(msg, log_ns):
@@ -209,6 +259,9 @@ def write_bag(path, rec, q_wxyz=None, storage='mcap', topic=DEFAULT_TOPIC,
     topic : str
         Topic of the raw samples.
     frame_id : str
+
+    A recording with ``temperature_c`` also gets :data:`TEMPERATURE_TOPIC`,
+    one ``sensor_msgs/Temperature`` per sample (variance 0 = unknown).
 
     Raises
     ------
@@ -258,6 +311,9 @@ def write_bag(path, rec, q_wxyz=None, storage='mcap', topic=DEFAULT_TOPIC,
             if q_wxyz is not None:
                 fused = writer.add_connection(ORIENTATION_TOPIC, IMU_TYPE, typestore=typestore)
                 rpy = writer.add_connection(EULER_TOPIC, EULER_TYPE, typestore=typestore)
+            if rec.temperature_c is not None:
+                thermo = writer.add_connection(TEMPERATURE_TOPIC, TEMPERATURE_TYPE,
+                                               typestore=typestore)
             for k in range(len(rec)):
                 stamp = int(stamps[k])
                 writer.write(raw, stamp, typestore.serialize_cdr(
@@ -268,6 +324,12 @@ def write_bag(path, rec, q_wxyz=None, storage='mcap', topic=DEFAULT_TOPIC,
                     writer.write(rpy, stamp, typestore.serialize_cdr(
                         types[EULER_TYPE](header=header(k), vector=vector(euler[k])),
                         EULER_TYPE))
+                if rec.temperature_c is not None:
+                    writer.write(thermo, stamp, typestore.serialize_cdr(
+                        types[TEMPERATURE_TYPE](header=header(k),
+                                                temperature=float(rec.temperature_c[k]),
+                                                variance=0.0),
+                        TEMPERATURE_TYPE))
     except Exception as error:  # WriterError, OSError, ...: name the bag either way
         raise BagError(f'{path}: cannot write bag: {error}') from error
 

@@ -24,6 +24,7 @@ gx, gy, gz      rad/s  gyroscope, sensor frame, bias not removed
 ax, ay, az      m/s^2  specific force, sensor frame (+9.81 on z lying flat)
 qw, qx, qy, qz  1      optional truth, sensor->ENU, Hamilton; empty = unknown
 moving          0/1    optional: 1 where the sample is scored (in motion)
+temperature_c   deg C  optional: die temperature of the IMU at the sample
 =============== ====== ==========================================================
 
 Columns may come in any order; unknown columns are ignored.  A name ending
@@ -44,6 +45,7 @@ import numpy as np
 REQUIRED_COLUMNS = ('time', 'gx', 'gy', 'gz', 'ax', 'ay', 'az')
 TRUTH_COLUMNS = ('qw', 'qx', 'qy', 'qz')
 MOVING_COLUMN = 'moving'
+TEMPERATURE_COLUMN = 'temperature_c'
 
 
 class RecordingError(ValueError):
@@ -66,6 +68,8 @@ class Recording:
         True sensor->ENU orientation; rows of NaN where unknown.
     moving : numpy.ndarray or None, shape (N,), bool
         Samples to score.
+    temperature_c : numpy.ndarray or None, shape (N,), float
+        Die temperature of the IMU in deg C; None when not recorded.
     name : str
         Where the recording came from (a path or a description).
 
@@ -77,6 +81,7 @@ class Recording:
     truth_wxyz: Optional[np.ndarray] = None
     moving: Optional[np.ndarray] = None
     name: str = ''
+    temperature_c: Optional[np.ndarray] = None
 
     def __post_init__(self):
         """Check shapes so that a malformed recording fails where it is made."""
@@ -85,8 +90,12 @@ class Recording:
             value = getattr(self, field)
             if value is not None and np.shape(value) != (n, width):
                 raise ValueError(f'{field} must have shape ({n}, {width}), got {np.shape(value)}')
-        if self.moving is not None and np.shape(self.moving) != (n,):
-            raise ValueError(f'moving must have shape ({n},), got {np.shape(self.moving)}')
+        for field in ('moving', 'temperature_c'):
+            value = getattr(self, field)
+            if value is not None and np.shape(value) != (n,):
+                raise ValueError(f'{field} must have shape ({n},), got {np.shape(value)}')
+        if self.temperature_c is not None:
+            self.temperature_c = np.asarray(self.temperature_c, dtype=float)
 
     def __len__(self):
         """Return the number of samples."""
@@ -169,11 +178,12 @@ def _read_rows(reader, path):
     index = {name: header.index(name) for name in header}
     has_truth = all(name in index for name in TRUTH_COLUMNS)
     has_moving = MOVING_COLUMN in index
+    has_temperature = TEMPERATURE_COLUMN in index
     required = [index[name] for name in REQUIRED_COLUMNS]
     truth = [index[name] for name in TRUTH_COLUMNS] if has_truth else []
     width = max(index.values()) + 1
 
-    values, truth_rows, moving = [], [], []
+    values, truth_rows, moving, temperature = [], [], [], []
     for line, row in enumerate(reader, start=2):
         if not row:
             continue
@@ -189,6 +199,9 @@ def _read_rows(reader, path):
                 truth_rows.append([math.nan] * 4)
         if has_moving:
             moving.append(_parse_float(row[index[MOVING_COLUMN]], path, line, MOVING_COLUMN) != 0)
+        if has_temperature:
+            temperature.append(_parse_float(row[index[TEMPERATURE_COLUMN]], path, line,
+                                            TEMPERATURE_COLUMN))
 
     if not values:
         raise RecordingError(f'{path}:2: no samples after the header')
@@ -205,6 +218,7 @@ def _read_rows(reader, path):
         truth_wxyz=np.array(truth_rows) if has_truth else None,
         moving=np.array(moving, dtype=bool) if has_moving else None,
         name=str(path),
+        temperature_c=np.array(temperature) if has_temperature else None,
     )
 
 
@@ -226,6 +240,9 @@ def write_csv(recording, path):
     if recording.moving is not None:
         header.append(MOVING_COLUMN)
         columns.append(recording.moving[:, None].astype(float))
+    if recording.temperature_c is not None:
+        header.append(TEMPERATURE_COLUMN)
+        columns.append(recording.temperature_c[:, None])
     table = np.hstack(columns)
     with _open_text(path, 'w') as stream:
         writer = csv.writer(stream, lineterminator='\n')

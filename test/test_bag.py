@@ -194,3 +194,72 @@ def test_broad_trial_through_a_bag_replays_like_the_csv(tmp_path, broad_files):
     assert_same_samples(from_bag, rec)
     np.testing.assert_array_equal(report.estimate(from_bag, fusion.FilterSettings()),
                                   report.estimate(rec, fusion.FilterSettings()))
+
+
+def write_temperature_topic(path, stamps_ns, values_c):
+    """Add a bag of ``sensor_msgs/Temperature`` alone, written with rosbags directly."""
+    types = TYPESTORE.types
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connection = writer.add_connection(bag.TEMPERATURE_TOPIC, bag.TEMPERATURE_TYPE,
+                                           typestore=TYPESTORE)
+        for stamp_ns, value_c in zip(stamps_ns, values_c):
+            sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+            msg = types[bag.TEMPERATURE_TYPE](
+                header=types['std_msgs/msg/Header'](
+                    stamp=types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec),
+                    frame_id='imu'),
+                temperature=float(value_c), variance=0.0)
+            writer.write(connection, int(stamp_ns), TYPESTORE.serialize_cdr(
+                msg, bag.TEMPERATURE_TYPE))
+
+
+@pytest.mark.parametrize('storage', bag.STORAGES)
+def test_temperature_round_trips_through_csv_and_bag(tmp_path, swings, storage):
+    warm = report.window(swings, 3.0)
+    warm.temperature_c = 30.0 + 0.37 * warm.time_s + np.sin(warm.time_s) / 7.0
+    recording.write_csv(warm, tmp_path / 'in.csv')
+    bag.write_bag(tmp_path / 'bag', recording.read_csv(tmp_path / 'in.csv'), storage=storage)
+    from_bag = bag.read_recording(tmp_path / 'bag')
+    np.testing.assert_array_equal(from_bag.temperature_c, warm.temperature_c)
+    recording.write_csv(from_bag, tmp_path / 'out.csv')
+    np.testing.assert_array_equal(recording.read_csv(tmp_path / 'out.csv').temperature_c,
+                                  warm.temperature_c)
+    # A window cuts the temperatures with the samples.
+    assert len(report.window(from_bag, 1.0).temperature_c) == np.sum(from_bag.time_s <= 1.0)
+
+
+def test_bag_without_temperature_reads_none(tmp_path, swings):
+    write_imu_bag(tmp_path / 'bag', swings, bag.DEFAULT_TOPIC)
+    assert bag.read_bag(tmp_path / 'bag').temperature_c is None
+
+
+def test_temperature_at_1_hz_is_interpolated_at_each_sample(tmp_path, swings):
+    # The Imu topic and a 1 Hz temperature topic, as the node publishes them.
+    start_ns = 1_700_000_000_000_000_000
+    write_imu_bag(tmp_path / 'imu', swings, bag.DEFAULT_TOPIC, stamp_offset_ns=start_ns)
+    when_s = np.arange(0.5, 4.0, 1.0)
+    write_temperature_topic(tmp_path / 'temp', start_ns + np.round(when_s * 1e9), 20.0 + when_s)
+    imu = bag.read_bag(tmp_path / 'imu')
+    # One bag holding both topics: copy the temperature messages into the Imu bag's storage.
+    from rosbags.rosbag2 import Reader
+    with Reader(tmp_path / 'imu') as imu_reader, Reader(tmp_path / 'temp') as temp_reader, \
+            Writer(tmp_path / 'both', version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connections = {}
+        for reader in (imu_reader, temp_reader):
+            for c in reader.connections:
+                connections[c.topic] = writer.add_connection(c.topic, c.msgtype,
+                                                             typestore=TYPESTORE)
+            for c, log_ns, raw in reader.messages():
+                writer.write(connections[c.topic], log_ns, raw)
+    both = bag.read_bag(tmp_path / 'both')
+    t = both.time_s - start_ns / 1e9
+    expected = 20.0 + np.clip(t, when_s[0], when_s[-1])
+    np.testing.assert_allclose(both.temperature_c, expected, rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(both.gyro_rad_s, imu.gyro_rad_s)
+
+
+def test_temperature_topic_of_another_type_is_named(tmp_path, swings):
+    write_imu_bag(tmp_path / 'bag', swings, bag.DEFAULT_TOPIC)
+    with pytest.raises(bag.BagError, match=r"topic '/imu/data_raw' has type .*expected "
+                                           r'sensor_msgs/msg/Temperature'):
+        bag.read_bag(tmp_path / 'bag', temperature_topic=bag.DEFAULT_TOPIC)

@@ -35,6 +35,25 @@ def test_round_trip_keeps_every_value(tmp_path, name):
     for field in ('time_s', 'gyro_rad_s', 'accel_m_s2', 'truth_wxyz', 'moving'):
         np.testing.assert_array_equal(getattr(back, field), getattr(rec, field))
     assert back.name == str(path)
+    assert back.temperature_c is None
+
+
+@pytest.mark.parametrize('name', ['warm.csv', 'warm.csv.gz'])
+def test_temperature_column_round_trips(tmp_path, name):
+    rec = simulator.simulate(simulator.SwingMotion(repetitions=1), 100.0, 5.0, seed=4)
+    rec.temperature_c = 25.0 + 10.0 * (1.0 - np.exp(-rec.time_s / 3.0)) + 1e-3 / 3.0
+    path = tmp_path / name
+    recording.write_csv(rec, path)
+    back = recording.read_csv(path)
+    assert back.temperature_c.dtype == float and back.temperature_c.shape == (len(rec),)
+    np.testing.assert_array_equal(back.temperature_c, rec.temperature_c)
+
+
+def test_temperature_column_of_a_hand_written_file(tmp_path):
+    path = tmp_path / 'warm.csv'
+    path.write_text('temperature_c,time,gx,gy,gz,ax,ay,az\n'
+                    '24.5,0.0,0,0,0,0,0,9.8\n24.75,0.01,0,0,0,0,0,9.8\n')
+    np.testing.assert_array_equal(recording.read_csv(path).temperature_c, [24.5, 24.75])
 
 
 def test_optional_columns_may_be_absent_and_in_any_order(tmp_path):
@@ -68,6 +87,8 @@ def test_reads_a_real_broad_trial(broad_files):
     (HEADER + '0,0,0,0,0,0,9.8,1,0,0,0,0\n0.1,0,0,0,0,0\n', 3, 'expected 12 fields'),
     (HEADER + '0,0,0,0,0,0,9.8,1,0,0,0,0\n0.1,0,0,nan,0,0,9.8,1,0,0,0,0\n', 3, 'not finite'),
     (HEADER + '0.1,0,0,0,0,0,9.8,,,,,1\n0.1,0,0,0,0,0,9.8,,,,,1\n', 3, 'does not increase'),
+    ('time,gx,gy,gz,ax,ay,az,temperature_c\n0,0,0,0,0,0,9.8,25\n0.1,0,0,0,0,0,9.8,\n', 3,
+     "'temperature_c'"),
 ])
 def test_unreadable_input_names_the_file_and_line(tmp_path, body, line, words):
     path = tmp_path / 'bad.csv'
@@ -93,3 +114,6 @@ def test_missing_file_is_a_clear_error(tmp_path):
 def test_shapes_are_checked():
     with pytest.raises(ValueError, match='gyro_rad_s'):
         recording.Recording(np.zeros(3), np.zeros((3, 2)), np.zeros((3, 3)))
+    with pytest.raises(ValueError, match='temperature_c'):
+        recording.Recording(np.zeros(3), np.zeros((3, 3)), np.zeros((3, 3)),
+                            temperature_c=np.zeros(2))
