@@ -20,6 +20,11 @@ A motion is an object with two methods over an array of times:
 :func:`ideal_imu` turns a motion into noise-free gyro and accelerometer
 readings; :func:`simulate` adds sensor errors and returns a
 :class:`~imu_dcm_fusion.recording.Recording` with its truth.
+
+:class:`PoseMotion` holds the body in a sequence of orientations (the poses
+of an accelerometer calibration, or a held tilted trial);
+:func:`datasheet_board` draws the errors of an uncalibrated MPU6050 within
+its datasheet limits, and :class:`Warmup` gives it a die temperature.
 """
 
 import dataclasses
@@ -151,6 +156,97 @@ class SwingMotion:
         return acc
 
 
+def up_pose(up_body, yaw_rad=0.0):
+    """Return the body->ENU quaternion in which ``up_body`` points up, turned by ``yaw_rad``.
+
+    The tilt is the shortest rotation taking the body vector ``up_body`` to
+    world z; the yaw then turns it about world z.
+    """
+    up = np.asarray(up_body, dtype=float)
+    up = up / np.linalg.norm(up)
+    axis = np.cross(up, (0.0, 0.0, 1.0))
+    sin_angle = np.linalg.norm(axis)
+    angle = math.atan2(sin_angle, up[2])
+    # Upside down the axis is undefined: any horizontal one will do.
+    axis = axis / sin_angle if sin_angle > 1e-12 else np.array([1.0, 0.0, 0.0])
+    tilt = quaternion.from_rotation_vector(axis * angle)
+    return quaternion.multiply(quaternion.axis_quaternion(2, yaw_rad), tilt)
+
+
+FACES = ((0, 0, 1), (0, 0, -1), (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0))
+"""Body axes pointing up in the six face-down poses of a box."""
+CORNERS = ((1, 1, 1), (-1, -1, 1), (1, -1, -1), (-1, 1, -1))
+"""Four corners of the box pointing up: each excites all three cross-axis terms, both signs."""
+
+
+TILTED = ((0.3, 0.2, 1.0), (-0.5, 0.4, 1.0), (0.6, -0.6, 1.0), (0.2, 0.8, 0.6),
+          (-0.7, -0.3, 0.7), (0.5, 0.5, 0.8))
+"""Six tilted poses (body vectors up, 15 to 50 deg from level) of a held trial."""
+TILTED_YAWS_RAD = (0.0, 1.0, 2.0, -1.0, 0.5, -2.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class PoseMotion:
+    """The body held still in a sequence of orientations, turned smoothly from one to the next.
+
+    Attributes
+    ----------
+    poses_wxyz : tuple of tuple
+        Body->ENU quaternions held in turn (see :func:`up_pose`).
+    hold_s : float
+        Time held still in each pose.
+    move_s : float
+        Time of each turn to the next pose (a cosine-shaped angle profile,
+        so the rate is zero at both ends).
+
+    """
+
+    poses_wxyz: tuple
+    hold_s: float = 4.0
+    move_s: float = 2.0
+
+    @classmethod
+    def from_up(cls, ups, yaws_rad=None, **kwargs):
+        """Build the motion from the body vectors pointing up in each pose."""
+        yaws = [0.0] * len(ups) if yaws_rad is None else yaws_rad
+        return cls(tuple(tuple(up_pose(u, y)) for u, y in zip(ups, yaws)), **kwargs)
+
+    @property
+    def duration_s(self):
+        """Length of the whole motion: every hold and the turns between them."""
+        return len(self.poses_wxyz) * self.hold_s + (len(self.poses_wxyz) - 1) * self.move_s
+
+    def _phase(self, t_s):
+        """Index of the pose last held at each time and the fraction of the turn after it."""
+        t = np.clip(np.asarray(t_s, dtype=float), 0.0, self.duration_s)
+        block = self.hold_s + self.move_s
+        index = np.minimum(np.floor(t / block).astype(int), len(self.poses_wxyz) - 1)
+        into_move = t - index * block - self.hold_s
+        fraction = np.clip(into_move / self.move_s, 0.0, 1.0) if self.move_s > 0 else \
+            np.zeros_like(t)
+        fraction = np.where(index < len(self.poses_wxyz) - 1, fraction, 0.0)
+        return index, fraction
+
+    def moving(self, t_s):
+        """Return True during the turns between poses."""
+        return self._phase(t_s)[1] > 0.0
+
+    def orientation(self, t_s):
+        """Return the orientation at each time: a pose, or on the way to the next."""
+        index, fraction = self._phase(t_s)
+        poses = np.asarray(self.poses_wxyz, dtype=float)
+        start = poses[index]
+        end = poses[np.minimum(index + 1, len(poses) - 1)]
+        step = quaternion.to_rotation_vector(
+            quaternion.multiply(quaternion.conjugate(start), end))
+        shape = 0.5 * (1.0 - np.cos(np.pi * fraction))
+        return quaternion.multiply(start, quaternion.from_rotation_vector(step * shape[:, None]))
+
+    def linear_acceleration(self, t_s):
+        """Return zero: the body turns about its own centre."""
+        return np.zeros((len(np.asarray(t_s)), 3))
+
+
 def ideal_imu(motion, t_s, dt_s, gravity_m_s2=STANDARD_GRAVITY_M_S2):
     """Noise-free gyro and accelerometer readings of a motion.
 
@@ -184,8 +280,42 @@ def ideal_imu(motion, t_s, dt_s, gravity_m_s2=STANDARD_GRAVITY_M_S2):
 
 
 @dataclasses.dataclass(frozen=True)
+class Warmup:
+    """A die temperature that rises exponentially from ``start_c`` by ``rise_c``.
+
+    Attributes
+    ----------
+    start_c : float
+        Temperature at time 0, deg C.
+    rise_c : float
+        Total rise (negative: cooling), deg C.
+    time_constant_s : float
+        Time to 63 % of the rise; 0 gives a constant ``start_c``.
+
+    """
+
+    start_c: float = 25.0
+    rise_c: float = 0.0
+    time_constant_s: float = 0.0
+
+    def temperature_c(self, t_s):
+        """Return the temperature at each time in ``t_s``."""
+        t = np.asarray(t_s, dtype=float)
+        if self.time_constant_s <= 0.0:
+            return np.full(t.shape, float(self.start_c))
+        return self.start_c + self.rise_c * (1.0 - np.exp(-t / self.time_constant_s))
+
+
+IDENTITY_MATRIX = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
+@dataclasses.dataclass(frozen=True)
 class SensorErrors:
     """Errors of a simulated IMU.
+
+    The accelerometer reads ``K a + b`` and the gyro ``S omega + o(T)``
+    with ``o(T) = o + k (T - T_ref)``, both plus white noise (the model of
+    :mod:`imu_dcm_fusion.sensor_model`, but ``K`` may be any matrix here).
 
     Attributes
     ----------
@@ -194,7 +324,22 @@ class SensorErrors:
     accel_noise_density_m_s2 : float
         White acceleration noise, m/s^2/sqrt(Hz).
     gyro_bias_rad_s : tuple of float
-        Constant zero-rate offset per axis.
+        Zero-rate offset ``o`` per axis at ``gyro_reference_temperature_c``.
+    gyro_temperature_slope_rad_s_per_c : tuple of float
+        ``k``: change of the offset per deg C.
+    gyro_reference_temperature_c : float
+        ``T_ref``.
+    gyro_scale : tuple of float
+        Diagonal of ``S``.
+    accel_bias_m_s2 : tuple of float
+        Zero-g offset ``b``.
+    accel_matrix : tuple of tuple
+        ``K``, scale on the diagonal and cross-axis coupling off it.
+    accel_full_scale_m_s2 : float
+        Accelerometer readings are clipped to +-this (the chip's range);
+        0 = no clipping.
+    temperature : Warmup or None
+        Die temperature; None records none.
 
     Per-sample standard deviations are ``density * sqrt(rate / 2)``: white
     noise over the band up to Nyquist.
@@ -203,6 +348,61 @@ class SensorErrors:
     gyro_noise_density_rad_s: float = MPU6050_GYRO_NOISE_DENSITY_RAD_S
     accel_noise_density_m_s2: float = MPU6050_ACCEL_NOISE_DENSITY_M_S2
     gyro_bias_rad_s: tuple = (0.0, 0.0, 0.0)
+    gyro_temperature_slope_rad_s_per_c: tuple = (0.0, 0.0, 0.0)
+    gyro_reference_temperature_c: float = 25.0
+    gyro_scale: tuple = (1.0, 1.0, 1.0)
+    accel_bias_m_s2: tuple = (0.0, 0.0, 0.0)
+    accel_matrix: tuple = IDENTITY_MATRIX
+    accel_full_scale_m_s2: float = 0.0
+    temperature: Warmup = None
+
+
+# MPU-6000/MPU-6050 product specification rev. 3.4, accelerometer: zero-g
+# output +-50 mg on x and y, +-80 mg on z; sensitivity tolerance +-3 %;
+# cross-axis sensitivity +-2 %.  Gyro: sensitivity tolerance +-3 %.
+DATASHEET_ACCEL_BIAS_M_S2 = tuple(STANDARD_GRAVITY_M_S2 * np.array([0.050, 0.050, 0.080]))
+DATASHEET_ACCEL_SCALE = 0.03
+DATASHEET_ACCEL_CROSS_AXIS = 0.02
+DATASHEET_GYRO_SCALE = 0.03
+
+
+def datasheet_board(rng, gyro_bias_bound_rad_s=math.radians(3.0), symmetric=True, **changes):
+    """Draw the errors of an uncalibrated MPU6050, uniform within the datasheet limits.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+    gyro_bias_bound_rad_s : float
+        Bound of the gyro offset per axis (the datasheet allows 20 deg/s;
+        a few deg/s is typical).
+    symmetric : bool
+        True draws the cross-axis coupling as a symmetric matrix: the part
+        a gravity calibration can learn (see
+        :mod:`imu_dcm_fusion.sensor_model`).  False draws every
+        off-diagonal entry on its own, which adds a small rotation of the
+        accelerometer against the gyro.
+    **changes
+        :class:`SensorErrors` fields to set instead of drawing them
+        (temperature, noise, a given gyro offset, ...).
+
+    Returns
+    -------
+    SensorErrors
+
+    """
+    cross = rng.uniform(-DATASHEET_ACCEL_CROSS_AXIS, DATASHEET_ACCEL_CROSS_AXIS, (3, 3))
+    if symmetric:
+        cross = np.triu(cross, 1) + np.triu(cross, 1).T
+    np.fill_diagonal(cross, rng.uniform(-DATASHEET_ACCEL_SCALE, DATASHEET_ACCEL_SCALE, 3))
+    matrix = np.eye(3) + cross
+    fields = dict(
+        accel_bias_m_s2=tuple(rng.uniform(-1.0, 1.0, 3) * DATASHEET_ACCEL_BIAS_M_S2),
+        accel_matrix=tuple(map(tuple, matrix)),
+        gyro_bias_rad_s=tuple(rng.uniform(-gyro_bias_bound_rad_s, gyro_bias_bound_rad_s, 3)),
+        gyro_scale=tuple(1.0 + rng.uniform(-DATASHEET_GYRO_SCALE, DATASHEET_GYRO_SCALE, 3)),
+    )
+    fields.update(changes)
+    return SensorErrors(**fields)
 
 
 def simulate(motion, rate_hz, duration_s, errors=SensorErrors(), seed=0):
@@ -223,7 +423,8 @@ def simulate(motion, rate_hz, duration_s, errors=SensorErrors(), seed=0):
     Returns
     -------
     Recording
-        With ``truth_wxyz`` and ``moving`` filled in.
+        With ``truth_wxyz`` and ``moving`` filled in, and ``temperature_c``
+        where ``errors.temperature`` is set.
 
     """
     if rate_hz <= 0 or duration_s <= 0:
@@ -233,8 +434,18 @@ def simulate(motion, rate_hz, duration_s, errors=SensorErrors(), seed=0):
     q, gyro, accel = ideal_imu(motion, t, dt_s)
     rng = np.random.default_rng(seed)
     band = math.sqrt(rate_hz / 2.0)
-    gyro = (gyro + np.asarray(errors.gyro_bias_rad_s)
+    temperature = None if errors.temperature is None else errors.temperature.temperature_c(t)
+    offset = np.broadcast_to(np.asarray(errors.gyro_bias_rad_s, dtype=float), gyro.shape)
+    if temperature is not None:
+        offset = offset + np.multiply.outer(temperature - errors.gyro_reference_temperature_c,
+                                            errors.gyro_temperature_slope_rad_s_per_c)
+    gyro = (gyro * np.asarray(errors.gyro_scale) + offset
             + rng.normal(0.0, errors.gyro_noise_density_rad_s * band, gyro.shape))
-    accel = accel + rng.normal(0.0, errors.accel_noise_density_m_s2 * band, accel.shape)
+    accel = (accel @ np.asarray(errors.accel_matrix, dtype=float).T
+             + np.asarray(errors.accel_bias_m_s2)
+             + rng.normal(0.0, errors.accel_noise_density_m_s2 * band, accel.shape))
+    if errors.accel_full_scale_m_s2 > 0.0:
+        accel = np.clip(accel, -errors.accel_full_scale_m_s2, errors.accel_full_scale_m_s2)
     return Recording(time_s=t, gyro_rad_s=gyro, accel_m_s2=accel, truth_wxyz=q,
-                     moving=motion.moving(t), name=f'simulated {type(motion).__name__}')
+                     moving=motion.moving(t), temperature_c=temperature,
+                     name=f'simulated {type(motion).__name__}')
