@@ -1,0 +1,184 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Calibration: simulated boards with known errors, held in poses, are recovered."""
+
+import math
+
+import numpy as np
+import pytest
+
+from imu_dcm_fusion import calibrate, quaternion, sensor_model, simulator
+
+G = simulator.STANDARD_GRAVITY_M_S2
+MG = G / 1000.0
+RATE_HZ = 200.0
+FACES = simulator.PoseMotion.from_up(simulator.FACES)
+FACES_AND_CORNERS = simulator.PoseMotion.from_up(simulator.FACES + simulator.CORNERS)
+ALL_CORNERS = simulator.PoseMotion.from_up(
+    simulator.FACES + simulator.CORNERS + tuple((-x, -y, -z) for x, y, z in simulator.CORNERS))
+TILTED = simulator.PoseMotion.from_up(simulator.TILTED, simulator.TILTED_YAWS_RAD,
+                                      hold_s=10.0, move_s=3.0)
+
+
+def board(seed, **changes):
+    """An uncalibrated board within the datasheet, with datasheet noise."""
+    return simulator.datasheet_board(np.random.default_rng(seed), **changes)
+
+
+def simulate(motion, errors, seed=0):
+    return simulator.simulate(motion, RATE_HZ, motion.duration_s, errors, seed=seed)
+
+
+@pytest.mark.parametrize('seed', [1, 2, 3])
+def test_six_faces_recover_bias_within_5_mg_and_scale_within_0_3_percent(seed):
+    errors = board(seed)
+    result = calibrate.calibrate([simulate(FACES, errors, seed)])
+    assert len(result.poses) == 6
+    assert result.accel.kind == calibrate.DIAGONAL
+    assert any('bias and scale only' in text for text in result.warnings)
+    bias_error = result.model.accel_bias_m_s2 - errors.accel_bias_m_s2
+    assert np.max(np.abs(bias_error)) < 5 * MG
+    scale_error = np.diag(result.model.accel_matrix) / np.diag(errors.accel_matrix) - 1.0
+    assert np.max(np.abs(scale_error)) < 0.003
+    # A bias this exact also shows as a small reported uncertainty.
+    assert np.all(result.accel.bias_std_m_s2 < 1 * MG)
+
+
+@pytest.mark.parametrize('seed', [4, 5])
+def test_faces_and_corners_recover_cross_axis_and_gyro(seed):
+    errors = board(seed, gyro_bias_bound_rad_s=math.radians(10.0))
+    result = calibrate.calibrate([simulate(FACES_AND_CORNERS, errors, seed)])
+    assert result.accel.kind == calibrate.FULL
+    assert np.max(np.abs(result.model.accel_bias_m_s2 - errors.accel_bias_m_s2)) < 2 * MG
+    assert np.max(np.abs(result.model.accel_matrix - errors.accel_matrix)) < 0.001
+    assert np.max(np.abs(result.model.gyro_offset_rad_s - errors.gyro_bias_rad_s)) < \
+        math.radians(0.01)
+    assert np.max(np.abs(result.model.gyro_scale - errors.gyro_scale)) < 0.002
+    residuals = np.array([pose.residual_m_s2 for pose in result.poses])
+    raw = np.array([pose.raw_error_m_s2 for pose in result.poses])
+    assert np.max(np.abs(residuals)) < 0.5 * MG < np.max(np.abs(raw))
+
+
+def test_rests_lie_where_the_truth_is_still():
+    rec = simulate(FACES_AND_CORNERS, board(6))
+    rests, dropped = calibrate.find_rest(rec)
+    assert len(rests) == len(FACES_AND_CORNERS.poses_wxyz) and not dropped
+    for rest in rests:
+        assert not np.any(rec.moving[rest.start:rest.stop])
+        # At least half of each 4 s hold is used.
+        assert rest.samples > 2.0 * RATE_HZ
+
+
+class CreepingPose:
+    """A pose motion whose pose ``index`` turns slowly while it should be held."""
+
+    def __init__(self, base, index, rate_rad_s):
+        self.base, self.rate_rad_s = base, rate_rad_s
+        self.start_s = index * (base.hold_s + base.move_s)
+        self.hold_s = base.hold_s
+
+    def orientation(self, t_s):
+        angle = self.rate_rad_s * np.clip(np.asarray(t_s) - self.start_s, 0.0, self.hold_s)
+        return quaternion.multiply(self.base.orientation(t_s),
+                                   quaternion.axis_quaternion(0, angle))
+
+    def linear_acceleration(self, t_s):
+        return self.base.linear_acceleration(t_s)
+
+    def moving(self, t_s):
+        return self.base.moving(t_s)
+
+
+def test_a_rest_that_creeps_is_left_out():
+    """A slow turn (1 deg/s) looks steady to the gyro and accelerometer but its gravity moves."""
+    errors = board(7)
+    motion = CreepingPose(ALL_CORNERS, 8, math.radians(1.0))
+    rec = simulator.simulate(motion, RATE_HZ, ALL_CORNERS.duration_s, errors)
+    result = calibrate.calibrate([rec])
+    assert any('not still, left out' in text for text in result.warnings)
+    assert len(result.poses) == len(ALL_CORNERS.poses_wxyz) - 1
+    assert np.max(np.abs(result.model.accel_bias_m_s2 - errors.accel_bias_m_s2)) < 2 * MG
+
+
+class PushedPose:
+    """A pose motion with a steady 30 mg push while pose ``index`` is held (a board not still)."""
+
+    def __init__(self, base, index):
+        self.base = base
+        self.start_s = index * (base.hold_s + base.move_s)
+        self.stop_s = self.start_s + base.hold_s
+
+    def orientation(self, t_s):
+        return self.base.orientation(t_s)
+
+    def linear_acceleration(self, t_s):
+        t = np.asarray(t_s)
+        push = np.zeros((len(t), 3))
+        push[(t >= self.start_s) & (t < self.stop_s), 2] = 30 * MG
+        return push
+
+    def moving(self, t_s):
+        return self.base.moving(t_s)
+
+
+def test_a_pushed_pose_is_weighted_down_and_named():
+    errors = board(8)
+    motion = PushedPose(ALL_CORNERS, 9)
+    rec = simulator.simulate(motion, RATE_HZ, ALL_CORNERS.duration_s, errors)
+    result = calibrate.calibrate([rec])
+    assert result.poses[9].weight < 0.5
+    assert any(text.startswith('pose 10 ') for text in result.warnings)
+    assert np.max(np.abs(result.model.accel_bias_m_s2 - errors.accel_bias_m_s2)) < 5 * MG
+    scale_error = np.diag(result.model.accel_matrix) / np.diag(errors.accel_matrix) - 1.0
+    assert np.max(np.abs(scale_error)) < 0.003
+
+
+def test_gyro_temperature_slope_from_rests_during_a_warm_up():
+    slope = np.radians([0.03, -0.02, 0.01])
+    errors = board(9, gyro_temperature_slope_rad_s_per_c=tuple(slope),
+                   temperature=simulator.Warmup(20.0, 15.0, 40.0))
+    rec = simulate(FACES_AND_CORNERS, errors)
+    result = calibrate.calibrate([rec])
+    assert result.gyro.temperature_span_c > 10.0
+    assert np.max(np.abs(result.model.gyro_temperature_slope_rad_s_per_c - slope)) < \
+        math.radians(0.001)
+    truth = sensor_model.SensorModel(gyro_offset_rad_s=errors.gyro_bias_rad_s,
+                                     gyro_temperature_slope_rad_s_per_c=tuple(slope))
+    for temperature_c in (20.0, 27.0, 35.0):
+        assert np.max(np.abs(result.model.gyro_offset(temperature_c)
+                             - truth.gyro_offset(temperature_c))) < math.radians(0.01)
+
+
+def test_narrow_temperature_span_gives_offset_only_with_a_warning():
+    errors = board(10, temperature=simulator.Warmup(30.0, 1.0, 20.0))
+    result = calibrate.calibrate([simulate(FACES_AND_CORNERS, errors)])
+    assert not result.model.has_temperature_model
+    assert any('without a temperature slope' in text for text in result.warnings)
+
+
+def test_poses_on_one_side_only_are_refused():
+    """Nine poses, all with z up: no bias of z can be told from its scale."""
+    ups = [(math.sin(a) * math.cos(b), math.sin(a) * math.sin(b), math.cos(a))
+           for a in (0.2, 0.5) for b in np.linspace(0, 2 * math.pi, 5)[:-1]] + [(0, 0, 1)]
+    rec = simulate(simulator.PoseMotion.from_up(ups), board(16))
+    with pytest.raises(calibrate.CalibrationError, match='do not cover the axes'):
+        calibrate.calibrate([rec])
+
+
+def test_settings_are_validated():
+    with pytest.raises(ValueError, match='min_poses must be an integer of at least 6'):
+        calibrate.CalibrationSettings(min_poses=5)
+    with pytest.raises(ValueError, match='gravity_m_s2 must be a positive number'):
+        calibrate.CalibrationSettings(gravity_m_s2=-9.8)
