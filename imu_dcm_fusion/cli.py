@@ -27,12 +27,13 @@ import dataclasses
 import enum
 import json
 import math
+import os
 import sys
 
 import numpy as np
 
-from imu_dcm_fusion import bag, fusion, input_checks, metrics, recording, report, simulator
-from imu_dcm_fusion import tuning
+from imu_dcm_fusion import bag, calibrate, fusion, input_checks, metrics, recording, report
+from imu_dcm_fusion import sensor_model, simulator, tuning
 
 
 def add_filter_options(parser, skip=(), extra_estimators=()):
@@ -93,7 +94,72 @@ def settings_from_args(args, estimator=None):
         changes['estimator'] = estimator
     base = fusion.FilterSettings.paper() if getattr(args, 'paper', False) else \
         fusion.FilterSettings()
-    return base.replace(**changes)
+    file_settings, _ = params_from_file(args)
+    return base.replace(**{**file_settings, **changes})
+
+
+def add_params_file_option(parser):
+    """Add ``--params-file``: a ROS 2 parameter file with a calibration and filter settings."""
+    parser.add_argument('--params-file', metavar='FILE',
+                        help='ROS 2 parameter file (from calibrate or tune): its calibration.* '
+                             'parameters calibrate the samples, its filter settings replace '
+                             'the defaults (options given here still win)')
+
+
+def params_from_file(args):
+    """Return ``({setting: value}, SensorModel)`` from ``--params-file``, read once.
+
+    Every ``ros__parameters`` section of the file counts, in file order (a
+    later one wins).  Names that are neither a filter setting nor a
+    calibration parameter get a warning on stderr.
+
+    Raises
+    ------
+    ValueError
+        If the file is not a parameter file or a value is malformed.
+
+    """
+    path = getattr(args, 'params_file', None)
+    if path is None:
+        return {}, sensor_model.IDENTITY
+    cached = getattr(args, '_params_from_file', None)
+    if cached is not None:
+        return cached
+    import yaml
+
+    try:
+        with open(path, encoding='utf-8') as stream:
+            tree = yaml.safe_load(stream)
+    except yaml.YAMLError as error:
+        raise ValueError(f'{path}: not YAML: {error}') from None
+    values = {}
+    for node in tree.values() if isinstance(tree, dict) else ():
+        section = node.get('ros__parameters') if isinstance(node, dict) else None
+        if isinstance(section, dict):
+            values.update(_flatten(section))
+    if not values:
+        raise ValueError(f'{path}: no "ros__parameters" section (a ROS 2 parameter file '
+                         'starts "/**:" then "  ros__parameters:")')
+    setting_names = {field.name for field in fusion.FilterSettings.fields()}
+    settings = {name: value for name, value in values.items() if name in setting_names}
+    for name in values:
+        if name not in setting_names and name not in sensor_model.PARAMETERS:
+            print(f'warning: {path}: unknown parameter {name!r} ignored', file=sys.stderr)
+    try:
+        model = sensor_model.from_params(values)
+        fusion.FilterSettings().replace(**settings)
+    except ValueError as error:
+        raise ValueError(f'{path}: {error}') from None
+    setattr(args, '_params_from_file', (settings, model))
+    return settings, model
+
+
+def _flatten(tree, prefix=''):
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            yield from _flatten(value, f'{prefix}{key}.')
+        else:
+            yield f'{prefix}{key}', value
 
 
 def add_input_options(parser):
@@ -107,13 +173,17 @@ def read_inputs(args, paths):
 
     A recording whose samples look like other units than SI (an
     accelerometer in g, a gyro in deg/s) gets a warning on stderr; it is
-    used as it is.
+    used as it is.  With ``--params-file`` the samples are calibrated by
+    its sensor model.
     """
     recordings = [bag.read_recording(path, args.topic) for path in paths]
     for path, rec in zip(paths, recordings):
         for doubt in input_checks.recording_unit_doubts(rec):
             print(f'warning: {path}: {doubt}', file=sys.stderr)
-    return recordings
+    _, model = params_from_file(args)
+    if model.is_identity:
+        return recordings
+    return [sensor_model.apply(rec, model) for rec in recordings]
 
 
 class Progress:
@@ -166,16 +236,23 @@ def add_simulate(subparsers):
     parser = subparsers.add_parser(
         'simulate', help='write a simulated MPU6050 recording with known truth')
     parser.add_argument('out', help='output CSV (.csv or .csv.gz)')
-    parser.add_argument('--motion', choices=['static', 'swings'], default='swings',
-                        help='at rest, or +-90 deg swings about each axis (default %(default)s)')
+    parser.add_argument('--motion', choices=['static', 'swings', 'poses', 'tilted'],
+                        default='swings',
+                        help='at rest, +-90 deg swings about each axis, the poses of a '
+                             'calibration (six faces and four corners, 4 s each) or six held '
+                             'tilted poses (10 s each) (default %(default)s)')
     parser.add_argument('--duration', type=float, default=None,
-                        help='length, s (default: 300 static, the swing schedule for swings)')
+                        help='length, s (default: 300 static, the schedule of the others)')
     parser.add_argument('--rate', type=float, default=200.0, help='sample rate, Hz')
     parser.add_argument('--gyro-bias-deg-s', type=float, nargs=3, default=(0.5, -0.3, 0.8),
                         metavar=('X', 'Y', 'Z'), help='constant gyro offset, deg/s')
     parser.add_argument('--linear-accel', type=float, default=0.0,
                         help='peak linear acceleration while swinging, m/s^2')
     parser.add_argument('--seed', type=int, default=0, help='noise seed')
+    parser.add_argument('--board-seed', type=int, default=None, metavar='N',
+                        help='an uncalibrated board: accelerometer bias, scale and cross-axis '
+                             'errors and gyro scale drawn within the MPU6050 datasheet limits '
+                             'from seed N (default: an ideal board)')
     parser.set_defaults(run=run_simulate)
 
 
@@ -184,10 +261,22 @@ def run_simulate(args):
     if args.motion == 'static':
         motion = simulator.StaticMotion(roll_rad=0.1, pitch_rad=-0.05)
         duration = args.duration or 300.0
+    elif args.motion == 'poses':
+        motion = simulator.PoseMotion.from_up(simulator.FACES + simulator.CORNERS)
+        duration = args.duration or motion.duration_s
+    elif args.motion == 'tilted':
+        motion = simulator.PoseMotion.from_up(simulator.TILTED, simulator.TILTED_YAWS_RAD,
+                                              hold_s=10.0, move_s=3.0)
+        duration = args.duration or motion.duration_s
     else:
         motion = simulator.SwingMotion(linear_accel_m_s2=args.linear_accel)
         duration = args.duration or motion.duration_s
-    errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians(args.gyro_bias_deg_s)))
+    gyro_bias = tuple(np.radians(args.gyro_bias_deg_s))
+    if args.board_seed is None:
+        errors = simulator.SensorErrors(gyro_bias_rad_s=gyro_bias)
+    else:
+        errors = simulator.datasheet_board(np.random.default_rng(args.board_seed),
+                                           gyro_bias_rad_s=gyro_bias)
     rec = simulator.simulate(motion, args.rate, duration, errors, seed=args.seed)
     recording.write_csv(rec, args.out)
     print(f'wrote {args.out}: {len(rec)} samples, {duration:.1f} s at {args.rate:g} Hz')
@@ -201,6 +290,7 @@ def add_evaluate(subparsers):
     parser.add_argument('files', nargs='+', help='recordings with truth (CSV or bag)')
     add_input_options(parser)
     add_filter_options(parser, extra_estimators=['all'])
+    add_params_file_option(parser)
     parser.add_argument('--json', metavar='OUT', help='also write the scores as JSON')
     parser.set_defaults(run=run_evaluate)
 
@@ -267,6 +357,7 @@ def add_replay(subparsers):
     parser.add_argument('--storage', choices=bag.STORAGES, default='mcap',
                         help='storage of an output bag (default %(default)s, as Jazzy records)')
     add_filter_options(parser)
+    add_params_file_option(parser)
     parser.set_defaults(run=run_replay)
 
 
@@ -297,6 +388,7 @@ def add_report(subparsers):
     parser.add_argument('--json', action='store_true',
                         help='print JSON {"files": [...]} instead of the tables')
     add_filter_options(parser, skip=['estimator'])
+    add_params_file_option(parser)
     parser.set_defaults(run=run_report)
 
 
@@ -325,6 +417,7 @@ def add_plot(subparsers):
     add_input_options(parser)
     add_window_option(parser)
     add_filter_options(parser, skip=['estimator'])
+    add_params_file_option(parser)
     parser.set_defaults(run=run_plot)
 
 
@@ -361,6 +454,7 @@ def add_tune(subparsers):
                         help='print the result as JSON, no progress bar')
     add_input_options(parser)
     add_filter_options(parser)
+    add_params_file_option(parser)
     parser.set_defaults(run=run_tune)
 
 
@@ -402,7 +496,52 @@ def run_tune(args):
     return 0
 
 
-COMMANDS = (add_simulate, add_evaluate, add_replay, add_report, add_plot, add_tune)
+def add_calibrate(subparsers):
+    """Register ``calibrate``."""
+    parser = subparsers.add_parser(
+        'calibrate', help='fit the accelerometer and gyro calibration from rests in six or more '
+                          'poses; write a ROS 2 parameter file')
+    parser.add_argument('files', nargs='+',
+                        help='recordings (CSV or bag) of the board resting in at least six '
+                             'orientations (each axis up and down; four corners as well for '
+                             'the cross-axis terms), still for a few seconds each')
+    parser.add_argument('--out', required=True, help='parameter YAML for --params-file')
+    parser.add_argument('--gravity', type=float, default=calibrate.STANDARD_GRAVITY_M_S2,
+                        metavar='M_S2', help='local gravity, m/s^2 (default %(default)s)')
+    parser.add_argument('--accel-range-g', type=float, default=2.0, metavar='G',
+                        help="the accelerometer's full scale in the recordings, g: rest samples "
+                             'there are saturated (default %(default)s)')
+    add_input_options(parser)
+    parser.set_defaults(run=run_calibrate)
+
+
+def run_calibrate(args):
+    """Fit, print the summary and write the parameter file; return 0.
+
+    Raises
+    ------
+    calibrate.CalibrationError
+        Before anything is written, when the recordings cannot give a
+        calibration (:func:`main` turns it into exit code 2).
+
+    """
+    settings = calibrate.CalibrationSettings(
+        gravity_m_s2=args.gravity,
+        accel_full_scale_m_s2=args.accel_range_g * calibrate.STANDARD_GRAVITY_M_S2)
+    recordings = read_inputs(args, args.files)
+    result = calibrate.calibrate(recordings, settings)
+    text = calibrate.params_yaml(result)
+    partial = f'{args.out}.partial'
+    with open(partial, 'w', encoding='utf-8') as stream:
+        stream.write(text)
+    os.replace(partial, args.out)
+    print(calibrate.format_calibration(result))
+    print(f'wrote {args.out}')
+    return 0
+
+
+COMMANDS = (add_simulate, add_evaluate, add_replay, add_report, add_plot, add_tune,
+            add_calibrate)
 
 
 def build_parser():

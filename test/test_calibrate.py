@@ -14,12 +14,15 @@
 
 """Calibration: simulated boards with known errors, held in poses, are recovered."""
 
+import dataclasses
+import json
 import math
 
 import numpy as np
 import pytest
+import yaml
 
-from imu_dcm_fusion import calibrate, quaternion, sensor_model, simulator
+from imu_dcm_fusion import calibrate, cli, quaternion, recording, sensor_model, simulator
 
 G = simulator.STANDARD_GRAVITY_M_S2
 MG = G / 1000.0
@@ -39,6 +42,12 @@ def board(seed, **changes):
 
 def simulate(motion, errors, seed=0):
     return simulator.simulate(motion, RATE_HZ, motion.duration_s, errors, seed=seed)
+
+
+def main(argv, capsys):
+    code = cli.main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
 
 
 @pytest.mark.parametrize('seed', [1, 2, 3])
@@ -166,6 +175,110 @@ def test_narrow_temperature_span_gives_offset_only_with_a_warning():
     result = calibrate.calibrate([simulate(FACES_AND_CORNERS, errors)])
     assert not result.model.has_temperature_model
     assert any('without a temperature slope' in text for text in result.warnings)
+
+
+@pytest.mark.parametrize('seed', [11, 12, 13])
+def test_calibrated_trial_scores_within_0_1_deg_of_an_ideal_board(seed, tmp_path, capsys):
+    """Simulate, calibrate and evaluate --params-file through the command line."""
+    errors = board(seed)
+    ideal = simulator.SensorErrors(gyro_bias_rad_s=errors.gyro_bias_rad_s)
+    paths = {name: str(tmp_path / f'{name}.csv') for name in ('cal', 'trial', 'ideal')}
+    recording.write_csv(simulate(FACES_AND_CORNERS, errors, seed), paths['cal'])
+    recording.write_csv(simulate(TILTED, errors, seed + 100), paths['trial'])
+    recording.write_csv(simulate(TILTED, ideal, seed + 100), paths['ideal'])
+    out = tmp_path / 'calib.yaml'
+    code, text, _ = main(['calibrate', paths['cal'], '--out', str(out)], capsys)
+    assert code == 0 and 'wrote' in text
+    scores = {}
+    for name, extra in (('raw', []), ('calibrated', ['--params-file', str(out)]),
+                        ('ideal', [])):
+        path = paths['ideal' if name == 'ideal' else 'trial']
+        json_path = tmp_path / f'{name}.json'
+        assert main(['evaluate', path, '--json', str(json_path), *extra], capsys)[0] == 0
+        scores[name] = json.loads(json_path.read_text())['mean_inclination_rmse_deg']
+    assert scores['raw'] > 1.0
+    assert scores['calibrated'] <= scores['ideal'] + 0.1
+
+
+def test_params_file_is_a_ros_parameter_file(tmp_path, capsys):
+    errors = board(14)
+    path = str(tmp_path / 'cal.csv')
+    recording.write_csv(simulate(FACES_AND_CORNERS, errors), path)
+    out = tmp_path / 'calib.yaml'
+    assert main(['calibrate', path, '--out', str(out)], capsys)[0] == 0
+    tree = yaml.safe_load(out.read_text())
+    params = tree['/**']['ros__parameters']['calibration']
+    flat = {f'calibration.{name}': value for name, value in params.items()}
+    assert set(flat) == set(sensor_model.PARAMETERS)
+    assert all(isinstance(v, float) for value in flat.values()
+               for v in (value if isinstance(value, list) else [value]))
+    model = sensor_model.from_params(flat)
+    assert np.max(np.abs(model.accel_bias_m_s2 - errors.accel_bias_m_s2)) < 2 * MG
+
+
+def test_params_file_settings_apply_and_options_win(tmp_path, capsys):
+    rec = simulate(TILTED, simulator.SensorErrors())
+    path = str(tmp_path / 'trial.csv')
+    recording.write_csv(rec, path)
+    params = tmp_path / 'p.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    estimator: gyro\n    kp: 2.0\n'
+                      '    no_such_setting: 1\n')
+    code, text, err = main(['evaluate', path, '--params-file', str(params)], capsys)
+    assert code == 0 and ' gyro ' in text
+    assert "unknown parameter 'no_such_setting'" in err
+    code, text, _ = main(['evaluate', path, '--params-file', str(params), '--estimator', 'pi'],
+                         capsys)
+    assert code == 0 and ' pi ' in text and ' gyro ' not in text
+    params.write_text('/**:\n  ros__parameters:\n    calibration:\n'
+                      '      gyro_scale: [1.0, 5.0, 1.0]\n')
+    code, _, err = main(['evaluate', path, '--params-file', str(params)], capsys)
+    assert code == 2 and 'gyro_scale must be within' in err
+    params.write_text('just: text\n')
+    code, _, err = main(['evaluate', path, '--params-file', str(params)], capsys)
+    assert code == 2 and 'no "ros__parameters" section' in err
+
+
+def _rotating(rate_rad_s=math.radians(30.0)):
+    """Always turning, about an axis off the vertical: never at rest."""
+    @dataclasses.dataclass(frozen=True)
+    class Tumble:
+        def orientation(self, t_s):
+            axis = np.array([1.0, 1.0, 0.5]) / 1.5
+            return quaternion.from_rotation_vector(np.outer(rate_rad_s * np.asarray(t_s), axis))
+
+        def linear_acceleration(self, t_s):
+            return np.zeros((len(t_s), 3))
+
+        def moving(self, t_s):
+            return np.ones(len(t_s), dtype=bool)
+    return Tumble()
+
+
+@pytest.mark.parametrize('case, message', [
+    ('three faces', 'found 3 distinct poses in 3 rests, need at least 6'),
+    ('never still', 'no rest found'),
+    ('saturated', 'samples at rest are saturated'),
+    ('half scale', 'converged to no plausible MPU6050'),
+])
+def test_bad_input_is_exit_code_2_with_advice_and_no_file(case, message, tmp_path, capsys):
+    errors = board(15)
+    if case == 'three faces':
+        rec = simulate(simulator.PoseMotion.from_up(simulator.FACES[:3]), errors)
+    elif case == 'never still':
+        rec = simulator.simulate(_rotating(), RATE_HZ, 60.0, errors)
+    elif case == 'saturated':
+        rec = simulate(FACES_AND_CORNERS, dataclasses.replace(errors,
+                                                              accel_full_scale_m_s2=1.0 * G))
+    else:
+        rec = simulate(FACES_AND_CORNERS, errors)
+        rec = dataclasses.replace(rec, accel_m_s2=rec.accel_m_s2 * 0.6)
+    path = str(tmp_path / 'in.csv')
+    recording.write_csv(rec, path)
+    out = tmp_path / 'calib.yaml'
+    code, _, err = main(['calibrate', path, '--out', str(out)], capsys)
+    assert code == 2
+    assert message in err
+    assert not out.exists() and not (tmp_path / 'calib.yaml.partial').exists()
 
 
 def test_poses_on_one_side_only_are_refused():
