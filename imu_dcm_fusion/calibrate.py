@@ -28,11 +28,13 @@
    whether the poses support it.
 4. :func:`fit_gyro` takes the gyro offset at rest and, where the rests span
    enough die temperature, its slope against temperature.
-5. :func:`fit_gyro_scale` fits the gyro's per-axis scale to the turns
-   between rests: integrated, the calibrated rates must turn the gravity
-   direction of one rest into that of the next.  Only the tilt of each turn
-   shows in gravity, so the turns must tilt the board about each axis
-   (turning it from face to face does).
+5. :func:`fit_turns` fits the gyro's per-axis scale and the rotation of
+   the accelerometer's axes against the gyro's to the turns between rests:
+   integrated, the calibrated rates must turn the gravity direction of one
+   rest into that of the next.  Only the tilt of each turn shows in
+   gravity, so the turns must tilt the board about each axis (turning it
+   from face to face does).  The accelerometer's ``K`` is then the
+   symmetric fit times that rotation.
 
 :func:`calibrate` runs them all and raises :class:`CalibrationError` with
 what to do where the data cannot give a calibration; :func:`params_yaml`
@@ -110,6 +112,8 @@ class CalibrationSettings:
         Rests over a narrower span of die temperature give no slope.
     max_gyro_scale_std : float
         A gyro scale more uncertain than this is not supported by the turns.
+    max_alignment_std_rad : float
+        Likewise the alignment of the accelerometer to the gyro.
     max_turn_s : float
         A longer time between two rests is no turn to learn the gyro scale
         from (the offset's error would add up).
@@ -132,6 +136,7 @@ class CalibrationSettings:
     max_matrix_std: float = 0.002
     min_temperature_span_c: float = 3.0
     max_gyro_scale_std: float = 0.002
+    max_alignment_std_rad: float = math.radians(0.1)
     max_turn_s: float = 30.0
 
     def __post_init__(self):
@@ -653,32 +658,61 @@ def _ordered_product(q):
     return q[0]
 
 
-def _turn_residuals(scale, turn_list, model):
-    """Return measured minus predicted gravity direction after each turn, in sigmas."""
+def _turn_residuals(x, turn_list, model):
+    """Return measured minus predicted gravity direction after each turn, in sigmas.
+
+    ``x`` is the gyro scale (3) and the rotation vector (3) of ``R``, which
+    takes the accelerometer's calibrated axes to the gyro's.
+    """
+    scale, alignment = x[:3], quaternion.rotation_matrix(quaternion.from_rotation_vector(x[3:]))
     out = []
     for turn in turn_list:
         rate = (turn.gyro_rad_s - model.gyro_offset(turn.temperature_c)) / scale
         # Eq. 8's increment, exact: q(t + dt) = q(t) ⊗ exp(omega dt / 2).
         step = _ordered_product(quaternion.from_rotation_vector(rate * turn.dt_s[:, None]))
-        predicted = quaternion.rotate(quaternion.conjugate(step), turn.up_before)
-        out.append((turn.up_after - predicted) / turn.sigma_rad)
+        predicted = quaternion.rotate(quaternion.conjugate(step), alignment @ turn.up_before)
+        out.append((alignment @ turn.up_after - predicted) / turn.sigma_rad)
     return np.concatenate(out) if out else np.zeros(0)
 
 
 @dataclasses.dataclass(frozen=True)
-class GyroScaleFit:
-    """Result of :func:`fit_gyro_scale`: the scale, its standard deviation, the turns used."""
+class TurnFit:
+    """Result of :func:`fit_turns`.
 
-    scale: np.ndarray
-    scale_std: np.ndarray
+    Attributes
+    ----------
+    gyro_scale, gyro_scale_std : numpy.ndarray, shape (3,)
+    alignment_rad : numpy.ndarray, shape (3,)
+        Rotation vector of ``R``: the accelerometer's calibrated axes in the
+        gyro's.
+    alignment_std_rad : numpy.ndarray, shape (3,)
+        Its standard deviation.
+    turns : int
+    residual_rms_rad : float
+
+    """
+
+    gyro_scale: np.ndarray
+    gyro_scale_std: np.ndarray
+    alignment_rad: np.ndarray
+    alignment_std_rad: np.ndarray
+
+    @property
+    def alignment(self):
+        """Return ``R`` as a matrix."""
+        return quaternion.rotation_matrix(quaternion.from_rotation_vector(self.alignment_rad))
     turns: int
     residual_rms_rad: float
 
 
-def fit_gyro_scale(turn_list, model, iterations=10):
-    """Fit the gyro's per-axis scale so that integrated turns match gravity at both ends.
+def fit_turns(turn_list, model, iterations=10):
+    """Fit the gyro scale and the accelerometer's alignment to the gyro from the turns.
 
-    Gauss-Newton on ``S`` with a numerical Jacobian; the rates are
+    Integrated with the scale, the gyro must turn the gravity direction of
+    one rest into that of the next, both seen through the rotation ``R``
+    from the accelerometer's calibrated axes to the gyro's.  Gravity alone
+    cannot see ``R`` (see :mod:`imu_dcm_fusion.sensor_model`); the turns
+    can.  Gauss-Newton with a numerical Jacobian; the rates are
     ``(omega_raw - o(T)) / S`` with the offset of ``model``.
 
     Parameters
@@ -690,28 +724,29 @@ def fit_gyro_scale(turn_list, model, iterations=10):
 
     Returns
     -------
-    GyroScaleFit
-        ``scale_std`` is infinite for an axis the turns do not tilt about.
+    TurnFit
+        Standard deviations are infinite where the turns cannot tell.
 
     """
-    scale = np.ones(3)
+    x = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
     step_size = 1e-6
     for _ in range(iterations):
-        r = _turn_residuals(scale, turn_list, model)
+        r = _turn_residuals(x, turn_list, model)
         jac = np.column_stack([
-            (_turn_residuals(scale + step_size * np.eye(3)[k], turn_list, model) - r) / step_size
-            for k in range(3)])
+            (_turn_residuals(x + step_size * np.eye(6)[k], turn_list, model) - r) / step_size
+            for k in range(6)])
         step = np.linalg.lstsq(jac, -r, rcond=None)[0]
-        scale = scale + step
+        x = x + step
         if np.max(np.abs(step)) < 1e-9:
             break
-    r = _turn_residuals(scale, turn_list, model)
+    r = _turn_residuals(x, turn_list, model)
     normal = jac.T @ jac
-    std = np.full(3, np.inf) if np.linalg.cond(normal) > 1e12 else \
+    std = np.full(6, np.inf) if np.linalg.cond(normal) > 1e12 else \
         np.sqrt(np.diag(np.linalg.inv(normal)))
     sigmas = np.repeat([turn.sigma_rad for turn in turn_list], 3)
-    return GyroScaleFit(scale=scale, scale_std=std, turns=len(turn_list),
-                        residual_rms_rad=float(np.sqrt(np.mean((r * sigmas) ** 2))))
+    return TurnFit(gyro_scale=x[:3], gyro_scale_std=std[:3], alignment_rad=x[3:],
+                   alignment_std_rad=std[3:], turns=len(turn_list),
+                   residual_rms_rad=float(np.sqrt(np.mean((r * sigmas) ** 2))))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -721,7 +756,7 @@ class Calibration:
     model: sensor_model.SensorModel
     accel: AccelFit
     gyro: GyroFit
-    gyro_scale: GyroScaleFit
+    turns: TurnFit
     poses: tuple
     coverage_deg: dict
     warnings: tuple
@@ -832,17 +867,22 @@ def calibrate(recordings, settings=CalibrationSettings()):
         gyro_reference_temperature_c=gyro.reference_c)
     turn_list = [turn for rec, found in per_recording
                  for turn in turns(rec, found, model, settings)]
-    scale_fit = fit_gyro_scale(turn_list, model) if turn_list else None
-    if scale_fit is None or not np.all(scale_fit.scale_std <= settings.max_gyro_scale_std):
+    turn_fit = fit_turns(turn_list, model) if len(turn_list) >= 2 else None
+    if turn_fit is None or not np.all(turn_fit.gyro_scale_std <= settings.max_gyro_scale_std) \
+            or not np.all(turn_fit.alignment_std_rad <= settings.max_alignment_std_rad):
         warnings.append('the turns between rests do not tilt the board about every axis: '
-                        'gyro scale not fitted (1); turn the board from face to face')
-    elif np.max(np.abs(scale_fit.scale - 1.0)) > 0.2:
+                        'gyro scale (1) and alignment of the accelerometer to the gyro '
+                        'not fitted; turn the board from face to face')
+    elif np.max(np.abs(turn_fit.gyro_scale - 1.0)) > 0.2 or \
+            np.max(np.abs(turn_fit.alignment - np.eye(3))) > 0.1:
         warnings.append(f'the turns between rests give an implausible gyro scale '
-                        f'{np.round(scale_fit.scale, 3).tolist()}: not used (1); are the gyro '
-                        "axes those of the accelerometer, in rad/s?")
+                        f'{np.round(turn_fit.gyro_scale, 3).tolist()} or alignment: not used; '
+                        'are the gyro axes those of the accelerometer, in rad/s?')
     else:
-        model = model.replace(gyro_scale=scale_fit.scale)
-    return Calibration(model=model, accel=fit, gyro=gyro, gyro_scale=scale_fit, poses=poses,
+        # a_gyro_axes = R P^-1 (a_raw - b), so K = P R^T.
+        model = model.replace(gyro_scale=turn_fit.gyro_scale,
+                              accel_matrix=fit.matrix @ turn_fit.alignment.T)
+    return Calibration(model=model, accel=fit, gyro=gyro, turns=turn_fit, poses=poses,
                        coverage_deg=coverage, warnings=tuple(warnings),
                        sources=tuple(rec.name for rec in recordings))
 
@@ -874,11 +914,15 @@ def format_calibration(result):
         lines.append('gyro slope deg/s/C ' + ' '.join(
             f'{math.degrees(v):8.5f}' for v in gyro.slope_rad_s_per_c)
             + f' (rests over {gyro.temperature_span_c:.1f} C)')
-    scale = result.gyro_scale
-    if scale is not None:
-        values = ' '.join(f'{v:8.5f} +-{e:.5f}' for v, e in zip(scale.scale, scale.scale_std))
-        lines.append(f'gyro scale        {values} ({scale.turns} turns, residual '
-                     f'{math.degrees(scale.residual_rms_rad):.3f} deg RMS)')
+    turn_fit = result.turns
+    if turn_fit is not None:
+        values = ' '.join(f'{v:8.5f} +-{e:.5f}'
+                          for v, e in zip(turn_fit.gyro_scale, turn_fit.gyro_scale_std))
+        lines.append(f'gyro scale        {values}')
+        lines.append('accelerometer to gyro rotation vector deg '
+                     + ' '.join(f'{v:7.3f}' for v in np.degrees(turn_fit.alignment_rad))
+                     + f' ({turn_fit.turns} turns, residual '
+                     f'{math.degrees(turn_fit.residual_rms_rad):.3f} deg RMS)')
     lines += [f'warning: {text}' for text in result.warnings]
     return '\n'.join(lines)
 

@@ -19,16 +19,19 @@ matrix ``K`` of scale (diagonal) and cross-axis coupling (off-diagonal).
 The calibrated specific force is ``a = K^-1 (a_raw - b)``; the filter's
 gravity direction (Eq. 11) is taken from it.
 
-``K`` is kept **symmetric**.  Gravity at rest only constrains the length of
-``K^-1 (a_raw - b)``, which a rotation ``R`` does not change: ``K`` and
-``K R`` explain every rest pose equally well, so of a general ``K``'s nine
-entries only six can be learnt from gravity.  Every invertible ``K`` with a
-positive determinant is ``P R`` with ``P`` symmetric positive definite and
-``R`` a rotation (polar decomposition), so a symmetric ``K`` loses nothing
-that gravity could show, and the rotation it leaves out is the smallest
-one: the calibrated axes are the orthonormal frame closest to the sensing
-axes.  A rotation of the whole accelerometer against the board (or the
-gyro) is a mounting error, not visible to gravity alone.
+Gravity at rest only constrains the length of ``K^-1 (a_raw - b)``, which a
+rotation does not change: ``K`` and ``K R`` explain every rest pose
+equally well, so of a general ``K``'s nine entries only six can be learnt
+from gravity.  Every invertible ``K`` with a positive determinant is
+``P R^T`` with ``P`` symmetric positive definite and ``R`` a rotation
+(polar decomposition), so the calibration fits the **symmetric** ``P``
+from the rests: it loses nothing gravity could show, and the calibrated
+axes it leaves are the orthonormal frame closest to the sensing axes.  The
+rotation ``R``, the accelerometer's alignment to the gyro, is invisible to
+gravity; the turns between the rests show it to the gyro (see
+:func:`imu_dcm_fusion.calibrate.fit_turns`), and ``K = P R^T`` then holds
+both.  A rotation of the whole chip against the board is a mounting error
+that neither sensor can see.
 
 The gyro reads ``omega_raw = S omega + o(T)`` with per-axis scale ``S``
 (diagonal) and an offset that is linear in the die temperature ``T``:
@@ -49,7 +52,7 @@ import numpy as np
 PREFIX = 'calibration.'
 PARAMETERS = {
     'calibration.accel_bias_m_s2': 'accelerometer zero-g offset b, sensor frame, m/s^2 (3)',
-    'calibration.accel_matrix': 'accelerometer scale and cross-axis matrix K, symmetric, '
+    'calibration.accel_matrix': 'accelerometer scale, cross-axis and alignment matrix K, '
                                 'row by row (9); a = K^-1 (a_raw - b)',
     'calibration.gyro_offset_rad_s': 'gyro offset o_ref at the reference temperature, rad/s (3)',
     'calibration.gyro_temperature_slope_rad_s_per_c': 'change of the gyro offset per deg C of '
@@ -63,7 +66,6 @@ PARAMETERS = {
 # (datasheet: sensitivity within 3 %, cross-axis within 2 %): a typo or a
 # file for another sensor.
 MAX_MATRIX_DEVIATION = 0.3
-MAX_SYMMETRY_ERROR = 1e-6
 
 
 def _vector(name, value, length=3):
@@ -92,7 +94,8 @@ class SensorModel:
     accel_bias_m_s2 : numpy.ndarray, shape (3,)
         ``b``.
     accel_matrix : numpy.ndarray, shape (3, 3)
-        ``K``, symmetric, within :data:`MAX_MATRIX_DEVIATION` of the identity.
+        ``K``, within :data:`MAX_MATRIX_DEVIATION` of the identity in every
+        entry.
     gyro_offset_rad_s : numpy.ndarray, shape (3,)
         ``o_ref``.
     gyro_temperature_slope_rad_s_per_c : numpy.ndarray, shape (3,)
@@ -127,8 +130,6 @@ class SensorModel:
             'gyro_scale': _vector('gyro_scale', self.gyro_scale),
         }
         matrix = fields['accel_matrix']
-        if np.max(np.abs(matrix - matrix.T)) > MAX_SYMMETRY_ERROR:
-            raise ValueError(f'accel_matrix must be symmetric, got {matrix.tolist()}')
         if np.max(np.abs(matrix - np.eye(3))) > MAX_MATRIX_DEVIATION:
             raise ValueError(f'accel_matrix must be within {MAX_MATRIX_DEVIATION} of the '
                              f'identity in every entry, got {matrix.tolist()}')

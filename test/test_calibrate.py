@@ -65,11 +65,14 @@ def test_six_faces_recover_bias_within_5_mg_and_scale_within_0_3_percent(seed):
     assert np.all(result.accel.bias_std_m_s2 < 1 * MG)
 
 
-@pytest.mark.parametrize('seed', [4, 5])
-def test_faces_and_corners_recover_cross_axis_and_gyro(seed):
-    errors = board(seed, gyro_bias_bound_rad_s=math.radians(10.0))
+@pytest.mark.parametrize('seed, symmetric', [(4, True), (5, False), (6, False)])
+def test_faces_and_corners_recover_cross_axis_alignment_and_gyro(seed, symmetric):
+    """A general K too: its symmetric part from gravity, its rotation from the turns."""
+    errors = board(seed, gyro_bias_bound_rad_s=math.radians(10.0), symmetric=symmetric)
     result = calibrate.calibrate([simulate(FACES_AND_CORNERS, errors, seed)])
     assert result.accel.kind == calibrate.FULL
+    rotation = np.asarray(errors.accel_matrix) - np.asarray(errors.accel_matrix).T
+    assert (np.max(np.abs(rotation)) > 0.005) != symmetric
     assert np.max(np.abs(result.model.accel_bias_m_s2 - errors.accel_bias_m_s2)) < 2 * MG
     assert np.max(np.abs(result.model.accel_matrix - errors.accel_matrix)) < 0.001
     assert np.max(np.abs(result.model.gyro_offset_rad_s - errors.gyro_bias_rad_s)) < \

@@ -79,7 +79,6 @@ def test_identity_changes_nothing():
     ({'accel_bias_m_s2': (0.0, 0.0)}, 'accel_bias_m_s2 must be 3 finite numbers'),
     ({'accel_bias_m_s2': (0.0, math.nan, 0.0)}, 'accel_bias_m_s2 must be 3 finite'),
     ({'accel_bias_m_s2': 'abc'}, 'accel_bias_m_s2 must be 3 finite'),
-    ({'accel_matrix': [1, 0.01, 0, 0, 1, 0, 0, 0, 1]}, 'accel_matrix must be symmetric'),
     ({'accel_matrix': [2, 0, 0, 0, 1, 0, 0, 0, 1]}, 'within 0.3 of the identity'),
     ({'accel_matrix': [1, 0, 0, 0, 1, 0]}, 'accel_matrix must be 9 finite numbers'),
     ({'gyro_scale': (1.0, 0.1, 1.0)}, 'gyro_scale must be within 0.5 and 2'),
