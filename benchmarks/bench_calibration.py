@@ -55,11 +55,13 @@ VARIANTS = (
 
 
 def inclination_deg(rec):
+    """Return the default filter's inclination RMSE on a recording, deg."""
     return metrics.score(report.estimate(rec, fusion.FilterSettings()), rec)[
         'inclination_rmse_deg']
 
 
 def main(argv=None):
+    """Print one row per variant and board, and the largest gap to the ideal board."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--boards', type=int, default=8)
     args = parser.parse_args(argv)
