@@ -905,7 +905,7 @@ def format_calibration(result):
         for b, s in zip(fit.bias_m_s2, fit.bias_std_m_s2)))
     for row in range(3):
         lines.append(('  K            ' if row == 0 else '               ')
-                     + ' '.join(f'{value:9.5f}' for value in fit.matrix[row]))
+                     + ' '.join(f'{value:9.5f}' for value in result.model.accel_matrix[row]))
     gyro = result.gyro
     lines.append('gyro offset deg/s ' + ' '.join(
         f'{math.degrees(v):8.4f}' for v in gyro.offset_rad_s)
