@@ -28,11 +28,12 @@ and datasheet noise at 200 Hz:
    the fitted model applied (``sensor_model.apply``), and on an ideal board
    with the same gyro offset and noise seed.
 
-Variants: calibration from the six faces and four corners (symmetric
-cross-axis coupling, the part gravity can see); from the six faces only
-(bias and scale fitted, cross-axis left); and boards whose cross-axis
-entries are all drawn on their own (a rotation of the accelerometer against
-the gyro of about 1 deg, which gravity cannot see).
+Variants: calibration from the six faces and four corners, or from the six
+faces only (gravity then gives bias and scale, the turns the cross-axis
+terms); boards with symmetric cross-axis coupling (the part gravity can
+see), or with every cross-axis entry drawn on its own (which adds a
+rotation of the accelerometer against the gyro of up to about 1 deg, seen
+only by the turns).
 
 Run: ``python3 benchmarks/bench_calibration.py [--boards N]``.
 """
@@ -51,6 +52,7 @@ VARIANTS = (
     ('faces + corners', simulator.FACES + simulator.CORNERS, True),
     ('faces only', simulator.FACES, True),
     ('faces + corners, general K', simulator.FACES + simulator.CORNERS, False),
+    ('faces only, general K', simulator.FACES, False),
 )
 
 

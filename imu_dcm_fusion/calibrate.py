@@ -371,18 +371,18 @@ def coverage_deg(poses):
 _SYMMETRIC_INDEX = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (0, 2))
 
 
-def _unpack(x, kind):
+def _unpack(x, kind, cross_axis=(0.0, 0.0, 0.0)):
+    """Return ``b`` and ``K^-1`` of the parameters; a diagonal fit holds ``cross_axis``."""
     bias = x[:3]
     inverse = np.diag(x[3:6])
-    if kind == FULL:
-        for (j, k), value in zip(_SYMMETRIC_INDEX[3:], x[6:9]):
-            inverse[j, k] = inverse[k, j] = value
+    for (j, k), value in zip(_SYMMETRIC_INDEX[3:], x[6:9] if kind == FULL else cross_axis):
+        inverse[j, k] = inverse[k, j] = value
     return bias, inverse
 
 
-def _residuals_and_jacobian(x, means, gravity_m_s2, kind):
+def _residuals_and_jacobian(x, means, gravity_m_s2, kind, cross_axis=(0.0, 0.0, 0.0)):
     """Return the residuals ``|T (m - b)| - g`` of every pose and their Jacobian in ``x``."""
-    bias, inverse = _unpack(x, kind)
+    bias, inverse = _unpack(x, kind, cross_axis)
     d = means - bias
     v = d @ inverse.T
     norm = np.linalg.norm(v, axis=1)
@@ -438,7 +438,7 @@ HUBER_K = 2.0
 MAX_ITERATIONS = 100
 
 
-def fit_accel(poses, kind=FULL, settings=CalibrationSettings()):
+def fit_accel(poses, kind=FULL, settings=CalibrationSettings(), cross_axis=(0.0, 0.0, 0.0)):
     """Fit ``b`` and a symmetric ``K`` so that every pose reads gravity.
 
     Minimises ``sum_i w_i ((|K^-1 (m_i - b)| - g) / sigma_i)^2`` by
@@ -451,6 +451,9 @@ def fit_accel(poses, kind=FULL, settings=CalibrationSettings()):
     kind : str
         :data:`FULL` (nine parameters, needs nine poses) or :data:`DIAGONAL`.
     settings : CalibrationSettings
+    cross_axis : sequence of 3 float
+        The off-diagonal entries ``(0, 1), (1, 2), (0, 2)`` of ``K^-1``
+        that a diagonal fit holds (found elsewhere: :func:`fit_turns`).
 
     Returns
     -------
@@ -471,7 +474,7 @@ def fit_accel(poses, kind=FULL, settings=CalibrationSettings()):
     damping = 1e-3
 
     def evaluate(x):
-        r, jac = _residuals_and_jacobian(x, means, g, kind)
+        r, jac = _residuals_and_jacobian(x, means, g, kind, cross_axis)
         z = np.abs(r) / sigma
         w = np.where(z <= HUBER_K, 1.0, HUBER_K / np.maximum(z, 1e-300))
         return r, jac, w, float(np.sum(w * (r / sigma) ** 2))
@@ -502,7 +505,7 @@ def fit_accel(poses, kind=FULL, settings=CalibrationSettings()):
             f'the accelerometer fit did not converge in {MAX_ITERATIONS} iterations: the rests '
             'do not look like one sensor reading gravity; check that the recording is in m/s^2 '
             'and that the board was still in each pose')
-    bias, inverse = _unpack(x, kind)
+    bias, inverse = _unpack(x, kind, cross_axis)
     matrix = np.linalg.inv(inverse)
     if np.max(np.abs(bias)) > 0.25 * g or \
             np.max(np.abs(matrix - np.eye(3))) > sensor_model.MAX_MATRIX_DEVIATION:
@@ -605,17 +608,17 @@ def fit_gyro(rests, settings=CalibrationSettings()):
 
 @dataclasses.dataclass(frozen=True)
 class Turn:
-    """The samples between two rests and the calibrated gravity directions at both ends."""
+    """The samples between two rests and the raw accelerometer means of both rests."""
 
     gyro_rad_s: np.ndarray
     dt_s: np.ndarray
     temperature_c: np.ndarray
-    up_before: np.ndarray
-    up_after: np.ndarray
+    accel_before_m_s2: np.ndarray
+    accel_after_m_s2: np.ndarray
     sigma_rad: float
 
 
-def turns(rec, rests, accel_model, settings=CalibrationSettings()):
+def turns(rec, rests, settings=CalibrationSettings()):
     """Return the :class:`Turn` between each two consecutive rests of one recording.
 
     Parameters
@@ -623,8 +626,6 @@ def turns(rec, rests, accel_model, settings=CalibrationSettings()):
     rec : Recording
     rests : sequence of Rest
         Of ``rec``, in time order (as :func:`find_rest` gives them).
-    accel_model : SensorModel
-        Calibrates the rests' gravity directions.
     settings : CalibrationSettings
 
     """
@@ -638,13 +639,12 @@ def turns(rec, rests, accel_model, settings=CalibrationSettings()):
         # Sample k holds the rate over (t[k-1], t[k]]: from the last sample of
         # one rest to the first of the next.
         span = slice(before.stop, after.start + 1)
-        up = [accel_model.accel(rest.accel_m_s2) for rest in (before, after)]
         noise = math.hypot(before.accel_sigma_m_s2, after.accel_sigma_m_s2,
                            settings.pose_noise_floor_m_s2)
         found.append(Turn(
             gyro_rad_s=np.asarray(rec.gyro_rad_s[span], dtype=float), dt_s=dt_s[span],
             temperature_c=None if temperature is None else temperature[span],
-            up_before=up[0] / np.linalg.norm(up[0]), up_after=up[1] / np.linalg.norm(up[1]),
+            accel_before_m_s2=before.accel_m_s2, accel_after_m_s2=after.accel_m_s2,
             sigma_rad=noise / settings.gravity_m_s2))
     return found
 
@@ -658,20 +658,34 @@ def _ordered_product(q):
     return q[0]
 
 
+def _accel_inverse(x, model):
+    """Return ``K^-1`` of ``model`` with the cross-axis terms in ``x[6:]``, if any, added."""
+    inverse = np.linalg.inv(model.accel_matrix)
+    for (j, k), value in zip(_SYMMETRIC_INDEX[3:], x[6:]):
+        inverse[j, k] += value
+        inverse[k, j] += value
+    return inverse
+
+
 def _turn_residuals(x, turn_list, model):
     """Return measured minus predicted gravity direction after each turn, in sigmas.
 
-    ``x`` is the gyro scale (3) and the rotation vector (3) of ``R``, which
-    takes the accelerometer's calibrated axes to the gyro's.
+    ``x`` is the gyro scale (3), the rotation vector (3) of ``R``, which
+    takes the accelerometer's calibrated axes to the gyro's, and optionally
+    three cross-axis terms of ``K^-1`` added to ``model``'s.
     """
-    scale, alignment = x[:3], quaternion.rotation_matrix(quaternion.from_rotation_vector(x[3:]))
+    scale, alignment = x[:3], quaternion.rotation_matrix(quaternion.from_rotation_vector(x[3:6]))
+    inverse = _accel_inverse(x, model)
     out = []
     for turn in turn_list:
         rate = (turn.gyro_rad_s - model.gyro_offset(turn.temperature_c)) / scale
         # Eq. 8's increment, exact: q(t + dt) = q(t) ⊗ exp(omega dt / 2).
         step = _ordered_product(quaternion.from_rotation_vector(rate * turn.dt_s[:, None]))
-        predicted = quaternion.rotate(quaternion.conjugate(step), alignment @ turn.up_before)
-        out.append((alignment @ turn.up_after - predicted) / turn.sigma_rad)
+        up = [alignment @ inverse @ (accel - model.accel_bias_m_s2)
+              for accel in (turn.accel_before_m_s2, turn.accel_after_m_s2)]
+        up = [u / np.linalg.norm(u) for u in up]
+        predicted = quaternion.rotate(quaternion.conjugate(step), up[0])
+        out.append((up[1] - predicted) / turn.sigma_rad)
     return np.concatenate(out) if out else np.zeros(0)
 
 
@@ -687,6 +701,11 @@ class TurnFit:
         gyro's.
     alignment_std_rad : numpy.ndarray, shape (3,)
         Its standard deviation.
+    accel_inverse : numpy.ndarray, shape (3, 3)
+        ``K^-1`` without the rotation: the model's, with the cross-axis
+        terms from the turns where they were fitted.
+    cross_axis_std : numpy.ndarray, shape (3,) or None
+        Standard deviations of those terms; None where not fitted.
     turns : int
     residual_rms_rad : float
 
@@ -696,6 +715,8 @@ class TurnFit:
     gyro_scale_std: np.ndarray
     alignment_rad: np.ndarray
     alignment_std_rad: np.ndarray
+    accel_inverse: np.ndarray
+    cross_axis_std: np.ndarray
 
     @property
     def alignment(self):
@@ -705,7 +726,7 @@ class TurnFit:
     residual_rms_rad: float
 
 
-def fit_turns(turn_list, model, iterations=10):
+def fit_turns(turn_list, model, cross_axis=False, iterations=10):
     """Fit the gyro scale and the accelerometer's alignment to the gyro from the turns.
 
     Integrated with the scale, the gyro must turn the gravity direction of
@@ -719,7 +740,11 @@ def fit_turns(turn_list, model, iterations=10):
     ----------
     turn_list : sequence of Turn
     model : SensorModel
-        Gives the gyro offset.
+        Gives the gyro offset and the accelerometer's bias and ``K``.
+    cross_axis : bool
+        Also fit the three cross-axis terms of ``K^-1``: the directions
+        the turns show also tell them, where too few poses for gravity
+        alone left them out (six faces).
     iterations : int
 
     Returns
@@ -728,24 +753,25 @@ def fit_turns(turn_list, model, iterations=10):
         Standard deviations are infinite where the turns cannot tell.
 
     """
-    x = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+    x = np.concatenate([np.ones(3), np.zeros(6 if cross_axis else 3)])
     step_size = 1e-6
     for _ in range(iterations):
         r = _turn_residuals(x, turn_list, model)
         jac = np.column_stack([
-            (_turn_residuals(x + step_size * np.eye(6)[k], turn_list, model) - r) / step_size
-            for k in range(6)])
+            (_turn_residuals(x + step_size * np.eye(len(x))[k], turn_list, model) - r)
+            / step_size for k in range(len(x))])
         step = np.linalg.lstsq(jac, -r, rcond=None)[0]
         x = x + step
         if np.max(np.abs(step)) < 1e-9:
             break
     r = _turn_residuals(x, turn_list, model)
     normal = jac.T @ jac
-    std = np.full(6, np.inf) if np.linalg.cond(normal) > 1e12 else \
+    std = np.full(len(x), np.inf) if np.linalg.cond(normal) > 1e12 else \
         np.sqrt(np.diag(np.linalg.inv(normal)))
     sigmas = np.repeat([turn.sigma_rad for turn in turn_list], 3)
-    return TurnFit(gyro_scale=x[:3], gyro_scale_std=std[:3], alignment_rad=x[3:],
-                   alignment_std_rad=std[3:], turns=len(turn_list),
+    return TurnFit(gyro_scale=x[:3], gyro_scale_std=std[:3], alignment_rad=x[3:6],
+                   alignment_std_rad=std[3:6], accel_inverse=_accel_inverse(x, model),
+                   cross_axis_std=std[6:] if cross_axis else None, turns=len(turn_list),
                    residual_rms_rad=float(np.sqrt(np.mean((r * sigmas) ** 2))))
 
 
@@ -814,8 +840,9 @@ def calibrate(recordings, settings=CalibrationSettings()):
             + ', '.join(f'{name} up' for name, deg in coverage.items() if deg > 45.0))
     fit = None
     if len(poses) < 9:
-        warnings.append(f'{len(poses)} poses: bias and scale only; the cross-axis terms need '
-                        'at least nine poses, with tilted ones (corners of the box)')
+        warnings.append(f'{len(poses)} poses: gravity gives bias and scale only; its '
+                        'cross-axis terms need at least nine poses, with tilted ones (corners '
+                        'of the box)')
     elif supported_before_fit(poses, FULL, settings):
         fit = fit_accel(poses, FULL, settings)
     if fit is not None and not fit.supported(settings) or fit is None and len(poses) >= 9:
@@ -865,23 +892,41 @@ def calibrate(recordings, settings=CalibrationSettings()):
         gyro_offset_rad_s=gyro.offset_rad_s,
         gyro_temperature_slope_rad_s_per_c=gyro.slope_rad_s_per_c,
         gyro_reference_temperature_c=gyro.reference_c)
-    turn_list = [turn for rec, found in per_recording
-                 for turn in turns(rec, found, model, settings)]
-    turn_fit = fit_turns(turn_list, model) if len(turn_list) >= 2 else None
+    turn_list = [turn for rec, found in per_recording for turn in turns(rec, found, settings)]
+    cross_axis = fit.kind == DIAGONAL
+    turn_fit = fit_turns(turn_list, model, cross_axis) if len(turn_list) >= 2 else None
+    if cross_axis and turn_fit is not None and np.all(np.isfinite(turn_fit.cross_axis_std)):
+        # Bias and scale from gravity again, holding the cross-axis terms of
+        # the turns, then the turns again: each fit moves the other's input.
+        terms = [turn_fit.accel_inverse[j, k] for j, k in _SYMMETRIC_INDEX[3:]]
+        fit = fit_accel(poses, DIAGONAL, settings, terms)
+        diagonal = 1.0 / np.diag(np.linalg.inv(fit.matrix))
+        model = model.replace(accel_bias_m_s2=fit.bias_m_s2, accel_matrix=np.diag(diagonal))
+        turn_fit = fit_turns(turn_list, model, True)
     if turn_fit is None or not np.all(turn_fit.gyro_scale_std <= settings.max_gyro_scale_std) \
-            or not np.all(turn_fit.alignment_std_rad <= settings.max_alignment_std_rad):
+            or not np.all(turn_fit.alignment_std_rad <= settings.max_alignment_std_rad) \
+            or cross_axis and not np.all(turn_fit.cross_axis_std <= settings.max_matrix_std):
         warnings.append('the turns between rests do not tilt the board about every axis: '
                         'gyro scale (1) and alignment of the accelerometer to the gyro '
                         'not fitted; turn the board from face to face')
+        turn_fit = None
     elif np.max(np.abs(turn_fit.gyro_scale - 1.0)) > 0.2 or \
             np.max(np.abs(turn_fit.alignment - np.eye(3))) > 0.1:
         warnings.append(f'the turns between rests give an implausible gyro scale '
                         f'{np.round(turn_fit.gyro_scale, 3).tolist()} or alignment: not used; '
                         'are the gyro axes those of the accelerometer, in rad/s?')
+        turn_fit = None
     else:
+        if cross_axis:
+            warnings.append('the cross-axis terms are fitted to the turns between the '
+                            'poses, not to gravity (that needs nine poses or more)')
+        symmetric = np.linalg.inv(turn_fit.accel_inverse)
         # a_gyro_axes = R P^-1 (a_raw - b), so K = P R^T.
         model = model.replace(gyro_scale=turn_fit.gyro_scale,
-                              accel_matrix=fit.matrix @ turn_fit.alignment.T)
+                              accel_matrix=symmetric @ turn_fit.alignment.T)
+        poses = tuple(dataclasses.replace(pose, residual_m_s2=float(
+            np.linalg.norm(model.accel(pose.accel_m_s2)) - settings.gravity_m_s2))
+            for pose in poses)
     return Calibration(model=model, accel=fit, gyro=gyro, turns=turn_fit, poses=poses,
                        coverage_deg=coverage, warnings=tuple(warnings),
                        sources=tuple(rec.name for rec in recordings))
@@ -899,6 +944,8 @@ def format_calibration(result):
         f'{name} {deg:.0f}' for name, deg in result.coverage_deg.items()))
     fit = result.accel
     terms = 'bias, scale and cross-axis' if fit.kind == FULL else 'bias and scale'
+    if result.turns is not None and result.turns.cross_axis_std is not None:
+        terms += '; cross-axis from the turns'
     lines.append(f'accelerometer ({fit.kind}: {terms}):')
     lines.append('  bias mg      ' + ' '.join(
         f'{b / MG_M_S2:8.2f} +-{s / MG_M_S2:.2f}'

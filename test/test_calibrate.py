@@ -22,7 +22,8 @@ import numpy as np
 import pytest
 import yaml
 
-from imu_dcm_fusion import calibrate, cli, quaternion, recording, sensor_model, simulator
+from imu_dcm_fusion import calibrate, cli, fusion, metrics, quaternion, recording, report
+from imu_dcm_fusion import sensor_model, simulator
 
 G = simulator.STANDARD_GRAVITY_M_S2
 MG = G / 1000.0
@@ -56,7 +57,8 @@ def test_six_faces_recover_bias_within_5_mg_and_scale_within_0_3_percent(seed):
     result = calibrate.calibrate([simulate(FACES, errors, seed)])
     assert len(result.poses) == 6
     assert result.accel.kind == calibrate.DIAGONAL
-    assert any('bias and scale only' in text for text in result.warnings)
+    assert any('gravity gives bias and scale only' in text for text in result.warnings)
+    assert any('cross-axis terms are fitted to the turns' in text for text in result.warnings)
     bias_error = result.model.accel_bias_m_s2 - errors.accel_bias_m_s2
     assert np.max(np.abs(bias_error)) < 5 * MG
     scale_error = np.diag(result.model.accel_matrix) / np.diag(errors.accel_matrix) - 1.0
@@ -81,6 +83,22 @@ def test_faces_and_corners_recover_cross_axis_alignment_and_gyro(seed, symmetric
     residuals = np.array([pose.residual_m_s2 for pose in result.poses])
     raw = np.array([pose.raw_error_m_s2 for pose in result.poses])
     assert np.max(np.abs(residuals)) < 0.5 * MG < np.max(np.abs(raw))
+
+
+@pytest.mark.parametrize('poses', [FACES, FACES_AND_CORNERS], ids=['faces', 'and corners'])
+def test_general_board_scores_within_0_1_deg_of_an_ideal_board(poses):
+    """Every cross-axis entry drawn on its own; the trial's truth is the simulated one."""
+    errors = board(17, symmetric=False)
+    model = calibrate.calibrate([simulate(poses, errors, 17)]).model
+    assert np.max(np.abs(model.accel_matrix - errors.accel_matrix)) < 0.001
+    trial = simulate(TILTED, errors, 117)
+    ideal = simulate(TILTED, simulator.SensorErrors(gyro_bias_rad_s=errors.gyro_bias_rad_s), 117)
+
+    def inclination(rec):
+        return metrics.score(report.estimate(rec, fusion.FilterSettings()), rec)[
+            'inclination_rmse_deg']
+    assert inclination(trial) > 1.0
+    assert inclination(sensor_model.apply(trial, model)) <= inclination(ideal) + 0.1
 
 
 def test_rests_lie_where_the_truth_is_still():
