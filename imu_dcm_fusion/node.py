@@ -116,6 +116,7 @@ from std_srvs.srv import Trigger
 from imu_dcm_fusion import cdr
 from imu_dcm_fusion import input_checks
 from imu_dcm_fusion import node_support as support
+from imu_dcm_fusion import sensor_model
 from imu_dcm_fusion.fusion import Calibration, DcmFilter, FilterSettings, GYRO_ONLY_REASONS
 from imu_dcm_fusion.node_support import ParamSpec, UNKNOWN_YAW_VARIANCE_RAD2, Verdict
 
@@ -201,6 +202,11 @@ NODE_SPECS = (
 )
 SIM_FAULTS = ('sim.fault_error_probability', 'sim.fault_disconnected',
               'sim.fault_adapter_unplugged')
+# The sensor model every sample goes through before the filter, as `calibrate` writes it.
+CALIBRATION_SPECS = tuple(
+    ParamSpec(name, default, sensor_model.PARAMETERS[name] + ' (restart to change).',
+              read_only=True)
+    for name, default in sensor_model.to_params(sensor_model.IDENTITY).items())
 
 # Extra time a ~/calibrate call waits beyond calibration_time for samples.
 CALIBRATION_MARGIN_S = 2.0
@@ -263,11 +269,17 @@ class ImuDcmFusionNode(Node):
         self._argv = argv
         self._filter_fields = [s.name for s in self._filter_specs()]
         values = self._declare(NODE_SPECS + tuple(self._filter_specs())
-                               + tuple(self._device_specs()))
+                               + tuple(self._device_specs()) + CALIBRATION_SPECS)
         try:
             settings = support.settings_from_values(FilterSettings, values)
         except ValueError as error:
             raise StartupError(f'bad filter parameter: {error}', EXIT_BAD_PARAMETERS) from None
+        try:
+            model = sensor_model.from_params(values)
+        except ValueError as error:
+            raise StartupError(f'bad {error}', EXIT_BAD_PARAMETERS) from None
+        # None keeps the identity's per-sample cost at nothing.
+        self._sensor_model = None if model.is_identity else model
         self._filter = DcmFilter(settings)
         self._source = values['source']
         if self._source not in SOURCES:
@@ -713,6 +725,9 @@ class ImuDcmFusionNode(Node):
                 and isfinite(accel[0]) and isfinite(accel[1]) and isfinite(accel[2])):
             self._reject('non-finite input')
             return
+        if self._sensor_model is not None:
+            gyro = tuple(self._sensor_model.gyro(gyro).tolist())
+            accel = tuple(self._sensor_model.accel(accel).tolist())
         verdict, dt_s = self._gate.check(t_s)
         if verdict is Verdict.JUMP_BACK:
             self._time_resets += 1
