@@ -364,6 +364,41 @@ class DcmFilter:
         """
         kernel.start_calibration(self._state)
 
+    def set_gyro_offset(self, offset_rad_s, uncertainty_rad_s):
+        """Start from a known gyro offset (Eq. 10), such as one stored by an earlier run.
+
+        A calibration window that is running keeps going; if it aborts
+        (the sensor moves), this offset is the one kept.  The rest detector
+        refines it from its uncertainty on.
+
+        Parameters
+        ----------
+        offset_rad_s : sequence of 3 float
+            Offset per body axis, rad/s.
+        uncertainty_rad_s : float or sequence of 3 float
+            Its standard deviation, rad/s; the filter keeps one for all
+            axes, the largest.
+
+        Raises
+        ------
+        ValueError
+            If a value is not finite or an uncertainty is not positive.
+
+        """
+        offset = np.asarray(offset_rad_s, dtype=float)
+        sigma = np.broadcast_to(np.asarray(uncertainty_rad_s, dtype=float), (3,))
+        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+            raise ValueError(f'offset_rad_s must be 3 finite numbers, got {offset_rad_s!r}')
+        if not np.all(np.isfinite(sigma)) or np.min(sigma) <= 0.0:
+            raise ValueError(f'uncertainty_rad_s must be positive, got {uncertainty_rad_s!r}')
+        s = self._state
+        for i in range(3):
+            s[kernel.S_OFF + i] = float(offset[i])
+            s[kernel.S_INT + i] = 0.0
+            if s[kernel.S_CALIBRATING]:
+                s[kernel.S_OFF_BEFORE + i] = float(offset[i])
+        s[kernel.S_OFF_VAR] = float(np.max(sigma)) ** 2
+
     def update(self, gyro_rad_s, accel_m_s2, dt_s):
         """Advance the filter by one sample.
 
