@@ -19,7 +19,7 @@ import math
 import numpy as np
 import pytest
 
-from imu_dcm_fusion import fusion, quaternion
+from imu_dcm_fusion import fusion, offset_store, quaternion, sensor_model
 
 G = 9.80665
 
@@ -48,3 +48,68 @@ def test_a_seeded_gyro_offset_survives_a_start_in_motion():
         fusion.DcmFilter().set_gyro_offset(offset, 0.0)
     with pytest.raises(ValueError, match='offset_rad_s must be 3 finite'):
         fusion.DcmFilter().set_gyro_offset((0.0, math.nan, 0.0), 0.01)
+
+
+def stored(node='/imu_dcm_fusion', offset=(0.01, -0.02, 0.03)):
+    return offset_store.StoredOffset(node=node, offset_rad_s=offset, uncertainty_rad_s=1e-4,
+                                     origin='rest', learnt_unix_s=1.0e9, temperature_c=31.5)
+
+
+def test_stored_offset_round_trips_and_replaces_atomically(tmp_path):
+    path = str(tmp_path / 'deep' / 'state.json')
+    offset_store.save(path, stored())
+    offset_store.save(path, stored(offset=(0.1, 0.2, 0.3)))
+    loaded, problem = offset_store.load(path, '/imu_dcm_fusion')
+    assert problem is None and loaded == stored(offset=(0.1, 0.2, 0.3))
+    assert sorted(p.name for p in (tmp_path / 'deep').iterdir()) == ['state.json']
+
+
+@pytest.mark.parametrize('text, problem', [
+    ('{not json', 'unreadable'),
+    ('[1, 2, 3]', 'not a gyro offset file'),
+    ('{"format": "something else"}', 'not a gyro offset file'),
+    (None, "learnt by node '/other'"),
+    ('{"format": "imu_dcm_fusion gyro offset 1", "node": "/imu_dcm_fusion", '
+     '"offset_rad_s": [0.0, 5.0, 0.0], "uncertainty_rad_s": 0.001, "learnt_unix_s": 1}',
+     'implausible offset_rad_s'),
+    ('{"format": "imu_dcm_fusion gyro offset 1", "node": "/imu_dcm_fusion", '
+     '"offset_rad_s": [0.0, 0.0, 0.0], "uncertainty_rad_s": -1, "learnt_unix_s": 1}',
+     'malformed'),
+])
+def test_corrupt_or_foreign_files_are_refused_with_a_reason(tmp_path, text, problem):
+    path = tmp_path / 'state.json'
+    if text is None:
+        offset_store.save(str(path), stored(node='/other'))
+    else:
+        path.write_text(text)
+    loaded, reason = offset_store.load(str(path), '/imu_dcm_fusion')
+    assert loaded is None and problem in reason
+    path.write_bytes(b'\xff\xfe\x00garbage')
+    assert offset_store.load(str(path), '/imu_dcm_fusion')[0] is None
+    assert offset_store.load(str(tmp_path / 'absent.json'), '/x') == (None, None)
+
+
+def test_raw_offset_survives_a_new_calibration_file():
+    old = sensor_model.SensorModel(gyro_offset_rad_s=(0.02, 0.0, -0.01),
+                                   gyro_scale=(1.0, 1.02, 0.98))
+    new = sensor_model.SensorModel(gyro_offset_rad_s=(0.03, 0.01, 0.0))
+    raw = offset_store.raw_offset((0.001, 0.002, 0.003), old)
+    assert np.allclose(raw, (0.021, 0.00204, -0.00706))
+    record = stored(offset=raw)
+    # The filter's offset under the new model: what is left of the same raw offset.
+    assert np.allclose(offset_store.filter_offset(record, new),
+                       np.subtract(raw, (0.03, 0.01, 0.0)))
+    assert np.allclose(offset_store.filter_offset(record, old), (0.001, 0.002, 0.003))
+
+
+def test_paths_and_growing_uncertainty():
+    env = {'ROS_HOME': '/var/ros'}
+    assert offset_store.resolve_path(offset_store.DEFAULT_PATH, '/ns/imu', env) == \
+        '/var/ros/ns_imu_gyro_offset.json'
+    assert offset_store.resolve_path('', '/imu', env) == ''
+    assert offset_store.resolve_path('$ROS_HOME/x.json', '/imu', {}).endswith('/.ros/x.json')
+    record = stored()
+    assert record.uncertainty_after(record.learnt_unix_s, 1e-4, 1.0) == pytest.approx(1e-4)
+    assert record.uncertainty_after(record.learnt_unix_s + 100.0, 1e-4, 1.0) == \
+        pytest.approx(math.sqrt(1e-8 + 1e-8 * 100.0))
+    assert record.uncertainty_after(record.learnt_unix_s + 1e12, 1e-4, 0.01) == 0.01
