@@ -116,6 +116,7 @@ from std_srvs.srv import Trigger
 from imu_dcm_fusion import cdr
 from imu_dcm_fusion import input_checks
 from imu_dcm_fusion import node_support as support
+from imu_dcm_fusion import offset_store
 from imu_dcm_fusion import sensor_model
 from imu_dcm_fusion.fusion import Calibration, DcmFilter, FilterSettings, GYRO_ONLY_REASONS
 from imu_dcm_fusion.node_support import ParamSpec, UNKNOWN_YAW_VARIANCE_RAD2, Verdict
@@ -206,7 +207,13 @@ SIM_FAULTS = ('sim.fault_error_probability', 'sim.fault_disconnected',
 CALIBRATION_SPECS = tuple(
     ParamSpec(name, default, sensor_model.PARAMETERS[name] + ' (restart to change).',
               read_only=True)
-    for name, default in sensor_model.to_params(sensor_model.IDENTITY).items())
+    for name, default in sensor_model.to_params(sensor_model.IDENTITY).items()) + (
+    ParamSpec('state_file', offset_store.DEFAULT_PATH, 'Where the gyro offset the node trusts '
+              'is kept between runs (written at rest and at exit, loaded at start, so that a '
+              'start in motion uses it); $ROS_HOME is ~/.ros unless set, {node} the node\'s '
+              'name; empty disables.', read_only=True),)
+# At most one state-file write per this many seconds while at rest.
+STATE_SAVE_PERIOD_S = 10.0
 
 # Extra time a ~/calibrate call waits beyond calibration_time for samples.
 CALIBRATION_MARGIN_S = 2.0
@@ -280,7 +287,14 @@ class ImuDcmFusionNode(Node):
             raise StartupError(f'bad {error}', EXIT_BAD_PARAMETERS) from None
         # None keeps the identity's per-sample cost at nothing.
         self._sensor_model = None if model.is_identity else model
+        self._offset_origin, self._offset_learnt_unix_s = 'none', None
+        self._offset_saved_s = -math.inf
+        self._was_at_rest, self._was_calibrating = False, True
+        self._state_path = offset_store.resolve_path(values['state_file'],
+                                                     self.get_fully_qualified_name())
         self._filter = DcmFilter(settings)
+        if self._state_path:
+            self._load_offset(model)
         self._source = values['source']
         if self._source not in SOURCES:
             raise StartupError(f'source must be one of {", ".join(SOURCES)}, got '
@@ -752,6 +766,8 @@ class ImuDcmFusionNode(Node):
         if self._calibrations_running and not status.calibrating:
             self._finish_calibrations(status)
         self._status = status
+        if status.at_rest or status.calibrating or self._was_at_rest or self._was_calibrating:
+            self._track_offset(status)
         self._units.observe(gyro, accel, dt_s)
         if not status.initialized:
             return  # no gravity direction yet: an orientation would be made up
@@ -769,6 +785,60 @@ class ImuDcmFusionNode(Node):
         if self._subscribers['imu/rpy']:
             self._rpy_pub.publish(self._rpy_codec.encode(sec, nanosec, estimate.euler_rad))
         self._outputs.total += 1
+
+    # -- the stored gyro offset ------------------------------------------------------
+
+    def _load_offset(self, model):
+        stored, problem = offset_store.load(self._state_path, self.get_fully_qualified_name())
+        if problem:
+            self.get_logger().warn(f'state file {self._state_path} ignored: {problem}')
+            return
+        if stored is None:
+            return
+        settings = self._filter.settings
+        self._filter.set_gyro_offset(
+            offset_store.filter_offset(stored, model),
+            stored.uncertainty_after(time.time(), settings.offset_random_walk_rad_s,
+                                     settings.offset_sigma_max_rad_s))
+        self._offset_origin = f'state file ({stored.origin})'
+        self._offset_learnt_unix_s = stored.learnt_unix_s
+        self.get_logger().info(f'gyro offset from {self._state_path}, learnt '
+                               f'{time.time() - stored.learnt_unix_s:.0f} s ago ({stored.origin})')
+
+    def _track_offset(self, status):
+        """Follow where the filter's offset comes from; save it when a rest refined it."""
+        if self._was_calibrating and not status.calibrating:
+            if status.calibration is Calibration.DONE:
+                self._offset_origin, self._offset_learnt_unix_s = 'start calibration', time.time()
+                self._save_offset()
+        elif status.at_rest:
+            self._offset_origin, self._offset_learnt_unix_s = 'rest', time.time()
+            if time.monotonic() - self._offset_saved_s >= STATE_SAVE_PERIOD_S:
+                self._save_offset()
+        elif self._was_at_rest:
+            self._save_offset()  # the rest is over: its offset is the newest
+        self._was_at_rest, self._was_calibrating = status.at_rest, status.calibrating
+
+    def _save_offset(self):
+        if not self._state_path or self._offset_learnt_unix_s is None \
+                or self._offset_origin.startswith('state file'):
+            return  # nothing learnt by this run, or nothing new
+        settings = self._filter.settings
+        # The offset is a mean over the window (Eq. 10): noise density / sqrt(2 T).
+        window_s = settings.calibration_time if self._offset_origin == 'start calibration' \
+            else settings.rest_min_time_s
+        uncertainty = settings.gyro_noise_density_rad_s / math.sqrt(2.0 * max(window_s, 0.1))
+        stored = offset_store.StoredOffset(
+            node=self.get_fully_qualified_name(),
+            offset_rad_s=offset_store.raw_offset(self._status.gyro_offset_rad_s,
+                                                 self._sensor_model or sensor_model.IDENTITY),
+            uncertainty_rad_s=uncertainty, origin=self._offset_origin,
+            learnt_unix_s=self._offset_learnt_unix_s)
+        self._offset_saved_s = time.monotonic()
+        try:
+            offset_store.save(self._state_path, stored)
+        except OSError as error:
+            self._warn('state file', f'cannot write the state file {self._state_path}: {error}')
 
     # -- services --------------------------------------------------------------------
 
@@ -912,6 +982,10 @@ class ImuDcmFusionNode(Node):
             'initialized': status.initialized,
             'calibration': status.calibration.value,
             'gyro offset (rad/s)': _format_vector(status.gyro_offset_rad_s, ''),
+            'gyro offset origin': self._offset_origin,
+            'gyro offset age (s)': 'n/a' if self._offset_learnt_unix_s is None
+            else f'{time.time() - self._offset_learnt_unix_s:.0f}',
+            'state file': self._state_path or 'off',
             'PI integral (s)': _format_vector(status.integral, ''),
             'input rate (Hz)': f'{input_hz:.1f}',
             'output rate (Hz)': f'{output_hz:.1f}',
@@ -962,6 +1036,7 @@ class ImuDcmFusionNode(Node):
         self._service_node.destroy_node()
         if self._device is not None:
             self._device.close()
+        self._save_offset()
         return super().destroy_node()
 
 

@@ -72,3 +72,76 @@ def test_bad_calibration_file_exits_with_one_clear_error(start_node, tmp_path):
     node = start_node('source:=topic', params_files=[calib])
     assert node.wait(timeout_s=20.0) == EXIT_BAD_PARAMETERS
     assert 'gyro_scale must be within 0.5 and 2' in node.log(), node.log()
+
+
+OFFSET_RAD_S = (0.02, -0.01, 0.03)
+
+
+def at_rest(t0_ns, seconds, rate_hz=100):
+    period_ns = 10 ** 9 // rate_hz
+    return [harness.imu_message(t0_ns + k * period_ns, OFFSET_RAD_S, (0.0, 0.0, GRAVITY))
+            for k in range(int(seconds * rate_hz))]
+
+
+def turning(t0_ns, seconds, rate_hz=100):
+    """Lying flat, turning about the vertical from the first sample; return messages and yaw."""
+    period_ns = 10 ** 9 // rate_hz
+    rates = [0.5 * math.sin(2.0 * math.pi * 0.2 * k / rate_hz)
+             for k in range(int(seconds * rate_hz))]
+    messages = [harness.imu_message(t0_ns + k * period_ns,
+                                    (OFFSET_RAD_S[0], OFFSET_RAD_S[1], OFFSET_RAD_S[2] + r),
+                                    (0.0, 0.0, GRAVITY)) for k, r in enumerate(rates)]
+    return messages, math.degrees(sum(rates[1:]) / rate_hz)
+
+
+def yaw_error_after_turning(start_node, peer, state_file):
+    node = start_node('source:=topic', f'state_file:={state_file}')
+    peer.wait_connected()
+    peer.prime(0)
+    messages, yaw_true_deg = turning(2 * 10 ** 8, 30.0)
+    harness.send_paced(peer, messages)
+    yaw_deg = math.degrees(peer.rpy[-1].vector.z)
+    _, values = peer.wait_diagnostics(lambda status, values: True, 10.0, 'diagnostics',
+                                      since=len(peer.diagnostics))
+    assert node.interrupt() == 0
+    return abs((yaw_deg - yaw_true_deg + 180.0) % 360.0 - 180.0), values
+
+
+def test_node_restarted_while_moving_uses_the_stored_offset(start_node, peer, tmp_path):
+    import json
+    state_file = tmp_path / 'ros' / 'state.json'
+    node = start_node('source:=topic', f'state_file:={state_file}')
+    peer.wait_connected()
+    peer.prime(0)
+    assert peer.trigger(peer.reset).success
+    harness.send_paced(peer, at_rest(2 * 10 ** 8, 4.0))
+    _, values = peer.wait_diagnostics(
+        lambda status, values: values.get('gyro offset origin') in ('start calibration', 'rest'),
+        10.0, 'an offset learnt at rest')
+    assert values['state file'] == str(state_file)
+    assert node.interrupt() == 0
+    stored = json.loads(state_file.read_text())
+    assert stored['offset_rad_s'] == pytest.approx(OFFSET_RAD_S, abs=1e-6)
+
+    # Restarted while turning: the start window aborts, the stored offset stays.
+    with_store, values = yaw_error_after_turning(start_node, peer, state_file)
+    assert values['gyro offset origin'].startswith('state file')
+    assert float(values['gyro offset age (s)']) >= 0.0
+    without, values = yaw_error_after_turning(start_node, peer, tmp_path / 'fresh.json')
+    assert values['gyro offset origin'] == 'none'
+    # 30 s: below 1 deg/min with the stored offset; the offset times the time without it.
+    assert with_store < 0.5
+    assert without == pytest.approx(math.degrees(OFFSET_RAD_S[2]) * 30.0, rel=0.2)
+
+
+def test_corrupt_state_file_is_warned_about_and_ignored(start_node, peer, tmp_path):
+    state_file = tmp_path / 'state.json'
+    state_file.write_text('{"format": "imu_dcm_fusion gyro offset 1", "node": "/other"}')
+    node = start_node('source:=topic', f'state_file:={state_file}')
+    peer.wait_connected()
+    peer.prime(0)
+    _, values = peer.wait_diagnostics(lambda status, values: True, 10.0, 'diagnostics',
+                                      since=len(peer.diagnostics))
+    assert values['gyro offset origin'] in ('none', 'start calibration', 'rest')
+    assert "ignored: learnt by node '/other'" in node.log(), node.log()
+    assert node.interrupt() == 0
