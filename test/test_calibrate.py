@@ -316,3 +316,25 @@ def test_settings_are_validated():
         calibrate.CalibrationSettings(min_poses=5)
     with pytest.raises(ValueError, match='gravity_m_s2 must be a positive number'):
         calibrate.CalibrationSettings(gravity_m_s2=-9.8)
+
+
+def test_learnt_temperature_model_holds_yaw_through_a_warm_up_in_motion():
+    """15 deg C of warm-up, never at rest, offset moving 0.03 deg/s per deg C."""
+    slope = tuple(np.radians([0.03, 0.03, 0.03]))
+    errors = board(18, gyro_temperature_slope_rad_s_per_c=slope,
+                   temperature=simulator.Warmup(20.0, 15.0, 40.0))
+    model = calibrate.calibrate([simulate(FACES_AND_CORNERS, errors)]).model
+    assert model.has_temperature_model
+    motion = simulator.SwingMotion(amplitude_rad=math.radians(30.0), repetitions=20,
+                                   period_s=3.0, rest_s=0.0, axes=(0, 1, 2))
+    trial = simulator.simulate(motion, RATE_HZ, motion.duration_s, dataclasses.replace(
+        errors, temperature=simulator.Warmup(25.0, 15.0, 40.0)), seed=3)
+    assert np.ptp(trial.temperature_c) > 14.0 and np.all(trial.moving)
+    no_slope = model.replace(gyro_temperature_slope_rad_s_per_c=(0.0, 0.0, 0.0))
+
+    def yaw_drift_deg(m):
+        q = report.estimate(sensor_model.apply(trial, m), fusion.FilterSettings())
+        return math.degrees(np.mean(metrics.heading_error_rad(q[-200:], trial.truth_wxyz[-200:])))
+    with_model, without = yaw_drift_deg(model), yaw_drift_deg(no_slope)
+    assert without > 10.0
+    assert with_model <= without / 10.0
