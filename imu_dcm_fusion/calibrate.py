@@ -789,6 +789,30 @@ class Calibration:
     sources: tuple
 
 
+def _fit_accel_model(poses, coverage, warnings, settings):
+    """Fit the full model where the poses support it, else bias and scale; warn which."""
+    if len(poses) < 9:
+        warnings.append(f'{len(poses)} poses: gravity gives bias and scale only; its '
+                        'cross-axis terms need at least nine poses, with tilted ones (corners '
+                        'of the box)')
+    else:
+        if supported_before_fit(poses, FULL, settings):
+            fit = fit_accel(poses, FULL, settings)
+            if fit.supported(settings):
+                return fit
+        warnings.append('the poses do not tell the cross-axis terms apart: bias and scale '
+                        'only; add tilted poses with two or three axes up at once (corners '
+                        'of the box)')
+    if supported_before_fit(poses, DIAGONAL, settings):
+        fit = fit_accel(poses, DIAGONAL, settings)
+        if fit.supported(settings):
+            return fit
+    weak = [name for name, deg in coverage.items() if deg > 45.0]
+    raise CalibrationError(
+        'the poses do not cover the axes well enough for bias and scale: point '
+        + (', '.join(weak) if weak else 'each axis') + ' up as well, a few seconds still each')
+
+
 def calibrate(recordings, settings=CalibrationSettings()):
     """Calibrate accelerometer and gyro from recordings of the board resting in several poses.
 
@@ -838,27 +862,7 @@ def calibrate(recordings, settings=CalibrationSettings()):
             f'{settings.min_poses}: rest the board on each of its six faces (each axis up and '
             'down), still for a few seconds each; missing: '
             + ', '.join(f'{name} up' for name, deg in coverage.items() if deg > 45.0))
-    fit = None
-    if len(poses) < 9:
-        warnings.append(f'{len(poses)} poses: gravity gives bias and scale only; its '
-                        'cross-axis terms need at least nine poses, with tilted ones (corners '
-                        'of the box)')
-    elif supported_before_fit(poses, FULL, settings):
-        fit = fit_accel(poses, FULL, settings)
-    if fit is not None and not fit.supported(settings) or fit is None and len(poses) >= 9:
-        warnings.append('the poses do not tell the cross-axis terms apart: bias and scale '
-                        'only; add tilted poses with two or three axes up at once (corners '
-                        'of the box)')
-        fit = None
-    if fit is None:
-        fit = fit_accel(poses, DIAGONAL, settings) \
-            if supported_before_fit(poses, DIAGONAL, settings) else None
-        if fit is None or not fit.supported(settings):
-            weak = [name for name, deg in coverage.items() if deg > 45.0]
-            raise CalibrationError(
-                'the poses do not cover the axes well enough for bias and scale: point '
-                + (', '.join(weak) if weak else 'each axis') + ' up as well, a few seconds '
-                'still each')
+    fit = _fit_accel_model(poses, coverage, warnings, settings)
     inverse = np.linalg.inv(fit.matrix)
     poses = tuple(dataclasses.replace(pose, residual_m_s2=float(r), weight=float(w),
                                       calibrated_m_s2=inverse @ (pose.accel_m_s2 - fit.bias_m_s2))

@@ -338,3 +338,31 @@ def test_learnt_temperature_model_holds_yaw_through_a_warm_up_in_motion():
     with_model, without = yaw_drift_deg(model), yaw_drift_deg(no_slope)
     assert without > 10.0
     assert with_model <= without / 10.0
+
+
+def test_replay_and_report_apply_the_params_file(tmp_path, capsys):
+    errors = board(19)
+    rec = simulate(TILTED, errors, 19)
+    model = sensor_model.SensorModel(accel_bias_m_s2=errors.accel_bias_m_s2,
+                                     accel_matrix=errors.accel_matrix,
+                                     gyro_scale=errors.gyro_scale)
+    params = tmp_path / 'p.yaml'
+    params.write_text(yaml.safe_dump({'/**': {'ros__parameters': {
+        'calibration': {name[len('calibration.'):]: value
+                        for name, value in sensor_model.to_params(model).items()}}}}))
+    path, out = str(tmp_path / 'trial.csv'), str(tmp_path / 'out.csv')
+    recording.write_csv(rec, path)
+    code, _, _ = main(['replay', path, out, '--params-file', str(params)], capsys)
+    assert code == 0
+    # replay writes qw..qz where a recording keeps its truth.
+    replayed = recording.read_csv(out).truth_wxyz
+    expected = report.estimate(sensor_model.apply(recording.read_csv(path), model),
+                               fusion.FilterSettings())
+    assert np.max(np.abs(replayed - expected)) < 1e-12
+    scores = []
+    for extra in ([], ['--params-file', str(params)]):
+        code, text, _ = main(['report', path, '--json', *extra], capsys)
+        assert code == 0
+        scores.append(json.loads(text)['files'][0]['estimators']['pi']['rmse_deg'][
+            'inclination'])
+    assert scores[1] < 0.2 < 1.0 < scores[0]
