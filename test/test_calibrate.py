@@ -37,7 +37,7 @@ TILTED = simulator.PoseMotion.from_up(simulator.TILTED, simulator.TILTED_YAWS_RA
 
 
 def board(seed, **changes):
-    """An uncalibrated board within the datasheet, with datasheet noise."""
+    """Return an uncalibrated board within the datasheet, with datasheet noise."""
     return simulator.datasheet_board(np.random.default_rng(seed), **changes)
 
 
@@ -260,7 +260,7 @@ def test_params_file_settings_apply_and_options_win(tmp_path, capsys):
 
 
 def _rotating(rate_rad_s=math.radians(30.0)):
-    """Always turning, about an axis off the vertical: never at rest."""
+    """Return a motion always turning, about an axis off the vertical: never at rest."""
     @dataclasses.dataclass(frozen=True)
     class Tumble:
         def orientation(self, t_s):

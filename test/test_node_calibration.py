@@ -27,7 +27,7 @@ BIAS_Y_M_S2 = 0.6  # 61 mg: a roll of 3.5 deg on a board lying flat
 
 
 def flat_with_bias(t0_ns, count=300, rate_hz=100):
-    """A board at rest, flat, whose accelerometer reads BIAS_Y_M_S2 too much on y."""
+    """Return a board at rest, flat, whose accelerometer reads BIAS_Y_M_S2 too much on y."""
     period_ns = 10 ** 9 // rate_hz
     return [harness.imu_message(t0_ns + k * period_ns, (0.01, -0.02, 0.005),
                                 (0.0, BIAS_Y_M_S2, GRAVITY)) for k in range(count)]
