@@ -811,6 +811,10 @@ class ImuDcmFusionNode(Node):
             if status.calibration is Calibration.DONE:
                 self._offset_origin, self._offset_learnt_unix_s = 'start calibration', time.time()
                 self._save_offset()
+            elif not any(status.gyro_offset_rad_s):
+                # A window aborted after a reset: the filter is back at zero, not at
+                # what was learnt before, and zero is nothing to store.
+                self._offset_origin, self._offset_learnt_unix_s = 'none', None
         elif status.at_rest:
             self._offset_origin, self._offset_learnt_unix_s = 'rest', time.time()
             if time.monotonic() - self._offset_saved_s >= STATE_SAVE_PERIOD_S:
