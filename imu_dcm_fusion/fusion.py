@@ -482,8 +482,9 @@ def _compiled_run():
         except ImportError:
             _COMPILED_RUN = False
         else:
-            # error_model='numpy' drops the zero-division checks (the kernel
-            # never divides by zero); results stay bit-identical to Python.
+            # error_model='numpy' drops the zero-division checks: the kernel
+            # never divides by zero, which the settings property tests check
+            # (the Python path would raise), so results stay bit-identical.
             _COMPILED_RUN = numba.njit(cache=True, error_model='numpy')(kernel.run)
     return _COMPILED_RUN or None
 

@@ -263,7 +263,8 @@ def _refine_offset_at_rest(state, params, gx, gy, gz, dt_s, at_rest):
     var = min(var, params[P_OFFSET_SIGMA_MAX] ** 2)
     if at_rest:
         noise_var = params[P_GYRO_NOISE] ** 2 / (2.0 * dt_s)
-        gain = var / (var + noise_var)
+        # Both variances underflow to 0 at the smallest legal settings.
+        gain = var / (var + noise_var) if var > 0.0 else 0.0
         g = (gx, gy, gz)
         for i in range(3):
             offset = state[S_OFF + i] - params[P_KI] * state[S_INT + i]
@@ -313,7 +314,10 @@ def _accel_outcome(params, ax, ay, az):
     saturation = params[P_ACCEL_SATURATION]
     if saturation > 0.0 and max(abs(ax), abs(ay), abs(az)) >= saturation:
         return ACCEL_SATURATED
-    if ax * ax + ay * ay + az * az < params[P_MIN_ACCEL] ** 2:
+    norm2 = ax * ax + ay * ay + az * az
+    # A zero norm has no direction even where the minimum is 0 (or the
+    # squares underflow): the error would divide by it (Eq. 11).
+    if norm2 < params[P_MIN_ACCEL] ** 2 or norm2 == 0.0:
         return NO_GRAVITY
     return USED
 
@@ -429,8 +433,9 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
         ex, ey, ez = _error(state, params, _rotation(state), ax, ay, az, low_pass)
 
     if estimator == FULL:
-        # Eq. 14 adds the whole error as an angle each sample.
-        cx, cy, cz = ex / dt_s, ey / dt_s, ez / dt_s
+        # Eq. 14 adds the whole error as an angle each sample; added as an
+        # angle, not as a rate e / dt, which overflows for the tiniest dt.
+        _integrate(state, wx * dt_s + ex, wy * dt_s + ey, wz * dt_s + ez, params[P_DCM_PATH])
     else:
         ki = params[P_KI]
         if ki > 0.0 and has_gravity and not calibrating and not at_rest:
@@ -455,7 +460,8 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
             cx, state[S_CORR] = state[S_CORR], cx
             cy, state[S_CORR + 1] = state[S_CORR + 1], cy
             cz, state[S_CORR + 2] = state[S_CORR + 2], cz
-    _integrate(state, (wx + cx) * dt_s, (wy + cy) * dt_s, (wz + cz) * dt_s, params[P_DCM_PATH])
+        _integrate(state, (wx + cx) * dt_s, (wy + cy) * dt_s, (wz + cz) * dt_s,
+                   params[P_DCM_PATH])
     return outcome
 
 

@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from imu_dcm_fusion import fusion, metrics, quaternion, simulator
 from imu_dcm_fusion.fusion import Calibration, DcmFilter, FilterSettings
@@ -321,3 +322,26 @@ def test_every_numeric_setting_has_a_range_and_a_description():
         if isinstance(field.default, float):
             low, high, _ = field.metadata['range']
             assert low <= field.default <= high
+
+
+@pytest.mark.parametrize('estimator', ['full', 'pi'])
+def test_zero_min_accel_with_an_all_zero_accelerometer_sample_is_gyro_only(estimator):
+    """min_accel_m_s2 = 0 is legal; a zero accelerometer still has no gravity direction."""
+    settings = FilterSettings.paper(min_accel_m_s2=0.0, estimator=estimator, calibration_time=0.0)
+    gyro = np.array([[0.0, 0.0, 0.0], [0.2, -0.1, 0.3], [0.2, -0.1, 0.3]])
+    accel = np.array([[0.0, 0.0, 9.81], [0.0, 0.0, 0.0], [0.0, 0.0, 9.81]])
+    dt = np.array([0.01, 0.01, 0.01])
+    per_sample = DcmFilter(settings)
+    estimates = [per_sample.update(g, a, d) for g, a, d in zip(gyro, accel, dt)]
+    assert estimates[1].status.rejected == 'no gravity direction'
+    # The zero sample integrates the gyro alone: a 0.01 s turn at the gyro's rate.
+    w, x, y, z = estimates[0].quaternion_wxyz
+    turn = Rotation.from_quat([x, y, z, w]) * Rotation.from_rotvec(gyro[1] * dt[1])
+    x, y, z, w = turn.as_quat()
+    assert np.degrees(metrics.total_error_rad(estimates[1].quaternion_wxyz, (w, x, y, z))) < 1e-6
+    for compiled in (False, True):
+        codes = np.empty(3, dtype=np.int64)
+        q = DcmFilter(settings).update_batch(gyro, accel, dt, compiled=compiled, outcomes=codes)
+        assert np.all(np.isfinite(q))
+        assert fusion.REASONS[codes[1]] == 'no gravity direction'
+        np.testing.assert_array_equal(q, [e.quaternion_wxyz for e in estimates])

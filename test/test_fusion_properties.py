@@ -100,3 +100,80 @@ def test_batch_path_matches_per_sample_updates(settings_, samples):
         np.testing.assert_array_equal(batch.update_batch(gyro, accel, dt, compiled=compiled),
                                       np.array(expected))
         assert batch.status == per_sample.status
+
+
+# Settings drawn from the ranges they declare, edges included, changed in
+# the middle of hostile streams: every legal setting must be safe.
+
+def _number(low, high, low_inclusive):
+    # The edges and their neighbours are where divisions and overflows hide.
+    start = low if low_inclusive else math.nextafter(low, math.inf)
+    edges = [start, high, math.nextafter(high, -math.inf), math.nextafter(start, math.inf)]
+    if not low_inclusive and low == 0.0:
+        edges += [5e-324, 1e-300, 1e-160]
+    return st.sampled_from(edges) | st.floats(low, high, exclude_min=not low_inclusive)
+
+
+def _field_strategy(field):
+    if 'range' in field.metadata:
+        return _number(*field.metadata['range'])
+    if isinstance(field.default, bool):
+        return st.booleans()
+    return st.sampled_from(list(type(field.default)))
+
+
+any_legal_settings = st.builds(FilterSettings, **{
+    field.name: _field_strategy(field) for field in FilterSettings.fields()})
+
+extreme = st.sampled_from([0.0, -0.0, 5e-324, -5e-324, 1e-160, 1e-300, 1.0, 9.81, 1e3, -1e4,
+                           1e4, 1e5, -1e5, 1e150, 1e308, -1e308])
+extreme_dt = st.sampled_from([0.0, -0.0, -0.01, 5e-324, 1e-300, 1e-9, 0.005, 1.0, 3600.0,
+                              1e308, math.inf, math.nan])
+hostile_sample = (any_sample | finite_sample
+                  | st.tuples(st.tuples(extreme, extreme, extreme),
+                              st.tuples(extreme, extreme, extreme), extreme_dt)
+                  | st.tuples(st.tuples(finite_rate, finite_rate, finite_rate),
+                              st.just((0.0, 0.0, 0.0)) | st.tuples(
+                                  finite_accel, finite_accel, finite_accel),
+                              extreme_dt))
+# A segment: settings to switch to, whether to start a calibration, then samples.
+segment = st.tuples(any_legal_settings, st.booleans(),
+                    st.lists(hostile_sample, min_size=1, max_size=25))
+
+
+def _arrays(samples):
+    return (np.array([s[0] for s in samples], dtype=float),
+            np.array([s[1] for s in samples], dtype=float),
+            np.array([s[2] for s in samples], dtype=float))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(segment, min_size=1, max_size=4))
+def test_legal_settings_changed_mid_stream_never_raise_or_emit_nan_on_either_path(segments):
+    per_sample = DcmFilter(segments[0][0])
+    python_batch = DcmFilter(segments[0][0])
+    compiled_batch = DcmFilter(segments[0][0])
+    filters = (python_batch, compiled_batch)
+    for settings_, calibrate, samples in segments:
+        for f in (per_sample,) + filters:
+            f.set_settings(settings_)
+            if calibrate:
+                f.start_calibration()
+        expected = []
+        for gyro, accel, dt in samples:
+            estimate = per_sample.update(gyro, accel, dt)
+            check_estimate(estimate)
+            expected.append(estimate.quaternion_wxyz)
+        gyro, accel, dt = _arrays(samples)
+        python_codes = np.empty(len(dt), dtype=np.int64)
+        compiled_codes = np.empty(len(dt), dtype=np.int64)
+        python_q = python_batch.update_batch(gyro, accel, dt, compiled=False,
+                                             outcomes=python_codes)
+        compiled_q = compiled_batch.update_batch(gyro, accel, dt, compiled=True,
+                                                 outcomes=compiled_codes)
+        np.testing.assert_array_equal(python_q, np.array(expected))
+        np.testing.assert_array_equal(compiled_q, python_q)
+        np.testing.assert_array_equal(compiled_codes, python_codes)
+        for f in filters:
+            assert f.status == per_sample.status
+            check_estimate(f._estimate(''))
