@@ -86,8 +86,7 @@ REASONS = {
     kernel.GAP: 'gap',
 }
 """Reason reported in ``FilterStatus.rejected`` for each kernel outcome code."""
-GYRO_ONLY_REASONS = frozenset(REASONS[code] for code in REASONS
-                              if kernel.USED < code < kernel.REJECTED)
+GYRO_ONLY_REASONS = frozenset(REASONS[code] for code in kernel.GYRO_ONLY_OUTCOMES)
 """Reasons after which the gyro was still integrated (only the accelerometer was left out)."""
 _ESTIMATOR_CODES = {Estimator.GYRO: kernel.GYRO, Estimator.ACCEL: kernel.ACCEL,
                     Estimator.FULL: kernel.FULL, Estimator.PI: kernel.PI}
@@ -271,7 +270,7 @@ class Calibration(str, enum.Enum):
     DONE = 'done'
     """The offset is the mean of a full window at rest."""
     MOVING = 'moving'
-    """The sensor moved during the window: aborted, the old offset is kept."""
+    """The sensor moved during the window: aborted, the old offset and integral are kept."""
     OFF = 'off'
     """No calibration was asked for."""
 
@@ -360,7 +359,7 @@ class DcmFilter:
         """Re-estimate the gyro offset over the next ``calibration_time`` seconds.
 
         The sensor must be at rest; if it moves the window aborts, the
-        previous offset stays, and the status says ``moving``.
+        previous offset and integral stay, and the status says ``moving``.
         """
         kernel.start_calibration(self._state)
 

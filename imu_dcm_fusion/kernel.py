@@ -98,19 +98,21 @@ S_CORR = 36                                  # 36..38 correction waiting for the
 S_DECAY_DT = 39                              # dt the two low-pass gains below are for, s
 S_DECAY_ACCEL = 40                           # 1 - exp(-dt / accel tau)
 S_DECAY_REST = 41                            # 1 - exp(-dt / rest tau)
-N_STATE = 42
+S_INT_BEFORE = 42                            # 42..44 integral kept if the window aborts
+N_STATE = 45
 
-# Outcome of a sample, for the caller's diagnostics.  Below REJECTED the
-# sample was used, at least its gyro part; from it on it left the state alone.
+# Outcome of a sample, for the caller's diagnostics: each a distinct code.
 USED = 0                  # gyro and accelerometer both used
 NO_GRAVITY = 1            # accel norm too small (free fall?): gyro only
 ACCEL_SATURATED = 2       # an accel axis at full scale: gyro only
-REJECTED = 3
 NON_FINITE = 3            # NaN or infinity somewhere
 GYRO_OUT_OF_RANGE = 4     # above P_MAX_GYRO
 ACCEL_OUT_OF_RANGE = 5    # above P_MAX_ACCEL
 NON_POSITIVE_DT = 6       # repeated or backward time
 GAP = 7                   # dt above P_MAX_DT
+# The outcomes after which the gyro part was still integrated; after the
+# others the sample left the state alone.
+GYRO_ONLY_OUTCOMES = (NO_GRAVITY, ACCEL_SATURATED)
 
 # Below this |norm^2 - 1| a third-order series normalises as well as sqrt
 # does: its relative error, 35/128 of the fourth power, stays under 3e-17.
@@ -131,7 +133,7 @@ def initial_state():
 
 @_jitable
 def start_calibration(state):
-    """Open a new gyro-offset window; the current offset is kept if it aborts."""
+    """Open a new gyro-offset window; the current offset and integral are kept if it aborts."""
     state[S_CALIBRATING] = 1.0
     state[S_CAL_ELAPSED] = 0.0
     state[S_CAL_COUNT] = 0.0
@@ -140,6 +142,9 @@ def start_calibration(state):
         state[S_CAL_GYRO + i] = 0.0
         state[S_CAL_ACCEL + i] = 0.0
         state[S_OFF_BEFORE + i] = state[S_OFF + i]
+        state[S_INT_BEFORE + i] = state[S_INT + i]
+        # A pending correction was made for the offset the window replaces.
+        state[S_CORR + i] = 0.0
 
 
 @_jitable
@@ -154,6 +159,7 @@ def _calibrate(state, params, gx, gy, gz, ax, ay, az, dt_s):
         if dg > params[P_CAL_GYRO_TOL] or da > params[P_CAL_ACCEL_TOL]:
             for i in range(3):
                 state[S_OFF + i] = state[S_OFF_BEFORE + i]
+                state[S_INT + i] = state[S_INT_BEFORE + i]
             state[S_CALIBRATING] = 0.0
             state[S_CAL_RESULT] = CAL_ABORTED_MOVING
             return
@@ -482,7 +488,7 @@ def euler(state):
 
 @_jitable
 def check_input(state, params, gx, gy, gz, ax, ay, az, dt_s):
-    """Return ``USED`` if a sample may reach :func:`step`, else why not (a ``REJECTED`` code)."""
+    """Return ``USED`` if a sample may reach :func:`step`, else why it may not."""
     for v in (gx, gy, gz, ax, ay, az, dt_s):
         if not math.isfinite(v):
             return NON_FINITE
@@ -509,8 +515,10 @@ def update(state, params, gx, gy, gz, ax, ay, az, dt_s):
 
 
 def settings_changed(state):
-    """Drop what the state derived from the parameters (the cached low-pass gains)."""
+    """Drop what the state derived from the parameters: low-pass gains, pending correction."""
     state[S_DECAY_DT] = 0.0
+    for i in range(3):
+        state[S_CORR + i] = 0.0
 
 
 def run(state, params, gyro_rad_s, accel_m_s2, dt_s, out_wxyz, out_outcome):

@@ -345,3 +345,67 @@ def test_zero_min_accel_with_an_all_zero_accelerometer_sample_is_gyro_only(estim
         assert np.all(np.isfinite(q))
         assert fusion.REASONS[codes[1]] == 'no gravity direction'
         np.testing.assert_array_equal(q, [e.quaternion_wxyz for e in estimates])
+
+
+def _drifting_filter(**changes):
+    """A pipelined PI filter, calibrated, then turned 0.2 rad by a gyro offset it does not know.
+
+    Returns the filter and the offset, rad/s; the level accelerometer has
+    made the filter a correction that is still pending and, with ``ki``, an
+    integral that is not zero.
+    """
+    settings = FilterSettings(calibration_time=1.0, rest_detection=False, **changes)
+    assert settings.accel_time_constant_s > 0.0  # the pipelined correction
+    f = DcmFilter(settings)
+    level = (0.0, 0.0, 9.81)
+    for _ in range(202):
+        f.update((0.0, 0.0, 0.0), level, 0.005)
+    assert f.status.calibration is Calibration.DONE
+    offset = (0.2, 0.0, 0.0)
+    for _ in range(200):
+        f.update(offset, level, 0.005)
+    return f, offset
+
+
+def test_a_settings_change_drops_the_pending_correction():
+    f, _ = _drifting_filter()
+    f.set_settings(f.settings.replace(kp=0.0, ki=0.0))
+    before = f.quaternion_wxyz
+    # No gain and no rate: nothing may turn the estimate, not even the old gains.
+    assert f.update((0.0, 0.0, 0.0), (0.0, 0.0, 9.81), 0.005).quaternion_wxyz == before
+
+
+def test_start_calibration_drops_the_pending_correction():
+    f, offset = _drifting_filter()
+    f.start_calibration()
+    before = f.quaternion_wxyz
+    # The window's first sample is its own mean: with the offset it sets, the gyro
+    # turns nothing, and the correction from this sample acts from the next one on.
+    estimate = f.update(offset, (0.0, 0.0, 9.81), 0.005)
+    assert estimate.status.gyro_offset_rad_s == offset
+    assert estimate.quaternion_wxyz == before
+
+
+def test_an_aborted_calibration_keeps_the_integral_as_well_as_the_offset():
+    f, offset = _drifting_filter(ki=0.05)
+    status = f.status
+    assert max(abs(v) for v in status.integral) > 1e-3
+    f.start_calibration()
+    for _ in range(10):
+        f.update(offset, (0.0, 0.0, 9.81), 0.005)
+    # A turn of 1 rad/s more: moving, the window aborts.
+    estimate = f.update((1.2, 0.0, 0.0), (0.0, 0.0, 9.81), 0.005)
+    assert estimate.status.calibration is Calibration.MOVING
+    assert estimate.status.gyro_offset_rad_s == status.gyro_offset_rad_s
+    assert estimate.status.integral == status.integral
+
+
+def test_outcome_codes_are_distinct_and_each_has_a_reason():
+    from imu_dcm_fusion import kernel
+    choices = {'GYRO', 'ACCEL', 'FULL', 'PI', 'IMP', 'COMP'}
+    outcomes = {name: value for name, value in vars(kernel).items()
+                if name.isupper() and isinstance(value, int) and name not in choices
+                and not name.startswith(('P_', 'S_', 'N_', 'CAL_', '_'))}
+    assert len(set(outcomes.values())) == len(outcomes), outcomes
+    assert set(outcomes.values()) == set(fusion.REASONS)
+    assert fusion.GYRO_ONLY_REASONS == {'no gravity direction', 'accel saturated'}
