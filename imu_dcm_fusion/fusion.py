@@ -23,8 +23,9 @@ Barraza-Madrigal et al. (2014):
    DCM (Eqs. 5, 12);
 3. the error ``e = v x v_hat`` (Eq. 13);
 4. ``sigma = sigma_gyro + (Kp e + Ki integral(e dt)) dt`` (Eqs. 14-15);
-5. ``q <- normalise(q + q ⊗ [0, sigma] / 2)`` (Eqs. 8-9), or the exact
-   z-y-x composition of ``sigma`` (Eq. 4);
+5. ``q <- normalise(q + q ⊗ [0, sigma] / 2)`` (Eqs. 8-9), or ``sigma``'s
+   components composed as z-y-x Euler angles (Eq. 4, accurate to second
+   order only: see ``DcmPath.COMP``);
 6. roll, pitch and yaw from the DCM (Eq. 16).
 
 Beyond the paper, each a setting (``FilterSettings.paper()`` turns them
@@ -72,7 +73,12 @@ class DcmPath(str, enum.Enum):
     IMP = 'imp'
     """Q_imp: first-order quaternion product (Eqs. 7-9)."""
     COMP = 'comp'
-    """Q_comp: exact composition of three axis rotations (Eq. 4)."""
+    """Q_comp: the increment's components as z-y-x Euler angles (Eq. 4).
+
+    Not the exact rotation by sigma: the Euler composition's cross terms
+    are a second-order error, per step up to 2.9e-5 rad at 0.01 rad steps
+    and 7.2e-4 rad at 0.05 rad, against 8.3e-8 and 1.0e-5 for ``IMP``.
+    """
 
 
 REASONS = {

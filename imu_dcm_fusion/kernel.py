@@ -43,7 +43,7 @@ PI = 3      # gyro plus the PI-controlled error (Eqs. 14-15)
 
 # DCM paths (Fig. 1).
 IMP = 0     # Q_imp: first-order quaternion product q + q ⊗ [0, sigma]/2 (Eq. 8)
-COMP = 1    # Q_comp: exact z-y-x composition of the increment (Eq. 4)
+COMP = 1    # Q_comp: the increment's components as z-y-x Euler angles (Eq. 4), second order
 
 # Calibration outcome codes.
 CAL_NONE = 0
@@ -282,7 +282,15 @@ def _refine_offset_at_rest(state, params, gx, gy, gz, dt_s, at_rest):
 
 @_jitable
 def _integrate(state, sx, sy, sz, path):
-    """Advance the orientation by the body-frame rotation increment sigma (Eqs. 8-9 or 4)."""
+    """Advance the orientation by the body-frame rotation increment sigma (Eqs. 8-9 or 4).
+
+    Neither path is the exact rotation by the vector sigma.  ``IMP``'s
+    angle is ``2 atan(|sigma| / 2)``, off by ``|sigma|^3 / 12``; ``COMP``
+    takes the components as z-y-x Euler angles, whose cross terms
+    (``sigma_x sigma_y / 2`` ...) are an error of second order: per step
+    up to 2.9e-5 rad at ``|sigma|`` = 0.01 rad and 7.2e-4 rad at 0.05 rad,
+    against 8.3e-8 and 1.0e-5 for ``IMP`` (benchmarks/bench_dcm_step.py).
+    """
     w, x, y, z = state[S_QW], state[S_QX], state[S_QY], state[S_QZ]
     if path == COMP:
         cr, sr = math.cos(0.5 * sx), math.sin(0.5 * sx)

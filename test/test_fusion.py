@@ -409,3 +409,22 @@ def test_outcome_codes_are_distinct_and_each_has_a_reason():
     assert len(set(outcomes.values())) == len(outcomes), outcomes
     assert set(outcomes.values()) == set(fusion.REASONS)
     assert fusion.GYRO_ONLY_REASONS == {'no gravity direction', 'accel saturated'}
+
+
+@pytest.mark.parametrize('step_rad', [0.01, 0.05])
+def test_comp_is_second_order_and_imp_third_order_per_step(step_rad):
+    """One gyro step against scipy's exact rotation by the increment (the Eq. 4 caveat)."""
+    sigma = step_rad * np.array([1.0, -2.0, 3.0]) / math.sqrt(14.0)
+    errors = {}
+    for path in ('imp', 'comp'):
+        f = DcmFilter(FilterSettings.paper(estimator='gyro', calibration_time=0.0,
+                                           dcm_path=path))
+        f.update((0.0, 0.0, 0.0), (0.0, 0.0, 9.81), 0.01)  # level, yaw 0: the identity
+        w, x, y, z = f.update(sigma / 0.01, (0.0, 0.0, 9.81), 0.01).quaternion_wxyz
+        exact = Rotation.from_rotvec(sigma)
+        errors[path] = (exact.inv() * Rotation.from_quat([x, y, z, w])).magnitude()
+    # Q_imp turns by 2 atan(|sigma| / 2) about sigma: |sigma|^3 / 12 short.
+    assert errors['imp'] == pytest.approx(step_rad ** 3 / 12.0, rel=0.01)
+    # Q_comp's error is of second order: a fixed multiple of |sigma|^2.
+    assert 0.2 < errors['comp'] / step_rad ** 2 < 0.3
+    assert errors['comp'] > 20.0 * errors['imp']
