@@ -15,7 +15,10 @@
 """Offline command line: ``python3 -m imu_dcm_fusion <command>``.
 
 Each command is a function ``run_<name>(args) -> exit code`` with its own
-sub-parser built by ``add_<name>(subparsers)``.  Inputs are recording CSVs
+sub-parser built by ``add_<name>(subparsers)``.  Every command takes
+``--json``: its result as one JSON document on stdout instead of the text
+(warnings and errors stay on stderr, a progress bar is not drawn); files it
+writes are named by their own options.  Inputs are recording CSVs
 or rosbag2 bags (see :mod:`imu_dcm_fusion.bag`); the filter options are
 made from the fields of :class:`~imu_dcm_fusion.fusion.FilterSettings` (help
 from each field's ``description`` metadata), so a new field is a new option
@@ -156,9 +159,20 @@ class Progress:
             sys.stderr.flush()
 
 
-def _print_json(payload):
-    json.dump(payload, sys.stdout, indent=2, allow_nan=True)
-    sys.stdout.write('\n')
+def add_json_option(parser):
+    """Add ``--json``, the same for every command."""
+    parser.add_argument('--json', action='store_true',
+                        help='print the result as one JSON document on stdout instead of text')
+
+
+def finish(args, payload, text):
+    """Print the command's result: ``payload`` as JSON with ``--json``, else ``text``; return 0."""
+    if args.json:
+        json.dump(payload, sys.stdout, indent=2, allow_nan=True)
+        sys.stdout.write('\n')
+    else:
+        print(text)
+    return 0
 
 
 def add_simulate(subparsers):
@@ -176,6 +190,7 @@ def add_simulate(subparsers):
     parser.add_argument('--linear-accel', type=float, default=0.0,
                         help='peak linear acceleration while swinging, m/s^2')
     parser.add_argument('--seed', type=int, default=0, help='noise seed')
+    add_json_option(parser)
     parser.set_defaults(run=run_simulate)
 
 
@@ -190,8 +205,9 @@ def run_simulate(args):
     errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians(args.gyro_bias_deg_s)))
     rec = simulator.simulate(motion, args.rate, duration, errors, seed=args.seed)
     recording.write_csv(rec, args.out)
-    print(f'wrote {args.out}: {len(rec)} samples, {duration:.1f} s at {args.rate:g} Hz')
-    return 0
+    return finish(args, {'out': args.out, 'samples': len(rec), 'duration_s': duration,
+                         'rate_hz': args.rate},
+                  f'wrote {args.out}: {len(rec)} samples, {duration:.1f} s at {args.rate:g} Hz')
 
 
 def add_evaluate(subparsers):
@@ -201,7 +217,7 @@ def add_evaluate(subparsers):
     parser.add_argument('files', nargs='+', help='recordings with truth (CSV or bag)')
     add_input_options(parser)
     add_filter_options(parser, extra_estimators=['all'])
-    parser.add_argument('--json', metavar='OUT', help='also write the scores as JSON')
+    add_json_option(parser)
     parser.set_defaults(run=run_evaluate)
 
 
@@ -232,22 +248,19 @@ def run_evaluate(args):
         }
 
     width = max(len(rec.name) for rec in recordings)
-    print(f'{"recording":<{width}}  {"estimator":<9} {"samples":>8} '
-          f'{"incl deg":>8} {"head deg":>8}')
+    lines = [f'{"recording":<{width}}  {"estimator":<9} {"samples":>8} '
+             f'{"incl deg":>8} {"head deg":>8}']
     for name, result in results.items():
         for f in result['files']:
-            print(f'{f["path"]:<{width}}  {name:<9} {f["samples"]:8d} '
-                  f'{_format(f["inclination_rmse_deg"])} {_format(f["heading_rmse_deg"])}')
+            lines.append(f'{f["path"]:<{width}}  {name:<9} {f["samples"]:8d} '
+                         f'{_format(f["inclination_rmse_deg"])} '
+                         f'{_format(f["heading_rmse_deg"])}')
     for name, result in results.items():
-        print(f'{"mean":<{width}}  {name:<9} {"":8} '
-              f'{_format(result["mean_inclination_rmse_deg"])} '
-              f'{_format(result["mean_heading_rmse_deg"])}')
-    if args.json:
-        payload = results[estimators[0]] if len(estimators) == 1 else {
-            'estimators': results}
-        with open(args.json, 'w', encoding='utf-8') as stream:
-            json.dump(payload, stream, indent=2, allow_nan=True)
-    return 0
+        lines.append(f'{"mean":<{width}}  {name:<9} {"":8} '
+                     f'{_format(result["mean_inclination_rmse_deg"])} '
+                     f'{_format(result["mean_heading_rmse_deg"])}')
+    payload = results[estimators[0]] if len(estimators) == 1 else {'estimators': results}
+    return finish(args, payload, '\n'.join(lines))
 
 
 def _mean(values):
@@ -266,6 +279,7 @@ def add_replay(subparsers):
     add_input_options(parser)
     parser.add_argument('--storage', choices=bag.STORAGES, default='mcap',
                         help='storage of an output bag (default %(default)s, as Jazzy records)')
+    add_json_option(parser)
     add_filter_options(parser)
     parser.set_defaults(run=run_replay)
 
@@ -276,8 +290,9 @@ def run_replay(args):
     (rec,) = read_inputs(args, [args.input])
     q = report.estimate(rec, settings)
     bag.write_estimates(args.output, rec, q, storage=args.storage, topic=args.topic)
-    print(f'wrote {args.output}: {len(rec)} estimates ({settings.estimator.value})')
-    return 0
+    return finish(args, {'out': args.output, 'estimates': len(rec),
+                         'settings': report.settings_dict(settings)},
+                  f'wrote {args.output}: {len(rec)} estimates ({settings.estimator.value})')
 
 
 def add_window_option(parser):
@@ -294,8 +309,7 @@ def add_report(subparsers):
     parser.add_argument('files', nargs='+', help='recording CSVs or rosbag2 bags')
     add_input_options(parser)
     add_window_option(parser)
-    parser.add_argument('--json', action='store_true',
-                        help='print JSON {"files": [...]} instead of the tables')
+    add_json_option(parser)
     add_filter_options(parser, skip=['estimator'])
     parser.set_defaults(run=run_report)
 
@@ -305,11 +319,8 @@ def run_report(args):
     settings = settings_from_args(args)
     results = [report.report(rec, settings, args.window)
                for rec in read_inputs(args, args.files)]
-    if args.json:
-        _print_json({'files': results})
-    else:
-        print('\n\n'.join(report.format_report(result) for result in results))
-    return 0
+    return finish(args, {'files': results},
+                  '\n\n'.join(report.format_report(result) for result in results))
 
 
 def add_plot(subparsers):
@@ -322,6 +333,7 @@ def add_plot(subparsers):
                         choices=[e.value for e in fusion.Estimator],
                         help='estimators to draw (default: all four)')
     parser.add_argument('--title', help='figure title (default: the input)')
+    add_json_option(parser)
     add_input_options(parser)
     add_window_option(parser)
     add_filter_options(parser, skip=['estimator'])
@@ -337,8 +349,7 @@ def run_plot(args):
     rec = report.window(rec, args.window)
     estimates = report.estimates_by_estimator(rec, settings, args.estimators)
     plotting.plot_euler(rec, estimates, args.out, title=args.title)
-    print(f'wrote {args.out}')
-    return 0
+    return finish(args, {'out': args.out, 'estimators': list(estimates)}, f'wrote {args.out}')
 
 
 def add_tune(subparsers):
@@ -357,8 +368,7 @@ def add_tune(subparsers):
                         help='cross-validation folds (default min(5, number of files))')
     parser.add_argument('--grid', type=int, default=None, metavar='N',
                         help='grid values per parameter (default: about 200 grid points)')
-    parser.add_argument('--json', action='store_true',
-                        help='print the result as JSON, no progress bar')
+    add_json_option(parser)
     add_input_options(parser)
     add_filter_options(parser)
     parser.set_defaults(run=run_tune)
@@ -386,20 +396,20 @@ def run_tune(args):
         f'held-out ({folds}-fold) {result.heldout_error:.4g} deg']
     with open(args.out, 'w', encoding='utf-8') as stream:
         stream.write(tuning.params_yaml(result.settings, comments))
-    if args.json:
-        _print_json({'params': params, 'settings': report.settings_dict(result.settings),
-                     'training_error_deg': result.training_error,
-                     'heldout_error_deg': result.heldout_error, 'folds': result.folds,
-                     'runs': result.runs, 'out': args.out})
-        return 0
+    lines = []
     for k, fold in enumerate(result.folds):
         gains = ', '.join(f'{name}={value:.4g}' for name, value in fold['params'].items())
-        print(f'fold {k + 1}/{folds}: {gains}: held-out error {fold["heldout_error"]:.4g} deg')
-    print('all files: ' + ', '.join(f'{name}={value:.4g}' for name, value in params.items()))
-    print(f'training error {result.training_error:.4g} deg; held-out error '
-          f'{result.heldout_error:.4g} deg ({result.runs} filter runs)')
-    print(f'wrote {args.out}')
-    return 0
+        lines.append(f'fold {k + 1}/{folds}: {gains}: held-out error '
+                     f'{fold["heldout_error"]:.4g} deg')
+    lines.append('all files: ' + ', '.join(f'{name}={value:.4g}'
+                                           for name, value in params.items()))
+    lines.append(f'training error {result.training_error:.4g} deg; held-out error '
+                 f'{result.heldout_error:.4g} deg ({result.runs} filter runs)')
+    lines.append(f'wrote {args.out}')
+    return finish(args, {'params': params, 'settings': report.settings_dict(result.settings),
+                         'training_error_deg': result.training_error,
+                         'heldout_error_deg': result.heldout_error, 'folds': result.folds,
+                         'runs': result.runs, 'out': args.out}, '\n'.join(lines))
 
 
 COMMANDS = (add_simulate, add_evaluate, add_replay, add_report, add_plot, add_tune)

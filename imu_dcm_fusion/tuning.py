@@ -35,6 +35,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+import yaml
 
 from imu_dcm_fusion import fusion, metrics
 from imu_dcm_fusion.report import drift_noise_deg, estimate, settings_dict
@@ -275,40 +276,26 @@ def tune(recordings, base=None, ranges=None, folds=None, points=None, progress=N
                       fold_results, objective.runs)
 
 
-def _yaml_scalar(value):
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, float):
-        text = repr(value)
-        # YAML 1.1 readers take "1e-05" for a string; "1.0e-05" is a float everywhere.
-        if 'e' in text and '.' not in text:
-            mantissa, exponent = text.split('e')
-            text = f'{mantissa}.0e{exponent}'
-        return text
-    if isinstance(value, int):
-        return str(value)
-    return f"'{value}'"
-
-
 def params_yaml(settings, comments=()):
-    """Render settings as a ROS 2 parameter file for ``--params-file``.
+    """Render settings as a ROS 2 parameter file for ``--params-file``, with PyYAML.
 
     Parameters
     ----------
     settings : FilterSettings
     comments : sequence of str
-        Lines written as ``#`` comments at the top.
+        Lines written as ``#`` comments at the top (a line break in one
+        starts a new comment line).
 
     Returns
     -------
     str
         ``/**: ros__parameters: {field: value, ...}`` with every field of
-        the settings; enums by value, floats always with a decimal point
-        (rclpy rejects an int for a double parameter).
+        the settings; enums by value.  Floats keep a decimal point (PyYAML
+        writes ``1.0e-05``, not ``1e-05``, which YAML 1.1 readers take for
+        a string), as rclpy rejects an int for a double parameter.
 
     """
-    lines = [f'# {line}' for line in comments]
-    lines += ['/**:', '  ros__parameters:']
-    lines += [f'    {name}: {_yaml_scalar(value)}'
-              for name, value in settings_dict(settings).items()]
-    return '\n'.join(lines) + '\n'
+    lines = [f'# {line}' for comment in comments for line in str(comment).splitlines()]
+    document = {'/**': {'ros__parameters': settings_dict(settings)}}
+    body = yaml.safe_dump(document, default_flow_style=False, sort_keys=False)
+    return '\n'.join(lines + [body])

@@ -221,6 +221,20 @@ def test_params_yaml_floats_always_read_back_as_floats():
     assert params['estimator'] == 'pi'
 
 
+@pytest.mark.parametrize('estimator', list(fusion.Estimator))
+def test_params_yaml_reads_back_as_the_settings_whatever_the_comments(estimator):
+    import yaml
+    settings = fusion.FilterSettings(estimator=estimator, dcm_path='comp', kp=3e-7,
+                                     calibration_time=0.0, max_dt_s=1e3)
+    # Recording names go into the comments: a line break must not end the comment.
+    comments = ['tuned on:', "  a: 'b' # c\n/**: {kp: 1}", '  yes']
+    text = tuning.params_yaml(settings, comments)
+    loaded = yaml.safe_load(text)
+    assert list(loaded) == ['/**']
+    assert loaded['/**']['ros__parameters'] == report.settings_dict(settings)
+    assert fusion.FilterSettings(**loaded['/**']['ros__parameters']) == settings
+
+
 def decode_png(path):
     from matplotlib import image
     return image.imread(path)
@@ -309,3 +323,43 @@ def test_broad_trial_report_and_figure(tmp_path, broad_files, capsys):
     out = tmp_path / 'broad.png'
     assert cli.main(['plot', trial, '--out', str(out)]) == 0
     assert_nontrivial_figure(out)
+
+
+def test_every_command_prints_one_json_document_with_json(tmp_path, swing_trials, capsys):
+    """One convention: --json prints the result on stdout; files are named by other options."""
+    rec = swing_trials[0]
+    source = tmp_path / 'in.csv'
+    recording.write_csv(rec, source)
+    runs = {
+        'simulate': ['simulate', str(tmp_path / 'sim.csv'), '--duration', '2'],
+        'evaluate': ['evaluate', str(source)],
+        'replay': ['replay', str(source), str(tmp_path / 'out.csv')],
+        'report': ['report', str(source), '--window', '5'],
+        'plot': ['plot', str(source), '--out', str(tmp_path / 'euler.png'),
+                 '--estimators', 'pi'],
+        'tune': ['tune', str(source), '--out', str(tmp_path / 'best.yaml'), '--grid', '5',
+                 '--param', 'kp=0.1:1'],
+    }
+    assert set(runs) == {add.__name__[len('add_'):] for add in cli.COMMANDS}
+    payloads = {}
+    for name, argv in runs.items():
+        assert cli.main(argv + ['--json']) == 0, name
+        captured = capsys.readouterr()
+        payloads[name] = json.loads(captured.out)
+        assert captured.err == '', name
+        # Without --json the same command prints text, not JSON.
+        assert cli.main(argv) == 0, name
+        with pytest.raises(json.JSONDecodeError):
+            json.loads(capsys.readouterr().out)
+    assert payloads['simulate']['samples'] == len(recording.read_csv(tmp_path / 'sim.csv'))
+    assert payloads['replay']['estimates'] == len(rec)
+    assert payloads['plot']['estimators'] == ['pi']
+    assert payloads['tune']['out'] == str(tmp_path / 'best.yaml')
+    (file_result,) = payloads['evaluate']['files']
+    scores = metrics.score(report.estimate(rec, fusion.FilterSettings()), rec)
+    assert file_result['inclination_rmse_deg'] == scores['inclination_rmse_deg']
+    assert payloads['evaluate']['mean_inclination_rmse_deg'] == scores['inclination_rmse_deg']
+    assert cli.main(['evaluate', str(source), '--estimator', 'all', '--json']) == 0
+    by_estimator = json.loads(capsys.readouterr().out)['estimators']
+    assert set(by_estimator) == {e.value for e in fusion.Estimator}
+    assert by_estimator['pi'] == payloads['evaluate']
