@@ -269,7 +269,7 @@ def _refine_offset_at_rest(state, params, gx, gy, gz, dt_s, at_rest):
     var = min(var, params[P_OFFSET_SIGMA_MAX] ** 2)
     if at_rest:
         noise_var = params[P_GYRO_NOISE] ** 2 / (2.0 * dt_s)
-        # Both variances underflow to 0 at the smallest legal settings.
+        # At the smallest legal settings both variances underflow to 0.
         gain = var / (var + noise_var) if var > 0.0 else 0.0
         g = (gx, gy, gz)
         for i in range(3):
@@ -447,8 +447,8 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
         ex, ey, ez = _error(state, params, _rotation(state), ax, ay, az, low_pass)
 
     if estimator == FULL:
-        # Eq. 14 adds the whole error as an angle each sample; added as an
-        # angle, not as a rate e / dt, which overflows for the tiniest dt.
+        # Eq. 14 adds the whole error as an angle each sample: as an angle,
+        # since the rate e / dt overflows at the tiniest dt.
         _integrate(state, wx * dt_s + ex, wy * dt_s + ey, wz * dt_s + ez, params[P_DCM_PATH])
     else:
         ki = params[P_KI]

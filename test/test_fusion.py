@@ -348,7 +348,7 @@ def test_zero_min_accel_with_an_all_zero_accelerometer_sample_is_gyro_only(estim
 
 
 def _drifting_filter(**changes):
-    """A pipelined PI filter, calibrated, then turned 0.2 rad by a gyro offset it does not know.
+    """Make a pipelined PI filter, calibrate it, then turn it by a gyro offset it does not know.
 
     Returns the filter and the offset, rad/s; the level accelerometer has
     made the filter a correction that is still pending and, with ``ki``, an
