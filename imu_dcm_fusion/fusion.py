@@ -23,8 +23,9 @@ Barraza-Madrigal et al. (2014):
    DCM (Eqs. 5, 12);
 3. the error ``e = v x v_hat`` (Eq. 13);
 4. ``sigma = sigma_gyro + (Kp e + Ki integral(e dt)) dt`` (Eqs. 14-15);
-5. ``q <- normalise(q + q ⊗ [0, sigma] / 2)`` (Eqs. 8-9), or the exact
-   z-y-x composition of ``sigma`` (Eq. 4);
+5. ``q <- normalise(q + q ⊗ [0, sigma] / 2)`` (Eqs. 8-9), or ``sigma``'s
+   components composed as z-y-x Euler angles (Eq. 4, accurate to second
+   order only: see ``DcmPath.COMP``);
 6. roll, pitch and yaw from the DCM (Eq. 16).
 
 Beyond the paper, each a setting (``FilterSettings.paper()`` turns them
@@ -75,7 +76,12 @@ class DcmPath(str, enum.Enum):
     IMP = 'imp'
     """Q_imp: first-order quaternion product (Eqs. 7-9)."""
     COMP = 'comp'
-    """Q_comp: exact composition of three axis rotations (Eq. 4)."""
+    """Q_comp: the increment's components as z-y-x Euler angles (Eq. 4).
+
+    Not the exact rotation by sigma: the Euler composition's cross terms
+    are a second-order error, per step up to 2.9e-5 rad at 0.01 rad steps
+    and 7.2e-4 rad at 0.05 rad, against 8.3e-8 and 1.0e-5 for ``IMP``.
+    """
 
 
 REASONS = {
@@ -89,8 +95,7 @@ REASONS = {
     kernel.GAP: 'gap',
 }
 """Reason reported in ``FilterStatus.rejected`` for each kernel outcome code."""
-GYRO_ONLY_REASONS = frozenset(REASONS[code] for code in REASONS
-                              if kernel.USED < code < kernel.REJECTED)
+GYRO_ONLY_REASONS = frozenset(REASONS[code] for code in kernel.GYRO_ONLY_OUTCOMES)
 """Reasons after which the gyro was still integrated (only the accelerometer was left out)."""
 _ESTIMATOR_CODES = {Estimator.GYRO: kernel.GYRO, Estimator.ACCEL: kernel.ACCEL,
                     Estimator.FULL: kernel.FULL, Estimator.PI: kernel.PI}
@@ -310,7 +315,7 @@ class Calibration(str, enum.Enum):
     DONE = 'done'
     """The offset is the mean of a full window at rest."""
     MOVING = 'moving'
-    """The sensor moved during the window: aborted, the old offset is kept."""
+    """The sensor moved during the window: aborted, the old offset and integral are kept."""
     OFF = 'off'
     """No calibration was asked for."""
 
@@ -403,7 +408,7 @@ class DcmFilter:
         """Re-estimate the gyro offset over the next ``calibration_time`` seconds.
 
         The sensor must be at rest; if it moves the window aborts, the
-        previous offset stays, and the status says ``moving``.
+        previous offset and integral stay, and the status says ``moving``.
         """
         kernel.start_calibration(self._state)
 
@@ -444,6 +449,7 @@ class DcmFilter:
             s[kernel.S_INT + i] = 0.0
             if s[kernel.S_CALIBRATING]:
                 s[kernel.S_OFF_BEFORE + i] = offset[i]
+                s[kernel.S_INT_BEFORE + i] = 0.0
         kernel.set_offset_sigma(s, *sigma)
 
     def update(self, gyro_rad_s, accel_m_s2, dt_s):
@@ -576,8 +582,9 @@ def _compiled_run():
         except ImportError:
             _COMPILED_RUN = False
         else:
-            # error_model='numpy' drops the zero-division checks (the kernel
-            # never divides by zero); results stay bit-identical to Python.
+            # error_model='numpy' drops the zero-division checks: the kernel
+            # never divides by zero, which the settings property tests check
+            # (the Python path would raise), so results stay bit-identical.
             _COMPILED_RUN = numba.njit(cache=True, error_model='numpy')(kernel.run)
     return _COMPILED_RUN or None
 

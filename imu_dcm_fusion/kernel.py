@@ -43,7 +43,7 @@ PI = 3      # gyro plus the PI-controlled error (Eqs. 14-15)
 
 # DCM paths (Fig. 1).
 IMP = 0     # Q_imp: first-order quaternion product q + q ⊗ [0, sigma]/2 (Eq. 8)
-COMP = 1    # Q_comp: exact z-y-x composition of the increment (Eq. 4)
+COMP = 1    # Q_comp: the increment's components as z-y-x Euler angles (Eq. 4), second order
 
 # Calibration outcome codes.
 CAL_NONE = 0
@@ -119,22 +119,24 @@ S_REST_UP = 86                               # 86..88 gravity direction at the r
 S_REST_MEAN = 89                             # 89..91 mean gyro since the rest began, rad/s
 S_REST_DUE = 92                              # time at rest since the last rest update, s
 S_MOTION_DUE = 93                            # time since the last update in motion, s
-N_STATE = 94
+S_INT_BEFORE = 94                            # 94..96 integral kept if the window aborts
+N_STATE = 97
 
 # The estimator's vector: offset x, y, z (rad/s), first tilt error x, y (rad).
 _N_EST = 5
 
-# Outcome of a sample, for the caller's diagnostics.  Below REJECTED the
-# sample was used, at least its gyro part; from it on it left the state alone.
+# Outcome of a sample, for the caller's diagnostics: each a distinct code.
 USED = 0                  # gyro and accelerometer both used
 NO_GRAVITY = 1            # accel norm too small (free fall?): gyro only
 ACCEL_SATURATED = 2       # an accel axis at full scale: gyro only
-REJECTED = 3
 NON_FINITE = 3            # NaN or infinity somewhere
 GYRO_OUT_OF_RANGE = 4     # above P_MAX_GYRO
 ACCEL_OUT_OF_RANGE = 5    # above P_MAX_ACCEL
 NON_POSITIVE_DT = 6       # repeated or backward time
 GAP = 7                   # dt above P_MAX_DT
+# The outcomes after which the gyro part was still integrated; after the
+# others the sample left the state alone.
+GYRO_ONLY_OUTCOMES = (NO_GRAVITY, ACCEL_SATURATED)
 
 # Below this |norm^2 - 1| a third-order series normalises as well as sqrt
 # does: its relative error, 35/128 of the fourth power, stays under 3e-17.
@@ -165,7 +167,7 @@ def initial_state():
 
 @_jitable
 def start_calibration(state):
-    """Open a new gyro-offset window; the current offset is kept if it aborts."""
+    """Open a new gyro-offset window; the current offset and integral are kept if it aborts."""
     state[S_CALIBRATING] = 1.0
     state[S_CAL_ELAPSED] = 0.0
     state[S_CAL_COUNT] = 0.0
@@ -174,6 +176,9 @@ def start_calibration(state):
         state[S_CAL_GYRO + i] = 0.0
         state[S_CAL_ACCEL + i] = 0.0
         state[S_OFF_BEFORE + i] = state[S_OFF + i]
+        state[S_INT_BEFORE + i] = state[S_INT + i]
+        # A pending correction was made for the offset the window replaces.
+        state[S_CORR + i] = 0.0
 
 
 @_jitable
@@ -188,6 +193,7 @@ def _calibrate(state, params, gx, gy, gz, ax, ay, az, dt_s):
         if dg > params[P_CAL_GYRO_TOL] or da > params[P_CAL_ACCEL_TOL]:
             for i in range(3):
                 state[S_OFF + i] = state[S_OFF_BEFORE + i]
+                state[S_INT + i] = state[S_INT_BEFORE + i]
             state[S_CALIBRATING] = 0.0
             state[S_CAL_RESULT] = CAL_ABORTED_MOVING
             return
@@ -576,7 +582,15 @@ def _offset_in_motion(state, params, dt_s):
 
 @_jitable
 def _integrate(state, sx, sy, sz, path):
-    """Advance the orientation by the body-frame rotation increment sigma (Eqs. 8-9 or 4)."""
+    """Advance the orientation by the body-frame rotation increment sigma (Eqs. 8-9 or 4).
+
+    Neither path is the exact rotation by the vector sigma.  ``IMP``'s
+    angle is ``2 atan(|sigma| / 2)``, off by ``|sigma|^3 / 12``; ``COMP``
+    takes the components as z-y-x Euler angles, whose cross terms
+    (``sigma_x sigma_y / 2`` ...) are an error of second order: per step
+    up to 2.9e-5 rad at ``|sigma|`` = 0.01 rad and 7.2e-4 rad at 0.05 rad,
+    against 8.3e-8 and 1.0e-5 for ``IMP`` (benchmarks/bench_dcm_step.py).
+    """
     w, x, y, z = state[S_QW], state[S_QX], state[S_QY], state[S_QZ]
     if path == COMP:
         cr, sr = math.cos(0.5 * sx), math.sin(0.5 * sx)
@@ -614,7 +628,10 @@ def _accel_outcome(params, ax, ay, az):
     saturation = params[P_ACCEL_SATURATION]
     if saturation > 0.0 and max(abs(ax), abs(ay), abs(az)) >= saturation:
         return ACCEL_SATURATED
-    if ax * ax + ay * ay + az * az < params[P_MIN_ACCEL] ** 2:
+    norm2 = ax * ax + ay * ay + az * az
+    # A zero norm has no direction even where the minimum is 0 (or the
+    # squares underflow): the error would divide by it (Eq. 11).
+    if norm2 < params[P_MIN_ACCEL] ** 2 or norm2 == 0.0:
         return NO_GRAVITY
     return USED
 
@@ -748,8 +765,9 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
                     state[S_MOTION_DUE] = 0.0
 
     if estimator == FULL:
-        # Eq. 14 adds the whole error as an angle each sample.
-        cx, cy, cz = ex / dt_s, ey / dt_s, ez / dt_s
+        # Eq. 14 adds the whole error as an angle each sample: as an angle,
+        # since the rate e / dt overflows at the tiniest dt.
+        _integrate(state, wx * dt_s + ex, wy * dt_s + ey, wz * dt_s + ez, params[P_DCM_PATH])
     else:
         ki = params[P_KI]
         if ki > 0.0 and has_gravity and not calibrating and not at_rest:
@@ -778,7 +796,8 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
             # The rate the step removes: the offset less the integral's share.
             _shadow_integrate(state, r, kp, bx - ki * state[S_INT], by - ki * state[S_INT + 1],
                               bz - ki * state[S_INT + 2], dt_s)
-    _integrate(state, (wx + cx) * dt_s, (wy + cy) * dt_s, (wz + cz) * dt_s, params[P_DCM_PATH])
+        _integrate(state, (wx + cx) * dt_s, (wy + cy) * dt_s, (wz + cz) * dt_s,
+                   params[P_DCM_PATH])
     return outcome
 
 
@@ -799,7 +818,7 @@ def euler(state):
 
 @_jitable
 def check_input(state, params, gx, gy, gz, ax, ay, az, dt_s):
-    """Return ``USED`` if a sample may reach :func:`step`, else why not (a ``REJECTED`` code)."""
+    """Return ``USED`` if a sample may reach :func:`step`, else why it may not."""
     for v in (gx, gy, gz, ax, ay, az, dt_s):
         if not math.isfinite(v):
             return NON_FINITE
@@ -826,8 +845,10 @@ def update(state, params, gx, gy, gz, ax, ay, az, dt_s):
 
 
 def settings_changed(state):
-    """Drop what the state derived from the parameters (the cached low-pass gains)."""
+    """Drop what the state derived from the parameters: low-pass gains, pending correction."""
     state[S_DECAY_DT] = 0.0
+    for i in range(3):
+        state[S_CORR + i] = 0.0
 
 
 def run(state, params, gyro_rad_s, accel_m_s2, dt_s, out_wxyz, out_outcome):

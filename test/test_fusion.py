@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from imu_dcm_fusion import fusion, metrics, quaternion, simulator
 from imu_dcm_fusion.fusion import Calibration, DcmFilter, FilterSettings
@@ -326,3 +327,109 @@ def test_every_numeric_setting_has_a_range_and_a_description():
         if isinstance(field.default, float):
             low, high, _ = field.metadata['range']
             assert low <= field.default <= high
+
+
+@pytest.mark.parametrize('estimator', ['full', 'pi'])
+def test_zero_min_accel_with_an_all_zero_accelerometer_sample_is_gyro_only(estimator):
+    """min_accel_m_s2 = 0 is legal; a zero accelerometer still has no gravity direction."""
+    settings = FilterSettings.paper(min_accel_m_s2=0.0, estimator=estimator, calibration_time=0.0)
+    gyro = np.array([[0.0, 0.0, 0.0], [0.2, -0.1, 0.3], [0.2, -0.1, 0.3]])
+    accel = np.array([[0.0, 0.0, 9.81], [0.0, 0.0, 0.0], [0.0, 0.0, 9.81]])
+    dt = np.array([0.01, 0.01, 0.01])
+    per_sample = DcmFilter(settings)
+    estimates = [per_sample.update(g, a, d) for g, a, d in zip(gyro, accel, dt)]
+    assert estimates[1].status.rejected == 'no gravity direction'
+    # The zero sample integrates the gyro alone: a 0.01 s turn at the gyro's rate.
+    w, x, y, z = estimates[0].quaternion_wxyz
+    turn = Rotation.from_quat([x, y, z, w]) * Rotation.from_rotvec(gyro[1] * dt[1])
+    x, y, z, w = turn.as_quat()
+    assert np.degrees(metrics.total_error_rad(estimates[1].quaternion_wxyz, (w, x, y, z))) < 1e-6
+    for compiled in (False, True):
+        codes = np.empty(3, dtype=np.int64)
+        q = DcmFilter(settings).update_batch(gyro, accel, dt, compiled=compiled, outcomes=codes)
+        assert np.all(np.isfinite(q))
+        assert fusion.REASONS[codes[1]] == 'no gravity direction'
+        np.testing.assert_array_equal(q, [e.quaternion_wxyz for e in estimates])
+
+
+def _drifting_filter(**changes):
+    """Make a pipelined PI filter, calibrate it, then turn it by a gyro offset it does not know.
+
+    Returns the filter and the offset, rad/s; the level accelerometer has
+    made the filter a correction that is still pending and, with ``ki``, an
+    integral that is not zero.
+    """
+    settings = FilterSettings(calibration_time=1.0, rest_detection=False, **changes)
+    assert settings.accel_time_constant_s > 0.0  # the pipelined correction
+    f = DcmFilter(settings)
+    level = (0.0, 0.0, 9.81)
+    for _ in range(202):
+        f.update((0.0, 0.0, 0.0), level, 0.005)
+    assert f.status.calibration is Calibration.DONE
+    offset = (0.2, 0.0, 0.0)
+    for _ in range(200):
+        f.update(offset, level, 0.005)
+    return f, offset
+
+
+def test_a_settings_change_drops_the_pending_correction():
+    f, _ = _drifting_filter()
+    f.set_settings(f.settings.replace(kp=0.0, ki=0.0))
+    before = f.quaternion_wxyz
+    # No gain and no rate: nothing may turn the estimate, not even the old gains.
+    assert f.update((0.0, 0.0, 0.0), (0.0, 0.0, 9.81), 0.005).quaternion_wxyz == before
+
+
+def test_start_calibration_drops_the_pending_correction():
+    f, offset = _drifting_filter()
+    f.start_calibration()
+    before = f.quaternion_wxyz
+    # The window's first sample is its own mean: with the offset it sets, the gyro
+    # turns nothing, and the correction from this sample acts from the next one on.
+    estimate = f.update(offset, (0.0, 0.0, 9.81), 0.005)
+    assert estimate.status.gyro_offset_rad_s == offset
+    assert estimate.quaternion_wxyz == before
+
+
+def test_an_aborted_calibration_keeps_the_integral_as_well_as_the_offset():
+    f, offset = _drifting_filter(ki=0.05)
+    status = f.status
+    assert max(abs(v) for v in status.integral) > 1e-3
+    f.start_calibration()
+    for _ in range(10):
+        f.update(offset, (0.0, 0.0, 9.81), 0.005)
+    # A turn of 1 rad/s more: moving, the window aborts.
+    estimate = f.update((1.2, 0.0, 0.0), (0.0, 0.0, 9.81), 0.005)
+    assert estimate.status.calibration is Calibration.MOVING
+    assert estimate.status.gyro_offset_rad_s == status.gyro_offset_rad_s
+    assert estimate.status.integral == status.integral
+
+
+def test_outcome_codes_are_distinct_and_each_has_a_reason():
+    from imu_dcm_fusion import kernel
+    choices = {'GYRO', 'ACCEL', 'FULL', 'PI', 'IMP', 'COMP'}
+    outcomes = {name: value for name, value in vars(kernel).items()
+                if name.isupper() and isinstance(value, int) and name not in choices
+                and not name.startswith(('P_', 'S_', 'N_', 'CAL_', '_'))}
+    assert len(set(outcomes.values())) == len(outcomes), outcomes
+    assert set(outcomes.values()) == set(fusion.REASONS)
+    assert fusion.GYRO_ONLY_REASONS == {'no gravity direction', 'accel saturated'}
+
+
+@pytest.mark.parametrize('step_rad', [0.01, 0.05])
+def test_comp_is_second_order_and_imp_third_order_per_step(step_rad):
+    """One gyro step against scipy's exact rotation by the increment (the Eq. 4 caveat)."""
+    sigma = step_rad * np.array([1.0, -2.0, 3.0]) / math.sqrt(14.0)
+    errors = {}
+    for path in ('imp', 'comp'):
+        f = DcmFilter(FilterSettings.paper(estimator='gyro', calibration_time=0.0,
+                                           dcm_path=path))
+        f.update((0.0, 0.0, 0.0), (0.0, 0.0, 9.81), 0.01)  # level, yaw 0: the identity
+        w, x, y, z = f.update(sigma / 0.01, (0.0, 0.0, 9.81), 0.01).quaternion_wxyz
+        exact = Rotation.from_rotvec(sigma)
+        errors[path] = (exact.inv() * Rotation.from_quat([x, y, z, w])).magnitude()
+    # Q_imp turns by 2 atan(|sigma| / 2) about sigma: |sigma|^3 / 12 short.
+    assert errors['imp'] == pytest.approx(step_rad ** 3 / 12.0, rel=0.01)
+    # Q_comp's error is of second order: a fixed multiple of |sigma|^2.
+    assert 0.2 < errors['comp'] / step_rad ** 2 < 0.3
+    assert errors['comp'] > 20.0 * errors['imp']
