@@ -214,9 +214,9 @@ def test_calibrated_trial_scores_within_0_1_deg_of_an_ideal_board(seed, tmp_path
     for name, extra in (('raw', []), ('calibrated', ['--params-file', str(out)]),
                         ('ideal', [])):
         path = paths['ideal' if name == 'ideal' else 'trial']
-        json_path = tmp_path / f'{name}.json'
-        assert main(['evaluate', path, '--json', str(json_path), *extra], capsys)[0] == 0
-        scores[name] = json.loads(json_path.read_text())['mean_inclination_rmse_deg']
+        code, text, _ = main(['evaluate', path, '--json', *extra], capsys)
+        assert code == 0
+        scores[name] = json.loads(text)['mean_inclination_rmse_deg']
     assert scores['raw'] > 1.0
     assert scores['calibrated'] <= scores['ideal'] + 0.1
 

@@ -359,7 +359,9 @@ def _drifting_filter(**changes):
     made the filter a correction that is still pending and, with ``ki``, an
     integral that is not zero.
     """
-    settings = FilterSettings(calibration_time=1.0, rest_detection=False, **changes)
+    # The offset estimator would move the offset too; only the correction is watched here.
+    settings = FilterSettings(calibration_time=1.0, rest_detection=False,
+                              offset_in_motion=False, **changes)
     assert settings.accel_time_constant_s > 0.0  # the pipelined correction
     f = DcmFilter(settings)
     level = (0.0, 0.0, 9.81)

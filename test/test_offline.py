@@ -24,6 +24,7 @@ import sys
 
 import numpy as np
 import pytest
+import yaml
 
 from imu_dcm_fusion import cli, fusion, metrics, recording, report, simulator, tuning
 
@@ -330,6 +331,9 @@ def test_every_command_prints_one_json_document_with_json(tmp_path, swing_trials
     rec = swing_trials[0]
     source = tmp_path / 'in.csv'
     recording.write_csv(rec, source)
+    poses = tmp_path / 'poses.csv'
+    assert cli.main(['simulate', str(poses), '--motion', 'poses', '--board-seed', '3']) == 0
+    capsys.readouterr()
     runs = {
         'simulate': ['simulate', str(tmp_path / 'sim.csv'), '--duration', '2'],
         'evaluate': ['evaluate', str(source)],
@@ -339,6 +343,7 @@ def test_every_command_prints_one_json_document_with_json(tmp_path, swing_trials
                  '--estimators', 'pi'],
         'tune': ['tune', str(source), '--out', str(tmp_path / 'best.yaml'), '--grid', '5',
                  '--param', 'kp=0.1:1'],
+        'calibrate': ['calibrate', str(poses), '--out', str(tmp_path / 'calib.yaml')],
     }
     assert set(runs) == {add.__name__[len('add_'):] for add in cli.COMMANDS}
     payloads = {}
@@ -355,6 +360,11 @@ def test_every_command_prints_one_json_document_with_json(tmp_path, swing_trials
     assert payloads['replay']['estimates'] == len(rec)
     assert payloads['plot']['estimators'] == ['pi']
     assert payloads['tune']['out'] == str(tmp_path / 'best.yaml')
+    assert len(payloads['calibrate']['poses']) == 10
+    written = yaml.safe_load((tmp_path / 'calib.yaml').read_text())
+    assert payloads['calibrate']['params'] == {
+        f'calibration.{name}': value
+        for name, value in written['/**']['ros__parameters']['calibration'].items()}
     (file_result,) = payloads['evaluate']['files']
     scores = metrics.score(report.estimate(rec, fusion.FilterSettings()), rec)
     assert file_result['inclination_rmse_deg'] == scores['inclination_rmse_deg']
