@@ -6,11 +6,12 @@
     # Where samples come from: sim (emulated MPU-6050, no hardware needed), mpu6050 (the chip
     # over I2C) or topic (sensor_msgs/Imu on imu/data_raw).  Read-only.
     source: sim
-    # frame_id of the published messages.  Read-only.
-    frame_id: imu_link
+    # frame_id of the published messages; empty: the input's (topic mode), imu_link (device
+    # sources).  Read-only.
+    frame_id: ""
     # Topic mode: input with another frame_id is rejected (counted on /diagnostics); empty
     # accepts any frame_id.  Read-only.
-    expected_frame_id: imu_link
+    expected_frame_id: ""
     # Publish imu/data and imu/rpy every n-th filter step, 1-1000 (the filter still runs on
     # every sample).  Live.
     publish_decimation: 1
@@ -21,7 +22,9 @@
     # filter's max_dt_s (below).  Live.
     time_jump_back_s: 1.0
     # Topic mode: a stamp more than this (s) ahead of the node's clock is rejected and does not
-    # become the time reference; 0 = no check (publisher on an unsynchronised clock).  Live.
+    # become the time reference.  A publisher clock consistently ahead or behind (no time sync)
+    # is learnt from a run of consistent stamps (one WARN naming the offset) and the rule then
+    # counts from the publisher's clock; 0 = no check.  Live.
     future_stamp_tolerance_s: 1.0
     # An input rate above this (Hz) is reported as an overload (WARN on /diagnostics); 0 = no
     # ceiling.  The executor thread's load is watched regardless.  Live.

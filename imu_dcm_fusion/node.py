@@ -49,8 +49,13 @@ Input rules (each refused sample is counted by reason on ``/diagnostics``
 with a throttled warning, never integrated; ``inputs = accepted + rejected
 total`` always holds): bytes that are not a CDR ``sensor_msgs/Imu`` (the
 subscription is raw, see :mod:`imu_dcm_fusion.cdr`); a ``frame_id`` other
-than ``expected_frame_id``; a stamp with ``nanosec >= 1e9``; a stamp more
-than ``future_stamp_tolerance_s`` ahead of the node's clock (topic mode);
+than ``expected_frame_id`` (when set: by default any frame_id is taken and
+the outputs carry the input's, unless ``frame_id`` is set); a stamp with
+``nanosec >= 1e9``; a stamp more than ``future_stamp_tolerance_s`` ahead of
+the node's clock plus the publisher clock's offset (topic mode; the offset
+of a publisher clock consistently ahead or behind is learnt from a short
+run of consistent stamps, :class:`~imu_dcm_fusion.node_support.PublisherClock`,
+with one WARN naming it);
 NaN or Inf in a rate or acceleration; readings beyond the filter's
 ``max_gyro_rad_s`` / ``max_accel_m_s2``; a duplicate or out-of-order stamp;
 a step above the filter's ``max_dt_s`` (a gap: the sample re-anchors the
@@ -59,7 +64,8 @@ time base and integration resumes from it).  A jump back by more than
 with a caveat, and counted: an accelerometer without a gravity direction
 (free fall) or at full scale (the gyro alone is integrated until gravity
 returns); a gyro at full scale (device sources); a non-finite input
-covariance (published as unknown, all zeros).  The input's ``orientation``
+covariance (published as unknown, all zeros); a zero stamp (a publisher
+that never sets them: the receive time is used, one WARN).  The input's ``orientation``
 and its covariance are not read.  Inputs that never arrived (DDS drops
 what a full queue cannot hold without a word) are estimated from the steps
 between stamps (:class:`~imu_dcm_fusion.input_checks.MissingInputEstimate`)
@@ -136,8 +142,9 @@ MPU6050_ACCEL_STDDEV_M_S2 = 400e-6 * 9.80665 * math.sqrt(100.0)
 NODE_SPECS = (
     ParamSpec('source', 'sim', 'Where samples come from (restart to change).',
               read_only=True, choices=SOURCES),
-    ParamSpec('frame_id', 'imu_link', 'frame_id of the published messages.', read_only=True),
-    ParamSpec('expected_frame_id', 'imu_link', 'Topic mode: input with another frame_id is '
+    ParamSpec('frame_id', '', 'frame_id of the published messages; empty: the input\'s '
+              '(topic mode) or imu_link (device sources).', read_only=True),
+    ParamSpec('expected_frame_id', '', 'Topic mode: input with another frame_id is '
               'rejected; empty accepts any frame_id.', read_only=True),
     ParamSpec('publish_decimation', 1, 'Publish imu/data and imu/rpy every n-th filter '
               'step (the filter still runs on every sample).', value_range=(1, 1000)),
@@ -148,9 +155,9 @@ NODE_SPECS = (
               'are skipped as out of order.  Gaps forward are the filter\'s max_dt_s.',
               value_range=(0.0, 3600.0)),
     ParamSpec('future_stamp_tolerance_s', 1.0, 'Topic mode: a stamp further than this ahead '
-              'of the node\'s clock is rejected and does not become the time reference; '
-              '0 = no check (stamps from an unsynchronised clock).',
-              value_range=(0.0, 1e6)),
+              'of the node\'s clock (plus the publisher clock offset, learnt from a run of '
+              'consistent stamps) is rejected and does not become the time reference; '
+              '0 = no check.', value_range=(0.0, 1e6)),
     ParamSpec('max_input_rate_hz', 2000.0, 'An input rate above this is reported on '
               '/diagnostics as an overload (WARN); 0 = no ceiling.  The executor thread\'s '
               'load is watched regardless.', value_range=(0.0, 1e6)),
@@ -202,6 +209,10 @@ NODE_SPECS = (
 SIM_FAULTS = ('sim.fault_error_probability', 'sim.fault_disconnected',
               'sim.fault_adapter_unplugged')
 
+DEVICE_FRAME_ID = 'imu_link'
+ZERO_STAMP = 'zero stamp: receive time used'
+# Distinct input frame_ids kept (for /diagnostics and the encoders).
+MAX_FRAME_IDS_REPORTED = 8
 # Extra time a ~/calibrate call waits beyond calibration_time for samples.
 CALIBRATION_MARGIN_S = 2.0
 # Idle wake-up of the executor loop in topic mode, so shutdown is noticed.
@@ -273,14 +284,14 @@ class ImuDcmFusionNode(Node):
         if self._source not in SOURCES:
             raise StartupError(f'source must be one of {", ".join(SOURCES)}, got '
                                f'{self._source!r}{self._origin("source")}', EXIT_BAD_PARAMETERS)
-        self._frame_id = values['frame_id']
+        self._frame_id = values['frame_id'] or (
+            '' if self._source == 'topic' else DEVICE_FRAME_ID)
         self._expected_frame_id = values['expected_frame_id']
         self._decimation = values['publish_decimation']
         self._decimation_count = 0
         self._gate = support.StampGate(settings.max_dt_s, values['time_jump_back_s'])
-        self._future = support.FutureStampCheck(
-            values['future_stamp_tolerance_s'],
-            lambda: self.get_clock().now().nanoseconds * 1e-9)
+        self._future = support.PublisherClock(
+            values['future_stamp_tolerance_s'], self._now_s, self._on_publisher_offset)
         self._max_input_rate_hz = values['max_input_rate_hz']
         self._recalibrate_on_reconnect = values['recalibrate_on_reconnect']
 
@@ -305,9 +316,11 @@ class ImuDcmFusionNode(Node):
         self._calibration_inbox = []
         self._calibrations_running = []
 
-        self._imu_codec = cdr.StampedFloat64Codec(cdr.IMU_FLOAT64_COUNT, self._frame_id)
-        self._rpy_codec = cdr.StampedFloat64Codec(cdr.VECTOR3_STAMPED_FLOAT64_COUNT,
-                                                  self._frame_id)
+        self._codecs = {}
+        self._output_frame_id = self._frame_id.encode('utf-8')
+        self._input_frame_id = None  # bytes of the latest input's
+        self._input_frame_ids = set()
+        self._imu_codec, self._rpy_codec = self._codecs_for(self._frame_id.encode('utf-8'))
         self._expected_frame_id_bytes = self._expected_frame_id.encode('utf-8')
         self._set_covariances(values)
 
@@ -645,12 +658,22 @@ class ImuDcmFusionNode(Node):
         if nanosec >= 1_000_000_000:
             self._reject('invalid stamp', f'nanosec {nanosec} >= 1e9')
             return
-        t_s = sec + nanosec * 1e-9
-        if self._future.is_future(t_s):
-            self._reject('stamp in the future', f'{t_s:.3f} s is more than '
-                         f'{self._future.tolerance_s} s ahead of the node\'s clock')
-            return
-        self._watch_stamp_steps(t_s)
+        if frame_id != self._input_frame_id and not self._frame_id:
+            self._use_input_frame_id(frame_id)
+        if sec == 0 and nanosec == 0:
+            # A publisher that never sets stamps: its samples in arrival order.
+            sec, nanosec = divmod(self.get_clock().now().nanoseconds, 1_000_000_000)
+            t_s = sec + nanosec * 1e-9
+            self._caveat(ZERO_STAMP, once=True)
+        else:
+            t_s = sec + nanosec * 1e-9
+            if self._future.is_future(t_s):
+                self._reject('stamp in the future', f'{t_s:.3f} s is more than '
+                             f'{self._future.tolerance_s} s ahead of the node\'s clock'
+                             + (f' plus the publisher\'s offset {self._future.offset_s:+.3f} s'
+                                if self._future.offset_s else ''))
+                return
+            self._watch_stamp_steps(t_s)
         gyro_cov = values[cdr.IMU_ANGULAR_VELOCITY_COVARIANCE]
         if not support.all_finite(gyro_cov):
             self._caveat('non-finite covariance', 'angular_velocity_covariance: published '
@@ -663,6 +686,34 @@ class ImuDcmFusionNode(Node):
             accel_cov = NO_COVARIANCE
         self._process(t_s, sec, nanosec, values[cdr.IMU_ANGULAR_VELOCITY],
                       values[cdr.IMU_LINEAR_ACCELERATION], gyro_cov, accel_cov)
+
+    def _use_input_frame_id(self, frame_id):
+        """Publish in the input's frame (``frame_id`` parameter empty)."""
+        self._input_frame_id = self._output_frame_id = frame_id
+        self._imu_codec, self._rpy_codec = self._codecs_for(frame_id)
+        if len(self._input_frame_ids) < MAX_FRAME_IDS_REPORTED:
+            self._input_frame_ids.add(frame_id.decode('utf-8', 'replace'))
+
+    def _codecs_for(self, frame_id):
+        codecs = self._codecs.get(frame_id)
+        if codecs is None:
+            if len(self._codecs) >= MAX_FRAME_IDS_REPORTED:
+                self._codecs.clear()  # a publisher cycling names: bound the memory
+            name = frame_id.decode('utf-8', 'replace')
+            codecs = self._codecs[frame_id] = (
+                cdr.StampedFloat64Codec(cdr.IMU_FLOAT64_COUNT, name),
+                cdr.StampedFloat64Codec(cdr.VECTOR3_STAMPED_FLOAT64_COUNT, name))
+        return codecs
+
+    def _now_s(self):
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_publisher_offset(self, offset_s):
+        self.get_logger().warn(
+            f'the publisher\'s clock runs {abs(offset_s):.3f} s '
+            f'{"ahead of" if offset_s > 0 else "behind"} the node\'s: stamps used as they '
+            f'come, the future-stamp rule ({self._future.tolerance_s} s) now counts from '
+            'the publisher\'s clock; synchronise the clocks (NTP, PTP, chrony)')
 
     def _watch_stamp_steps(self, t_s):
         # Every readable stamp counts, the inputs rejected later included:
@@ -695,8 +746,10 @@ class ImuDcmFusionNode(Node):
             self._warn(reason, f'input rejected: {reason}' + (f': {detail}' if detail else '')
                        + f' ({self._rejected[reason]} so far)')
 
-    def _caveat(self, reason, detail=''):
+    def _caveat(self, reason, detail='', once=False):
         self._caveats[reason] += 1
+        if once and reason in self._warned_s:
+            return
         if time.monotonic() - self._warned_s.get(reason, -math.inf) >= WARN_THROTTLE_S:
             self._warn(reason, f'input used with a caveat: {reason}'
                        + (f': {detail}' if detail else '') + f' ({self._caveats[reason]} so far)')
@@ -876,6 +929,10 @@ class ImuDcmFusionNode(Node):
         for key, doubt in doubts.items():
             problems.append((DiagnosticStatus.WARN, doubt))
             self._warn(key, doubt)
+        offset_s = self._future.offset_s
+        if offset_s:
+            problems.append((DiagnosticStatus.WARN, f'publisher clock {abs(offset_s):.3f} s '
+                             f'{"ahead of" if offset_s > 0 else "behind"} the node\'s'))
         fresh_missing = self._missing.missing - self._missing_reported
         self._missing_reported = self._missing.missing
         if fresh_missing:
@@ -911,13 +968,15 @@ class ImuDcmFusionNode(Node):
         }
         if self._source == 'topic':
             values['inputs missing (estimated)'] = self._missing.missing
+            values['publisher clock offset (s)'] = f'{offset_s:.3f}'
+            values['input frame_id'] = ', '.join(sorted(map(repr, self._input_frame_ids)))
         if self._ignored_parameters:
             values['ignored parameters'] = self._ignored_parameters
         values.update({f'rejected: {reason}': n for reason, n in sorted(self._rejected.items())})
         values.update({f'caveat: {reason}': n for reason, n in sorted(self._caveats.items())})
         values.update({f'incompatible QoS: {topic}': n
                        for topic, n in sorted(self._incompatible_qos.items())})
-        hardware_id = self._frame_id
+        hardware_id = self._output_frame_id.decode('utf-8', 'replace')
         if self._device is not None:
             hardware_id = self._device_where
             values.update({f'device {key}': value for key, value in device_info.items()})

@@ -264,44 +264,110 @@ class StampGate:
         self._last_s = t_s
 
 
-class FutureStampCheck:
-    """Topic mode: refuse stamps further than ``tolerance_s`` ahead of the node's clock.
+# Consecutive stamps beyond the horizon, with one lead on the node's clock,
+# that make the lead the publisher clock's offset: long enough that one
+# wild stamp (or a few) cannot set it, short against the 400 messages of a
+# couple of seconds.
+PUBLISHER_CLOCK_RUN = 10
+# Period, in stamp time, of the clock readings that watch for a publisher
+# clock behind the node's, s.
+PUBLISHER_CLOCK_CHECK_S = 1.0
 
-    One stamp from the far future (a corrupted ``sec`` field, a publisher
-    with a wrong clock) would otherwise become the gate's reference, and
-    every good sample after it would look like a jump back in time.  The
-    clock is read only when a stamp passes the horizon of the previous
-    reading (a clock that advances only moves the horizon later), so the
-    check costs a comparison per sample.  A clock reading 0 (simulated
-    time before the first ``/clock``) is unknown: nothing is refused.
+
+class PublisherClock:
+    """Topic mode: refuse stamps from the future, learn a publisher clock's constant offset.
+
+    One stamp from the far future (a corrupted ``sec`` field) would
+    otherwise become the gate's reference, and every good sample after it
+    would look like a jump back in time: a stamp further than
+    ``tolerance_s`` ahead of the node's clock plus the learnt offset is
+    refused.  A publisher whose clock runs ahead of the node's (no time
+    sync, NTP not settled) sends nothing but such stamps; once
+    :data:`PUBLISHER_CLOCK_RUN` consecutive ones agree on their lead within
+    ``tolerance_s`` and advance, their lead becomes the offset and
+    ``on_offset`` is called with it; the rule then counts from the
+    publisher's clock.  A clock behind is seen from readings one
+    stamp-second apart: two in a row that agree on a lag beyond
+    ``tolerance_s`` make it the offset as well (reported; the rule stays on
+    the node's clock, so that a replay faster than real time is never
+    taken for the future).  Either way the stamps are used as they come.
+
+    The clock is read only when a stamp passes the horizon of the previous
+    reading or the next check time, so the check costs two comparisons per
+    sample.  A clock reading 0 (simulated time before the first ``/clock``)
+    is unknown: nothing is refused.
 
     Parameters
     ----------
     tolerance_s : float
-        0 turns the check off.
+        0 turns the check off (and the learning with it).
     clock_s : callable
         Returns the node's time, s.
+    on_offset : callable or None
+        Called with the offset, s (positive: the publisher is ahead), each
+        time one is learnt.
 
     """
 
-    def __init__(self, tolerance_s, clock_s):
+    def __init__(self, tolerance_s, clock_s, on_offset=None):
         self.tolerance_s = tolerance_s
+        self.offset_s = 0.0
         self._clock_s = clock_s
+        self._on_offset = on_offset
         self.reset()
 
     def reset(self):
-        """Forget the horizon (after the clock may have jumped back)."""
+        """Forget the horizon and the runs (after the clock may have jumped); keep the offset."""
         self._horizon_s = -math.inf
+        self._next_check_s = -math.inf
+        self._run = 0
+        self._run_lead_s = 0.0
+        self._run_last_s = -math.inf
+        self._lag_s = None
 
     def is_future(self, t_s):
-        """Tell whether ``t_s`` lies beyond the clock plus the tolerance."""
-        if t_s <= self._horizon_s or self.tolerance_s <= 0.0:
+        """Tell whether ``t_s`` lies beyond the clock plus the offset and the tolerance."""
+        if t_s <= self._horizon_s and t_s < self._next_check_s:
+            self._run = 0
+            return False
+        if self.tolerance_s <= 0.0:
             return False
         now_s = self._clock_s()
         if now_s <= 0.0:
             return False
-        self._horizon_s = now_s + self.tolerance_s
-        return t_s > self._horizon_s
+        lead_s = t_s - now_s
+        self._next_check_s = t_s + PUBLISHER_CLOCK_CHECK_S
+        self._horizon_s = now_s + max(self.offset_s, 0.0) + self.tolerance_s
+        if t_s <= self._horizon_s:
+            self._run = 0
+            self._watch_lag(lead_s, now_s)
+            return False
+        if (self._run and abs(lead_s - self._run_lead_s) <= self.tolerance_s
+                and t_s > self._run_last_s):
+            self._run += 1
+        else:
+            self._run, self._run_lead_s = 1, lead_s
+        self._run_last_s = t_s
+        if self._run < PUBLISHER_CLOCK_RUN:
+            return True
+        self._learn(lead_s, now_s)
+        return False
+
+    def _watch_lag(self, lead_s, now_s):
+        if lead_s - self.offset_s >= -self.tolerance_s:
+            self._lag_s = None
+        elif self._lag_s is not None and abs(lead_s - self._lag_s) <= self.tolerance_s:
+            self._learn(lead_s, now_s)
+        else:
+            self._lag_s = lead_s
+
+    def _learn(self, lead_s, now_s):
+        self.offset_s = lead_s
+        self._run = 0
+        self._lag_s = None
+        self._horizon_s = now_s + max(lead_s, 0.0) + self.tolerance_s
+        if self._on_offset is not None:
+            self._on_offset(lead_s)
 
 
 # A reading at or above this share of the sensor's full scale is clipped.

@@ -432,7 +432,8 @@ def fuzz_handler(count, seed=0, domain_id=0):
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id,
-               args=['fuzz', '--ros-args', '-p', 'source:=topic', '-p', 'calibration_time:=0.1'])
+               args=['fuzz', '--ros-args', '-p', 'source:=topic', '-p', 'calibration_time:=0.1',
+                     '-p', 'expected_frame_id:=imu_link'])
     node = ImuDcmFusionNode(context=context, argv=[])
     checked = [0]
     publish = node._imu_pub.publish

@@ -179,7 +179,8 @@ def test_calibrate_reset_diagnostics_and_clean_exit(start_node, peer):
 
 
 def test_bad_stamps_and_inputs_are_counted_not_integrated(start_node, peer):
-    node = start_node('source:=topic', 'calibration_time:=0.0', 'diagnostics_period_s:=0.2')
+    node = start_node('source:=topic', 'calibration_time:=0.0', 'diagnostics_period_s:=0.2',
+                      'expected_frame_id:=imu_link')
     peer.wait_connected()
     flat = (0.0, 0.0, GRAVITY)
     spin = (0.0, 0.0, 1.0)  # 1 rad/s about z: a wrong dt would show in yaw

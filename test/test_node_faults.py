@@ -71,7 +71,7 @@ def test_hostile_inputs_are_counted_and_free_fall_recovers(start_node, peer):
     from sensor_msgs.msg import Imu
     node = start_node('source:=topic', 'calibration_time:=0.0', 'kp:=5.0', 'ki:=0.0',
                       'accel_time_constant_s:=0.0', 'accel_saturation_m_s2:=50.0',
-                      'diagnostics_period_s:=0.2')
+                      'diagnostics_period_s:=0.2', 'expected_frame_id:=imu_link')
     # A subscriber asking for what a volatile publisher cannot give: reported, not silent.
     peer.node.create_subscription(Imu, 'imu/data', lambda m: None,
                                   QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
