@@ -90,31 +90,34 @@ input; the device sources fill them from ``gyro_stddev_rad_s`` and
 ``accel_stddev_m_s2``.  Nothing is published before the first gravity
 direction sets roll and pitch.
 
-Threads: everything runs on one thread under an ``EventsExecutor`` driven
-by ``spin_once`` (its ``spin()`` busy-waits and ignores SIGINT in this
-rclpy); the device is polled between events every ``poll_period_s`` and
-all FIFO frames are processed at once.  Only ``~/calibrate``, which answers
-when its window ends, lives on a helper node spun by a default executor on
-a second thread (the EventsExecutor cannot run coroutine callbacks); it
-talks to the filter's thread through a locked inbox.
+Executors: one node, every callback in its default (mutually exclusive)
+callback group, so it runs under any executor: ``rclpy.spin(node)``, a
+``MultiThreadedExecutor`` shared with other nodes, or :func:`main`'s own
+loop (the default of ``ros2 run``: an ``EventsExecutor`` driven by
+``spin_once``, the cheapest per message).  The device is read on a timer
+every ``poll_period_s``, all FIFO frames at once.  ``~/calibrate``, which
+answers when its window ends, is a :class:`DeferredService`: its requests
+are taken on a timer and answered from the filter step, so no thread
+waits and no second node is needed.
 """
 
 import functools
 import math
 import sys
-import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile
-from rclpy.qos import ReliabilityPolicy
+from rclpy.qos import qos_profile_services_default, ReliabilityPolicy
+from rclpy.service import Service
 from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
@@ -215,8 +218,10 @@ ZERO_STAMP = 'zero stamp: receive time used'
 MAX_FRAME_IDS_REPORTED = 8
 # Extra time a ~/calibrate call waits beyond calibration_time for samples.
 CALIBRATION_MARGIN_S = 2.0
-# Idle wake-up of the executor loop in topic mode, so shutdown is noticed.
+# Idle wake-up of main()'s executor loop, so that shutdown is noticed.
 IDLE_SPIN_S = 0.1
+# How often ~/calibrate requests are taken and overdue ones answered, s.
+SERVICE_POLL_S = 0.05
 WARN_THROTTLE_S = 5.0
 NO_COVARIANCE = (0.0,) * 9  # REP 145: unknown
 # imu/data_raw of the device sources: identity, covariance -1 (REP 145: no orientation).
@@ -232,17 +237,58 @@ class StartupError(Exception):
 
 
 class _CalibrationJob:
-    """A ~/calibrate call waiting for the filter thread to run its window."""
+    """A ~/calibrate call waiting for its window, answered when it ends or at ``deadline_s``."""
 
-    def __init__(self):
-        self.done = threading.Event()
-        self.success = False
-        self.message = ''
+    def __init__(self, reply, deadline_s):
+        self.reply = reply
+        self.deadline_s = deadline_s
 
-    def finish(self, success, message):
-        self.success = success
-        self.message = message
-        self.done.set()
+
+class DeferredService:
+    """A service whose requests the node takes on a timer and answers when it has the answer.
+
+    Executors never see it: :meth:`take`, called from one of the node's
+    timers (so under any executor), hands each request to
+    ``on_request`` with a ``reply(response)`` to call later.  A request that
+    waits for something (a calibration window) thus blocks no thread,
+    needs no second node, and works where coroutine callbacks do not (the
+    ``EventsExecutor``).  It builds on the same rcl service handle as
+    :meth:`rclpy.node.Node.create_service`; the name is expanded and
+    remapped by rcl as for any service of the node.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    srv_type : type
+    name : str
+    on_request : callable
+        ``on_request(request, reply)``.
+
+    """
+
+    def __init__(self, node, srv_type, name, on_request):
+        self._srv_type = srv_type
+        with node.handle:
+            impl = _rclpy.Service(node.handle, srv_type, name,
+                                  qos_profile_services_default.get_c_qos_profile())
+        self._service = Service(impl, srv_type, name, None, node.default_callback_group,
+                                qos_profile_services_default)
+        self._on_request = on_request
+
+    def take(self):
+        """Hand every waiting request to ``on_request``."""
+        while True:
+            with self._service.handle:
+                taken = self._service.handle.service_take_request(self._srv_type.Request)
+            if taken is None or taken[1] is None:
+                return
+            request, header = taken
+            self._on_request(request, functools.partial(self._service.send_response,
+                                                        header=header))
+
+    def destroy(self):
+        """Release the service."""
+        self._service.destroy()
 
 
 def _format_vector(values, unit):
@@ -312,7 +358,6 @@ class ImuDcmFusionNode(Node):
         self._diag_time_s = time.monotonic()
         self._diag_thread_cpu_s = time.thread_time()
 
-        self._calibration_lock = threading.Lock()
         self._calibration_inbox = []
         self._calibrations_running = []
 
@@ -333,7 +378,6 @@ class ImuDcmFusionNode(Node):
         self._device = None
         self._emulator = None
         self._gyro_limit_rad_s = math.inf
-        self._poll_period_s = None
         if self._source == 'topic':
             qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=values['input_queue_depth'],
                              reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -346,7 +390,9 @@ class ImuDcmFusionNode(Node):
             self._open_device(values)
 
         self.create_service(Trigger, '~/reset', self._on_reset)
-        self._start_calibration_service()
+        self._calibrate_service = DeferredService(self, Trigger, '~/calibrate',
+                                                  self._on_calibrate)
+        self.create_timer(SERVICE_POLL_S, self._serve_calibrations)
         self.create_timer(values['diagnostics_period_s'], self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -550,8 +596,7 @@ class ImuDcmFusionNode(Node):
         self._device_bus_reopens = 0
         self._device_lost_s = None
         self._use_full_scale(settings, values)
-        self._poll_period_s = values['poll_period_s']
-        self._next_poll_s = time.monotonic()
+        self.create_timer(values['poll_period_s'], self._poll_device)
         if values['publish_raw']:
             self._raw_pub = self.create_publisher(Imu, 'imu/data_raw', QoSProfile(depth=10))
         if not self._device_waiting:
@@ -583,17 +628,6 @@ class ImuDcmFusionNode(Node):
             self.get_logger().info(f'accel_saturation_m_s2 {accel_limit_m_s2:.4f} '
                                    f'({support.FULL_SCALE_SHARE:g} of the '
                                    f'{settings.accel_range_g} g range)')
-
-    def spin_timeout_s(self):
-        """Poll the device if due; return how long the executor may wait for events."""
-        if self._device is None:
-            return IDLE_SPIN_S
-        now = time.monotonic()
-        if now >= self._next_poll_s:
-            self._poll_device()
-            # Fixed cadence, but never a burst of catch-up polls after a stall.
-            self._next_poll_s = max(self._next_poll_s + self._poll_period_s, now)
-        return max(0.0, self._next_poll_s - time.monotonic())
 
     def _poll_device(self):
         device = self._device
@@ -822,48 +856,28 @@ class ImuDcmFusionNode(Node):
         self.get_logger().info('reset: ' + response.message)
         return response
 
-    def _start_calibration_service(self):
-        # A default executor on its own thread may block in the callback
-        # while the window runs, without stalling the filter thread.
-        self._service_node = Node(self.get_name() + '_calibration', namespace=self.get_namespace(),
-                                  context=self.context, start_parameter_services=False,
-                                  enable_rosout=False)
-        self._service_node.create_service(Trigger, self.resolve_service_name('~/calibrate'),
-                                          self._on_calibrate)
-        self._service_executor = SingleThreadedExecutor(context=self.context)
-        self._service_executor.add_node(self._service_node)
-        self._service_thread = threading.Thread(target=self._spin_services, daemon=True,
-                                                name='calibrate service')
-        self._service_thread.start()
-
-    def _spin_services(self):
-        try:
-            self._service_executor.spin()
-        except ExternalShutdownException:
-            pass
-
-    def _on_calibrate(self, request, response):
+    def _on_calibrate(self, request, reply):
         cal_s = self._filter.settings.calibration_time
         if cal_s <= 0.0:
-            response.success = False
-            response.message = 'calibration_time is 0 (calibration off): set it above 0 first'
-            return response
-        job = _CalibrationJob()
-        with self._calibration_lock:
-            self._calibration_inbox.append(job)
-        if not job.done.wait(cal_s + CALIBRATION_MARGIN_S):
-            with self._calibration_lock:
-                if job in self._calibration_inbox:
-                    self._calibration_inbox.remove(job)
-            job.finish(False, f'no result within {cal_s + CALIBRATION_MARGIN_S:.1f} s: '
-                       'are IMU samples arriving?')
-        response.success = job.success
-        response.message = job.message
-        return response
+            reply(Trigger.Response(success=False, message='calibration_time is 0 (calibration '
+                                   'off): set it above 0 first'))
+            return
+        self._calibration_inbox.append(
+            _CalibrationJob(reply, time.monotonic() + cal_s + CALIBRATION_MARGIN_S))
+
+    def _serve_calibrations(self):
+        """Take ~/calibrate calls; answer those whose window never got its samples."""
+        self._calibrate_service.take()
+        now_s = time.monotonic()
+        for jobs in (self._calibration_inbox, self._calibrations_running):
+            for job in [job for job in jobs if job.deadline_s < now_s]:
+                jobs.remove(job)
+                waited_s = self._filter.settings.calibration_time + CALIBRATION_MARGIN_S
+                job.reply(Trigger.Response(success=False, message=(
+                    f'no result within {waited_s:.1f} s: are IMU samples arriving?')))
 
     def _begin_calibrations(self):
-        with self._calibration_lock:
-            jobs, self._calibration_inbox = self._calibration_inbox, []
+        jobs, self._calibration_inbox = self._calibration_inbox, []
         self._filter.start_calibration()
         self._calibrations_running.extend(jobs)
         self.get_logger().info(f'calibrating the gyro offset over '
@@ -879,7 +893,7 @@ class ImuDcmFusionNode(Node):
                                        f'during the window; kept the offset {offset}')
             self.get_logger().warn(message)
         for job in self._calibrations_running:
-            job.finish(success, message)
+            job.reply(Trigger.Response(success=success, message=message))
         self._calibrations_running = []
 
     # -- diagnostics -----------------------------------------------------------------
@@ -995,32 +1009,29 @@ class ImuDcmFusionNode(Node):
     # -- lifecycle -------------------------------------------------------------------
 
     def destroy_node(self):
-        """Release the device, answer waiting ~/calibrate calls, stop the helper thread."""
-        with self._calibration_lock:
-            jobs = self._calibration_inbox + self._calibrations_running
-            self._calibration_inbox, self._calibrations_running = [], []
+        """Release the device, answer waiting ~/calibrate calls."""
+        jobs = self._calibration_inbox + self._calibrations_running
+        self._calibration_inbox, self._calibrations_running = [], []
         for job in jobs:
-            job.finish(False, 'node shutting down')
-        self._service_executor.shutdown(timeout_sec=1.0)
-        self._service_thread.join(timeout=2.0)
-        self._service_node.destroy_node()
+            job.reply(Trigger.Response(success=False, message='node shutting down'))
+        self._calibrate_service.destroy()
         if self._device is not None:
             self._device.close()
         return super().destroy_node()
 
 
 def spin(node):
-    """Run the node until shutdown: the EventsExecutor driven by ``spin_once``.
+    """Run the node until shutdown: :func:`main`'s loop, an EventsExecutor driven by ``spin_once``.
 
     ``EventsExecutor.spin()`` busy-waits and ignores SIGINT in this rclpy,
-    while ``spin_once`` with a timeout sleeps until the next event; the
-    timeout is also the device's poll cadence.
+    while ``spin_once`` with a timeout sleeps until the next event.  Any
+    other executor runs the node as well (see the module's docstring).
     """
     executor = EventsExecutor(context=node.context)
     executor.add_node(node)
     try:
         while rclpy.ok(context=node.context):
-            executor.spin_once(timeout_sec=node.spin_timeout_s())
+            executor.spin_once(timeout_sec=IDLE_SPIN_S)
     finally:
         executor.remove_node(node)
         executor.shutdown()

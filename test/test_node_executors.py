@@ -1,0 +1,159 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""One node per process, under any executor, renamed as ``ros2 launch`` renames it.
+
+The remapping test starts the installed node; the executor tests build the
+node in this process and spin it the ways a program embedding it would:
+``rclpy.spin(node)`` and a ``MultiThreadedExecutor`` shared with another
+node.  The source is the emulated MPU-6050 at rest, so the truth is level
+and the sample rate is the emulated chip's (checked from the stamps).
+"""
+
+import math
+import os
+import threading
+
+import numpy as np
+import pytest
+
+import node_harness as harness
+
+rclpy = pytest.importorskip('rclpy')
+
+SIM_ARGS = ['--ros-args', '-p', 'sim.motion:=static', '-p', 'diagnostics_period_s:=0.2']
+
+
+def inclination_deg(msg):
+    o = msg.orientation
+    return math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (o.x * o.x + o.y * o.y)))))
+
+
+def check_stream(messages):
+    """Level at rest, stamps increasing at the emulated chip's 200 Hz."""
+    stamps_s = np.array([harness.stamp_ns(m) for m in messages]) * 1e-9
+    assert np.all(np.diff(stamps_s) > 0)
+    assert np.median(np.diff(stamps_s)) == pytest.approx(0.005, rel=0.01)
+    assert max(inclination_deg(m) for m in messages[-100:]) < 1.0
+
+
+def call_calibrate(node, client, timeout_s=20.0):
+    from std_srvs.srv import Trigger
+    assert client.wait_for_service(timeout_sec=timeout_s), client.srv_name
+    done = threading.Event()
+    future = client.call_async(Trigger.Request())
+    future.add_done_callback(lambda _: done.set())
+    assert done.wait(timeout_s), 'no answer from ' + client.srv_name
+    return future.result()
+
+
+def test_remapped_name_and_namespace_give_one_node_and_its_services(install, domain_id,
+                                                                    tmp_path):
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import Imu
+    from std_srvs.srv import Trigger
+    command = [str(harness.executable(install)), '--ros-args', '--params-file',
+               str(harness.share_dir(install) / 'config/imu_dcm_fusion.yaml'),
+               '-p', 'sim.motion:=static', '-r', '__node:=front_imu', '-r', '__ns:=/robot']
+    process = harness.NodeProcess(command, harness.node_environment(install, domain_id),
+                                  tmp_path / 'node.log')
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    node = rclpy.create_node('graph_watcher', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        received = []
+        node.create_subscription(Imu, '/robot/imu/data', received.append, 100)
+        calibrate = node.create_client(Trigger, '/robot/front_imu/calibrate')
+        response = call_calibrate(node, calibrate)
+        assert response.success and 'gyro offset' in response.message, response.message
+        harness.wait_for(lambda: len(received) >= 200, 20.0, '/robot/imu/data')
+        check_stream(received)
+        names = [n for n in node.get_node_names_and_namespaces() if n[0] != 'graph_watcher']
+        assert names == [('front_imu', '/robot')], names
+        services = dict(node.get_service_names_and_types())
+        assert '/robot/front_imu/reset' in services and '/robot/front_imu/calibrate' in services
+        assert process.interrupt() == 0, process.log()
+    finally:
+        process.stop()
+        executor.shutdown(timeout_sec=1.0)
+        spinner.join(timeout=2.0)
+        node.destroy_node()
+        context.try_shutdown()
+
+
+def test_the_node_streams_and_calibrates_under_rclpy_spin(domain_id):
+    from imu_dcm_fusion.node import ImuDcmFusionNode
+    peer = harness.Peer((domain_id + 20) % 101 + 1)
+    rclpy.init(args=['embedded'] + SIM_ARGS, domain_id=(domain_id + 20) % 101 + 1)
+    node = ImuDcmFusionNode(argv=[])
+    failures = []
+
+    def spin():
+        try:
+            rclpy.spin(node)
+        except Exception as error:  # shutdown from the test thread ends the spin
+            if rclpy.ok():
+                failures.append(error)
+    spinner = threading.Thread(target=spin, daemon=True)
+    spinner.start()
+    try:
+        assert peer.calibrate.wait_for_service(timeout_sec=20.0)
+        response = peer.trigger(peer.calibrate, timeout_s=20.0)
+        assert response.success and 'gyro offset' in response.message, response.message
+        harness.wait_for(lambda: len(peer.imu) >= 200, 20.0, 'imu/data under rclpy.spin')
+        check_stream(peer.imu)
+    finally:
+        rclpy.try_shutdown()
+        spinner.join(timeout=5.0)
+        node.destroy_node()
+        peer.close()
+    assert not spinner.is_alive() and not failures, failures
+
+
+def test_the_node_shares_a_multithreaded_executor_with_another_node(domain_id):
+    from rclpy.executors import MultiThreadedExecutor
+    from sensor_msgs.msg import Imu
+    from std_srvs.srv import Trigger
+    from imu_dcm_fusion.node import ImuDcmFusionNode
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    context = rclpy.Context()
+    rclpy.init(context=context, args=['embedded'] + SIM_ARGS,
+               domain_id=(domain_id + 40) % 101 + 1)
+    node = ImuDcmFusionNode(context=context, argv=[])
+    other = rclpy.create_node('robot_logic', context=context)
+    received = []
+    other.create_subscription(Imu, 'imu/data', received.append, 100)
+    calibrate = other.create_client(Trigger, '/imu_dcm_fusion/calibrate')
+    executor = MultiThreadedExecutor(num_threads=4, context=context)
+    executor.add_node(node)
+    executor.add_node(other)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        response = call_calibrate(other, calibrate)
+        assert response.success and 'gyro offset' in response.message, response.message
+        harness.wait_for(lambda: len(received) >= 200, 20.0, 'imu/data in the shared executor')
+        check_stream(received)
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        spinner.join(timeout=5.0)
+        node.destroy_node()
+        other.destroy_node()
+        context.try_shutdown()
+    assert not spinner.is_alive()
