@@ -14,7 +14,10 @@
 
 """Start imu_dcm_fusion_node with config/imu_dcm_fusion.yaml.
 
-``ros2 launch imu_dcm_fusion imu_dcm_fusion.launch.py source:=topic``
+``ros2 launch imu_dcm_fusion imu_dcm_fusion.launch.py source:=topic namespace:=robot
+name:=front_imu`` starts one node ``/robot/front_imu``: topics ``/robot/imu/data``,
+services ``/robot/front_imu/calibrate``; the parameter file's ``/**`` section reaches it
+under any name.
 """
 
 import os
@@ -27,13 +30,18 @@ from launch_ros.actions import Node
 
 
 def generate_launch_description():
-    """Return the node with the package's parameter file and a ``source`` argument."""
+    """Return the node with the package's parameter file; ``source``, ``namespace``, ``name``."""
     params = os.path.join(get_package_share_directory('imu_dcm_fusion'), 'config',
                           'imu_dcm_fusion.yaml')
     return LaunchDescription([
         DeclareLaunchArgument('source', default_value='sim',
                               description='sim, mpu6050 or topic'),
+        DeclareLaunchArgument('namespace', default_value='',
+                              description='namespace of the node and its topics'),
+        DeclareLaunchArgument('name', default_value='imu_dcm_fusion',
+                              description='name of the node (its services are ~/...)'),
         Node(package='imu_dcm_fusion', executable='imu_dcm_fusion_node',
-             name='imu_dcm_fusion', output='screen',
+             name=LaunchConfiguration('name'), namespace=LaunchConfiguration('namespace'),
+             output='screen',
              parameters=[params, {'source': LaunchConfiguration('source')}]),
     ])
