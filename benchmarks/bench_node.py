@@ -89,7 +89,7 @@ def time_callback(count=20000, repeats=5):
     rclpy.init(context=context, domain_id=harness.domain_id_for(os.getpid()),
                args=['bench', '--ros-args', '-p', 'source:=topic', '-p', 'calibration_time:=0.1'])
     node = ImuDcmFusionNode(context=context, argv=[])
-    node._subscribers['imu/data'] = 1  # as if read: the output is encoded and written
+    node._readers['imu/data'] = 1  # as if read: the output is encoded and written
     t0_ns = time.time_ns() - 3600 * 10 ** 9
     gyro, accel = (0.001, -0.002, 0.003), (0.1, -0.2, 9.8)
     messages = [harness.imu_message(t0_ns + k * 1_000_000, gyro, accel)
@@ -97,15 +97,15 @@ def time_callback(count=20000, repeats=5):
     data = [serialize_message(m) for m in messages]
     batches = iter([data[k * count:(k + 1) * count] for k in range(repeats + 1)])
     for d in next(batches):  # calibration and warm-up
-        node._on_raw_msg(d)
+        node.pipeline.take_cdr(d)
 
     def callback():
         for d in next(batches):
-            node._on_raw_msg(d)
+            node.pipeline.take_cdr(d)
 
     def filter_step():
         for _ in range(count):
-            node._filter.update(gyro, accel, 0.001)
+            node.pipeline.filter.update(gyro, accel, 0.001)
 
     def rclpy_conversions():
         for m, d in zip(messages[:count], data[:count]):

@@ -237,8 +237,7 @@ def soak(args):
 
 def fuzz(args):
     """Run the in-process fuzz of the message handler; print the figures."""
-    result = harness.fuzz_handler(args.messages, seed=args.seed,
-                                  domain_id=harness.domain_id_for(os.getpid()))
+    result = harness.fuzz_handler(args.messages, seed=args.seed)
     values = result['values']
     rejected = {k: int(v) for k, v in values.items() if k.startswith('rejected: ')}
     caveats = {k: int(v) for k, v in values.items() if k.startswith('caveat: ')}

@@ -122,11 +122,11 @@ from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
-from imu_dcm_fusion import cdr
-from imu_dcm_fusion import input_checks
 from imu_dcm_fusion import node_support as support
-from imu_dcm_fusion.fusion import Calibration, DcmFilter, FilterSettings, GYRO_ONLY_REASONS
-from imu_dcm_fusion.node_support import ParamSpec, UNKNOWN_YAW_VARIANCE_RAD2, Verdict
+from imu_dcm_fusion import pipeline
+from imu_dcm_fusion import stamps
+from imu_dcm_fusion.fusion import DcmFilter, FilterSettings
+from imu_dcm_fusion.node_support import ParamSpec
 
 SOURCES = ('sim', 'mpu6050', 'topic')
 SIM_MOTIONS = ('swing', 'static')
@@ -213,19 +213,10 @@ SIM_FAULTS = ('sim.fault_error_probability', 'sim.fault_disconnected',
               'sim.fault_adapter_unplugged')
 
 DEVICE_FRAME_ID = 'imu_link'
-ZERO_STAMP = 'zero stamp: receive time used'
-# Distinct input frame_ids kept (for /diagnostics and the encoders).
-MAX_FRAME_IDS_REPORTED = 8
-# Extra time a ~/calibrate call waits beyond calibration_time for samples.
-CALIBRATION_MARGIN_S = 2.0
 # Idle wake-up of main()'s executor loop, so that shutdown is noticed.
 IDLE_SPIN_S = 0.1
 # How often ~/calibrate requests are taken and overdue ones answered, s.
 SERVICE_POLL_S = 0.05
-WARN_THROTTLE_S = 5.0
-NO_COVARIANCE = (0.0,) * 9  # REP 145: unknown
-# imu/data_raw of the device sources: identity, covariance -1 (REP 145: no orientation).
-NO_ORIENTATION = (0.0, 0.0, 0.0, 1.0, -1.0) + (0.0,) * 8
 
 
 class StartupError(Exception):
@@ -234,14 +225,6 @@ class StartupError(Exception):
     def __init__(self, message, exit_code):
         super().__init__(message)
         self.exit_code = exit_code
-
-
-class _CalibrationJob:
-    """A ~/calibrate call waiting for its window, answered when it ends or at ``deadline_s``."""
-
-    def __init__(self, reply, deadline_s):
-        self.reply = reply
-        self.deadline_s = deadline_s
 
 
 class DeferredService:
@@ -291,10 +274,6 @@ class DeferredService:
         self._service.destroy()
 
 
-def _format_vector(values, unit):
-    return '[' + ', '.join(f'{v:.6f}' for v in values) + f'] {unit}'
-
-
 class ImuDcmFusionNode(Node):
     """Run :class:`~imu_dcm_fusion.fusion.DcmFilter` on IMU samples and publish the result.
 
@@ -325,65 +304,41 @@ class ImuDcmFusionNode(Node):
             settings = support.settings_from_values(FilterSettings, values)
         except ValueError as error:
             raise StartupError(f'bad filter parameter: {error}', EXIT_BAD_PARAMETERS) from None
-        self._filter = DcmFilter(settings)
         self._source = values['source']
         if self._source not in SOURCES:
             raise StartupError(f'source must be one of {", ".join(SOURCES)}, got '
                                f'{self._source!r}{self._origin("source")}', EXIT_BAD_PARAMETERS)
-        self._frame_id = values['frame_id'] or (
-            '' if self._source == 'topic' else DEVICE_FRAME_ID)
-        self._expected_frame_id = values['expected_frame_id']
-        self._decimation = values['publish_decimation']
-        self._decimation_count = 0
-        self._gate = support.StampGate(settings.max_dt_s, values['time_jump_back_s'])
-        self._future = support.PublisherClock(
-            values['future_stamp_tolerance_s'], self._now_s, self._on_publisher_offset)
-        self._max_input_rate_hz = values['max_input_rate_hz']
         self._recalibrate_on_reconnect = values['recalibrate_on_reconnect']
-
-        self._inputs = support.RateMeter()
-        self._outputs = support.RateMeter()
-        self._accepted = 0
-        self._rejected = support.ReasonCounter()
-        self._caveats = support.ReasonCounter()
-        self._incompatible_qos = support.ReasonCounter()
-        self._warned_s = {}
-        self._time_resets = 0
-        self._missing = input_checks.MissingInputEstimate()
-        self._missing_reported = 0
-        self._last_input_s = -math.inf
-        self._overloads = 0
-        self._units = input_checks.UnitsCheck()
-        self._status = self._filter.status
+        self._readers = {'imu/data': 0, 'imu/rpy': 0}
+        reliable = QoSProfile(depth=10)
+        imu_pub = self._publisher(Imu, 'imu/data', reliable)
+        rpy_pub = self._publisher(Vector3Stamped, 'imu/rpy', reliable)
+        self._outputs = pipeline.Outputs(imu=imu_pub.publish, rpy=rpy_pub.publish,
+                                         readers=self._readers)
+        self.pipeline = pipeline.SamplePipeline(
+            DcmFilter(settings), self._outputs, self.get_logger(),
+            lambda: self.get_clock().now().nanoseconds,
+            frame_id=values['frame_id'] or ('' if self._source == 'topic' else DEVICE_FRAME_ID),
+            expected_frame_id=values['expected_frame_id'],
+            time_jump_back_s=values['time_jump_back_s'],
+            future_stamp_tolerance_s=values['future_stamp_tolerance_s'],
+            publish_decimation=values['publish_decimation'],
+            max_input_rate_hz=values['max_input_rate_hz'],
+            tilt_stddev_rad=values['tilt_stddev_rad'],
+            gyro_stddev_rad_s=values['gyro_stddev_rad_s'],
+            accel_stddev_m_s2=values['accel_stddev_m_s2'])
         self._diag_time_s = time.monotonic()
         self._diag_thread_cpu_s = time.thread_time()
 
-        self._calibration_inbox = []
-        self._calibrations_running = []
-
-        self._codecs = {}
-        self._output_frame_id = self._frame_id.encode('utf-8')
-        self._input_frame_id = None  # bytes of the latest input's
-        self._input_frame_ids = set()
-        self._imu_codec, self._rpy_codec = self._codecs_for(self._frame_id.encode('utf-8'))
-        self._expected_frame_id_bytes = self._expected_frame_id.encode('utf-8')
-        self._set_covariances(values)
-
-        reliable = QoSProfile(depth=10)
-        self._subscribers = {}
-        self._imu_pub = self._publisher(Imu, 'imu/data', reliable)
-        self._rpy_pub = self._publisher(Vector3Stamped, 'imu/rpy', reliable)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', reliable)
-        self._raw_pub = None
         self._device = None
         self._emulator = None
-        self._gyro_limit_rad_s = math.inf
         if self._source == 'topic':
             qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=values['input_queue_depth'],
                              reliability=ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.VOLATILE)
             self.create_subscription(
-                Imu, 'imu/data_raw', self._on_raw_msg, qos, raw=True,
+                Imu, 'imu/data_raw', self.pipeline.take_cdr, qos, raw=True,
                 event_callbacks=SubscriptionEventCallbacks(incompatible_qos=functools.partial(
                     self._on_incompatible_qos, 'imu/data_raw')))
         else:
@@ -396,23 +351,20 @@ class ImuDcmFusionNode(Node):
         self.create_timer(values['diagnostics_period_s'], self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
-        settings = self._filter.settings
         self.get_logger().info(
             f'source {self._source}, estimator {settings.estimator.value}, kp {settings.kp}, '
             f'ki {settings.ki}, calibrating the gyro offset over {settings.calibration_time} s: '
             'keep the IMU still')
 
     def _publisher(self, msg_type, topic, qos):
-        """Create a publisher whose ``topic`` key in ``_subscribers`` counts its readers.
+        """Create a publisher whose ``topic`` key in ``_readers`` counts its readers.
 
         Converting and writing a message nobody reads costs about as much
         as the filter step; the matched event keeps the count without a
         middleware call per sample.
         """
-        self._subscribers[topic] = 0
-
         def on_matched(info):
-            self._subscribers[topic] = info.current_count
+            self._readers[topic] = info.current_count
 
         return self.create_publisher(
             msg_type, topic, qos, event_callbacks=PublisherEventCallbacks(
@@ -472,23 +424,13 @@ class ImuDcmFusionNode(Node):
                 'typo? see config/imu_dcm_fusion.yaml for the names)')
         return values
 
-    def _set_covariances(self, values):
-        # Topic mode passes the input's rate and acceleration covariances on.
-        self._orientation_covariance = support.diagonal_covariance(
-            values['tilt_stddev_rad'] ** 2, values['tilt_stddev_rad'] ** 2,
-            UNKNOWN_YAW_VARIANCE_RAD2)
-        self._gyro_covariance = support.diagonal_covariance(
-            *(values['gyro_stddev_rad_s'] ** 2,) * 3)
-        self._accel_covariance = support.diagonal_covariance(
-            *(values['accel_stddev_m_s2'] ** 2,) * 3)
-
     def _validate_parameters(self, params):
         # rclpy has already checked types, ranges and read-only; the filter
         # checks what its fields say together.
         changes = {p.name: p.value for p in params if p.name in self._filter_fields}
         if changes:
             try:
-                self._filter.settings.replace(**changes)
+                self.pipeline.filter.settings.replace(**changes)
             except ValueError as error:
                 return SetParametersResult(successful=False, reason=str(error))
         faults = [p.name for p in params if p.name in SIM_FAULTS]
@@ -498,29 +440,29 @@ class ImuDcmFusionNode(Node):
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params):
+        flow = self.pipeline
         changes = {p.name: p.value for p in params if p.name in self._filter_fields}
         if changes:
-            self._filter.set_settings(self._filter.settings.replace(**changes))
-            self._gate.max_gap_s = self._filter.settings.max_dt_s
+            flow.set_filter_settings(flow.filter.settings.replace(**changes))
             self.get_logger().info('filter settings: ' + ', '.join(
                 f'{k}={v}' for k, v in sorted(changes.items())))
         values = {p.name: p.value for p in params}
         if 'publish_decimation' in values:
-            self._decimation = values['publish_decimation']
+            flow.decimation = values['publish_decimation']
         if 'time_jump_back_s' in values:
-            self._gate.jump_back_s = values['time_jump_back_s']
+            flow.gate.jump_back_s = values['time_jump_back_s']
         if 'future_stamp_tolerance_s' in values:
-            self._future.tolerance_s = values['future_stamp_tolerance_s']
-            self._future.reset()
+            flow.publisher_clock.tolerance_s = values['future_stamp_tolerance_s']
+            flow.publisher_clock.reset()
         if 'max_input_rate_hz' in values:
-            self._max_input_rate_hz = values['max_input_rate_hz']
+            flow.max_input_rate_hz = values['max_input_rate_hz']
         if 'recalibrate_on_reconnect' in values:
             self._recalibrate_on_reconnect = values['recalibrate_on_reconnect']
         if self._emulator is not None:  # _validate_parameters refused faults otherwise
             self._apply_sim_faults(values)
         if values.keys() & {'tilt_stddev_rad', 'gyro_stddev_rad_s', 'accel_stddev_m_s2'}:
-            self._set_covariances({p.name: p.value
-                                   for p in self.get_parameters(self._param_names)})
+            flow.set_covariances(*(self.get_parameter(name).value for name in (
+                'tilt_stddev_rad', 'gyro_stddev_rad_s', 'accel_stddev_m_s2')))
 
     def _apply_sim_faults(self, values):
         emulator = self._emulator
@@ -598,7 +540,8 @@ class ImuDcmFusionNode(Node):
         self._use_full_scale(settings, values)
         self.create_timer(values['poll_period_s'], self._poll_device)
         if values['publish_raw']:
-            self._raw_pub = self.create_publisher(Imu, 'imu/data_raw', QoSProfile(depth=10))
+            self._outputs.raw = self.create_publisher(Imu, 'imu/data_raw',
+                                                      QoSProfile(depth=10)).publish
         if not self._device_waiting:
             self.get_logger().info(f'reading {where} at {settings.sample_rate_hz} Hz')
 
@@ -606,7 +549,7 @@ class ImuDcmFusionNode(Node):
         """Return the real-time emulated MPU-6050 of source sim."""
         from imu_dcm_fusion import emulator, simulator
         offset_deg_s = list(values['sim.gyro_offset_deg_s'])
-        if len(offset_deg_s) != 3 or not support.all_finite(offset_deg_s):
+        if len(offset_deg_s) != 3 or not stamps.all_finite(offset_deg_s):
             raise StartupError(f'bad parameter sim.gyro_offset_deg_s'
                                f'{self._origin("sim.gyro_offset_deg_s")}: need 3 finite '
                                f'values (x, y, z), got {offset_deg_s}', EXIT_BAD_PARAMETERS)
@@ -619,14 +562,14 @@ class ImuDcmFusionNode(Node):
 
     def _use_full_scale(self, settings, values):
         """Flag clipped readings: the chip's ranges are known here, not in topic mode."""
-        self._gyro_limit_rad_s, accel_limit_m_s2 = support.full_scale_limits(
+        self.pipeline.gyro_limit_rad_s, accel_limit_m_s2 = stamps.full_scale_limits(
             settings.gyro_range_dps, settings.accel_range_g)
         if values['accel_saturation_m_s2'] == 0.0:  # 0 = unknown: now it is known
             self.set_parameters([Parameter('accel_saturation_m_s2', value=accel_limit_m_s2)])
-            self._filter.set_settings(self._filter.settings.replace(
+            self.pipeline.set_filter_settings(self.pipeline.filter.settings.replace(
                 accel_saturation_m_s2=accel_limit_m_s2))
             self.get_logger().info(f'accel_saturation_m_s2 {accel_limit_m_s2:.4f} '
-                                   f'({support.FULL_SCALE_SHARE:g} of the '
+                                   f'({stamps.FULL_SCALE_SHARE:g} of the '
                                    f'{settings.accel_range_g} g range)')
 
     def _poll_device(self):
@@ -642,24 +585,13 @@ class ImuDcmFusionNode(Node):
         if not len(batch):
             if self._device_lost_s is None and device.diagnostics()['state'] == 'recovering':
                 self._device_lost_s = time.monotonic()
-                self._warn('device lost', f'device lost: {device.last_error}; '
-                           're-initialising with back-off')
+                self.pipeline.warn('device lost', f'device lost: {device.last_error}; '
+                                   're-initialising with back-off')
             return
         # Device times are on the driver's monotonic clock; shift them onto ROS time.
         offset_ns = self.get_clock().now().nanoseconds - round(device.clock_s() * 1e9)
-        raw_pub = self._raw_pub
-        gyro_limit = self._gyro_limit_rad_s
-        gyro_cov, accel_cov = self._gyro_covariance, self._accel_covariance
-        for t_s, gyro, accel in zip(batch.time_s.tolist(), batch.gyro_rad_s.tolist(),
-                                    batch.accel_m_s2.tolist()):
-            sec, nanosec = divmod(round(t_s * 1e9) + offset_ns, 1_000_000_000)
-            self._inputs.total += 1
-            if raw_pub is not None:
-                raw_pub.publish(self._imu_codec.encode(sec, nanosec, (
-                    *NO_ORIENTATION, *gyro, *gyro_cov, *accel, *accel_cov)))
-            if max(abs(gyro[0]), abs(gyro[1]), abs(gyro[2])) >= gyro_limit:
-                self._caveat('gyro at full scale')
-            self._process(t_s, sec, nanosec, gyro, accel, gyro_cov, accel_cov)
+        self.pipeline.take_batch(batch.time_s.tolist(), batch.gyro_rad_s.tolist(),
+                                 batch.accel_m_s2.tolist(), offset_ns)
 
     def _device_back(self):
         device = self._device
@@ -670,242 +602,43 @@ class ImuDcmFusionNode(Node):
         if device.counters.bus_reopens != self._device_bus_reopens:
             self._device_bus_reopens = device.counters.bus_reopens
             message += f' on a re-opened I2C bus {device.settings.bus}'
-        if self._recalibrate_on_reconnect and self._filter.settings.calibration_time > 0.0:
-            self._filter.start_calibration()
+        dcm_filter = self.pipeline.filter
+        if self._recalibrate_on_reconnect and dcm_filter.settings.calibration_time > 0.0:
+            dcm_filter.start_calibration()
             message += (f'; calibrating the gyro offset over '
-                        f'{self._filter.settings.calibration_time} s: keep the IMU still')
+                        f'{dcm_filter.settings.calibration_time} s: keep the IMU still')
         self.get_logger().info(message)
 
-    def _on_raw_msg(self, data):
-        """Take one ``imu/data_raw`` message in its CDR bytes (a raw subscription)."""
-        self._inputs.total += 1
-        try:
-            sec, nanosec, frame_id, values = self._imu_codec.decode(data)
-        except cdr.MalformedMessage as error:
-            self._reject('malformed message', str(error))
-            return
-        expected = self._expected_frame_id_bytes
-        if expected and frame_id != expected:
-            self._reject('wrong frame_id', f'{frame_id.decode("utf-8", "replace")!r}, '
-                         f'expected {self._expected_frame_id!r}')
-            return
-        if nanosec >= 1_000_000_000:
-            self._reject('invalid stamp', f'nanosec {nanosec} >= 1e9')
-            return
-        if frame_id != self._input_frame_id and not self._frame_id:
-            self._use_input_frame_id(frame_id)
-        if sec == 0 and nanosec == 0:
-            # A publisher that never sets stamps: its samples in arrival order.
-            sec, nanosec = divmod(self.get_clock().now().nanoseconds, 1_000_000_000)
-            t_s = sec + nanosec * 1e-9
-            self._caveat(ZERO_STAMP, once=True)
-        else:
-            t_s = sec + nanosec * 1e-9
-            if self._future.is_future(t_s):
-                self._reject('stamp in the future', f'{t_s:.3f} s is more than '
-                             f'{self._future.tolerance_s} s ahead of the node\'s clock'
-                             + (f' plus the publisher\'s offset {self._future.offset_s:+.3f} s'
-                                if self._future.offset_s else ''))
-                return
-            self._watch_stamp_steps(t_s)
-        gyro_cov = values[cdr.IMU_ANGULAR_VELOCITY_COVARIANCE]
-        if not support.all_finite(gyro_cov):
-            self._caveat('non-finite covariance', 'angular_velocity_covariance: published '
-                         'as unknown')
-            gyro_cov = NO_COVARIANCE
-        accel_cov = values[cdr.IMU_LINEAR_ACCELERATION_COVARIANCE]
-        if not support.all_finite(accel_cov):
-            self._caveat('non-finite covariance', 'linear_acceleration_covariance: '
-                         'published as unknown')
-            accel_cov = NO_COVARIANCE
-        self._process(t_s, sec, nanosec, values[cdr.IMU_ANGULAR_VELOCITY],
-                      values[cdr.IMU_LINEAR_ACCELERATION], gyro_cov, accel_cov)
-
-    def _use_input_frame_id(self, frame_id):
-        """Publish in the input's frame (``frame_id`` parameter empty)."""
-        self._input_frame_id = self._output_frame_id = frame_id
-        self._imu_codec, self._rpy_codec = self._codecs_for(frame_id)
-        if len(self._input_frame_ids) < MAX_FRAME_IDS_REPORTED:
-            self._input_frame_ids.add(frame_id.decode('utf-8', 'replace'))
-
-    def _codecs_for(self, frame_id):
-        codecs = self._codecs.get(frame_id)
-        if codecs is None:
-            if len(self._codecs) >= MAX_FRAME_IDS_REPORTED:
-                self._codecs.clear()  # a publisher cycling names: bound the memory
-            name = frame_id.decode('utf-8', 'replace')
-            codecs = self._codecs[frame_id] = (
-                cdr.StampedFloat64Codec(cdr.IMU_FLOAT64_COUNT, name),
-                cdr.StampedFloat64Codec(cdr.VECTOR3_STAMPED_FLOAT64_COUNT, name))
-        return codecs
-
-    def _now_s(self):
-        return self.get_clock().now().nanoseconds * 1e-9
-
-    def _on_publisher_offset(self, offset_s):
-        self.get_logger().warn(
-            f'the publisher\'s clock runs {abs(offset_s):.3f} s '
-            f'{"ahead of" if offset_s > 0 else "behind"} the node\'s: stamps used as they '
-            f'come, the future-stamp rule ({self._future.tolerance_s} s) now counts from '
-            'the publisher\'s clock; synchronise the clocks (NTP, PTP, chrony)')
-
-    def _watch_stamp_steps(self, t_s):
-        # Every readable stamp counts, the inputs rejected later included:
-        # only inputs that never arrived leave a longer step.
-        step_s = t_s - self._last_input_s
-        if -self._gate.jump_back_s <= step_s <= 0.0:
-            return  # a duplicate or out of order: the later stamp stays the reference
-        self._last_input_s = t_s
-        if 0.0 < step_s <= self._gate.max_gap_s:
-            self._missing.observe(step_s)
-        else:
-            self._missing.reset()  # a gap or a restart: the period is learnt anew
-
-    # -- the filter step -------------------------------------------------------------
-
-    def _warn(self, key, message):
-        """Log ``message`` unless ``key`` was logged within the last WARN_THROTTLE_S.
-
-        rclpy's own throttle inspects the caller's frame on every call
-        (~0.3 ms): too dear per sample at 1 kHz, so throttle here.
-        """
-        now_s = time.monotonic()
-        if now_s - self._warned_s.get(key, -math.inf) >= WARN_THROTTLE_S:
-            self._warned_s[key] = now_s
-            self.get_logger().warn(message)
-
-    def _reject(self, reason, detail=''):
-        self._rejected[reason] += 1
-        if time.monotonic() - self._warned_s.get(reason, -math.inf) >= WARN_THROTTLE_S:
-            self._warn(reason, f'input rejected: {reason}' + (f': {detail}' if detail else '')
-                       + f' ({self._rejected[reason]} so far)')
-
-    def _caveat(self, reason, detail='', once=False):
-        self._caveats[reason] += 1
-        if once and reason in self._warned_s:
-            return
-        if time.monotonic() - self._warned_s.get(reason, -math.inf) >= WARN_THROTTLE_S:
-            self._warn(reason, f'input used with a caveat: {reason}'
-                       + (f': {detail}' if detail else '') + f' ({self._caveats[reason]} so far)')
-
     def _on_incompatible_qos(self, topic, info):
-        self._incompatible_qos[topic] += 1
-        self._warn('qos ' + topic, f'{topic}: a peer asks for a QoS this node does not offer '
-                   f'or offers one it cannot take ({QoSPolicyKind(info.last_policy_kind).name}):'
-                   ' nothing flows between them')
-
-    def _process(self, t_s, sec, nanosec, gyro, accel, gyro_cov, accel_cov):
-        isfinite = math.isfinite
-        if not (isfinite(gyro[0]) and isfinite(gyro[1]) and isfinite(gyro[2])
-                and isfinite(accel[0]) and isfinite(accel[1]) and isfinite(accel[2])):
-            self._reject('non-finite input')
-            return
-        verdict, dt_s = self._gate.check(t_s)
-        if verdict is Verdict.JUMP_BACK:
-            self._time_resets += 1
-            self._warn('time jumped back', f'time jumped back by more than '
-                       f'{self._gate.jump_back_s} s (to {t_s:.3f} s): filter reset')
-            self._filter.reset()
-            self._future.reset()
-        elif verdict is not Verdict.OK and verdict is not Verdict.FIRST:
-            self._reject(verdict.value)
-            return
-        if self._calibration_inbox:
-            self._begin_calibrations()
-        estimate = self._filter.update(gyro, accel, dt_s)
-        status = estimate.status
-        if status.rejected:
-            if status.rejected not in GYRO_ONLY_REASONS:
-                self._reject(status.rejected)  # the filter's state is untouched
-                return
-            self._caveat('gyro only: ' + status.rejected)
-        self._gate.commit(t_s)
-        self._accepted += 1
-        if self._calibrations_running and not status.calibrating:
-            self._finish_calibrations(status)
-        self._status = status
-        self._units.observe(gyro, accel, dt_s)
-        if not status.initialized:
-            return  # no gravity direction yet: an orientation would be made up
-        self._decimation_count += 1
-        if self._decimation_count < self._decimation:
-            return
-        self._decimation_count = 0
-        if self._subscribers['imu/data']:
-            w, x, y, z = estimate.quaternion_wxyz
-            off = status.gyro_offset_rad_s
-            self._imu_pub.publish(self._imu_codec.encode(sec, nanosec, (
-                x, y, z, w, *self._orientation_covariance,
-                gyro[0] - off[0], gyro[1] - off[1], gyro[2] - off[2], *gyro_cov,
-                *accel, *accel_cov)))
-        if self._subscribers['imu/rpy']:
-            self._rpy_pub.publish(self._rpy_codec.encode(sec, nanosec, estimate.euler_rad))
-        self._outputs.total += 1
+        self.pipeline.incompatible_qos[topic] += 1
+        policy = QoSPolicyKind(info.last_policy_kind).name
+        self.pipeline.warn('qos ' + topic, f'{topic}: a peer asks for a QoS this node does not '
+                           f'offer or offers one it cannot take ({policy}): nothing flows '
+                           'between them')
 
     # -- services --------------------------------------------------------------------
 
     def _on_reset(self, request, response):
-        self._filter.reset()
-        self._gate.reset()
-        self._future.reset()
-        cal_s = self._filter.settings.calibration_time
         response.success = True
-        response.message = ('orientation, gyro offset and integral cleared'
-                            + (f'; calibrating over the next {cal_s} s: keep the IMU still'
-                               if cal_s > 0 else ''))
-        self.get_logger().info('reset: ' + response.message)
+        response.message = self.pipeline.reset()
         return response
 
     def _on_calibrate(self, request, reply):
-        cal_s = self._filter.settings.calibration_time
-        if cal_s <= 0.0:
-            reply(Trigger.Response(success=False, message='calibration_time is 0 (calibration '
-                                   'off): set it above 0 first'))
-            return
-        self._calibration_inbox.append(
-            _CalibrationJob(reply, time.monotonic() + cal_s + CALIBRATION_MARGIN_S))
+        self.pipeline.request_calibration(
+            lambda success, message: reply(Trigger.Response(success=success, message=message)))
 
     def _serve_calibrations(self):
         """Take ~/calibrate calls; answer those whose window never got its samples."""
         self._calibrate_service.take()
-        now_s = time.monotonic()
-        for jobs in (self._calibration_inbox, self._calibrations_running):
-            for job in [job for job in jobs if job.deadline_s < now_s]:
-                jobs.remove(job)
-                waited_s = self._filter.settings.calibration_time + CALIBRATION_MARGIN_S
-                job.reply(Trigger.Response(success=False, message=(
-                    f'no result within {waited_s:.1f} s: are IMU samples arriving?')))
-
-    def _begin_calibrations(self):
-        jobs, self._calibration_inbox = self._calibration_inbox, []
-        self._filter.start_calibration()
-        self._calibrations_running.extend(jobs)
-        self.get_logger().info(f'calibrating the gyro offset over '
-                               f'{self._filter.settings.calibration_time} s: keep the IMU still')
-
-    def _finish_calibrations(self, status):
-        offset = _format_vector(status.gyro_offset_rad_s, 'rad/s')
-        if status.calibration is Calibration.DONE:
-            success, message = True, f'gyro offset {offset}'
-            self.get_logger().info('calibration done: ' + message)
-        else:
-            success, message = False, (f'calibration {status.calibration.value}: the IMU moved '
-                                       f'during the window; kept the offset {offset}')
-            self.get_logger().warn(message)
-        for job in self._calibrations_running:
-            job.reply(Trigger.Response(success=success, message=message))
-        self._calibrations_running = []
+        self.pipeline.expire_calibrations()
 
     # -- diagnostics -----------------------------------------------------------------
 
     def diagnostic_status(self):
         """Return the ``DiagnosticStatus`` of the period since the previous call.
 
-        Level: ERROR while the device is lost; WARN for no input, an input
-        overload, a running or aborted calibration, no gravity direction
-        yet, rejected or caveated inputs, an incompatible QoS peer; else OK.
-        The message lists every problem.  Counters are totals since start;
-        ``inputs == accepted + rejected total``.
+        See :meth:`imu_dcm_fusion.pipeline.SamplePipeline.report`; the CPU
+        share is the calling thread's (the executor's, in :func:`main`).
         """
         now_s = time.monotonic()
         elapsed_s = now_s - self._diag_time_s
@@ -914,90 +647,17 @@ class ImuDcmFusionNode(Node):
         thread_share = ((thread_cpu_s - self._diag_thread_cpu_s) / elapsed_s
                         if elapsed_s > 0.0 else 0.0)
         self._diag_thread_cpu_s = thread_cpu_s
-        input_hz = self._inputs.rate_hz(elapsed_s)
-        output_hz = self._outputs.rate_hz(elapsed_s)
-        status = self._status
-        settings = self._filter.settings
-        problems = []  # (level, text)
         device_info = self._device.diagnostics() if self._device is not None else {}
-        if device_info.get('state') == 'recovering':
-            problems.append((DiagnosticStatus.ERROR, 'device lost: ' + device_info['last_error']
-                             + '; re-initialising with back-off'))
-        elif device_info.get('state') == 'waiting':
-            problems.append((DiagnosticStatus.ERROR, 'waiting for the device: '
-                             + device_info['last_error']))
-        elif input_hz == 0.0:
-            problems.append((DiagnosticStatus.WARN, 'no input samples'))
-        overload = support.overload_reason(input_hz, self._max_input_rate_hz, thread_share)
-        if overload:
-            self._overloads += 1
-            problems.append((DiagnosticStatus.WARN, 'input overload: ' + overload))
-            self._warn('overload', 'input overload: ' + overload)
-        if status.calibrating:
-            problems.append((DiagnosticStatus.WARN, 'calibrating the gyro offset'))
-        elif status.calibration is Calibration.MOVING:
-            problems.append((DiagnosticStatus.WARN, 'calibration aborted: the IMU moved'))
-        if not status.initialized and self._inputs.total:
-            problems.append((DiagnosticStatus.WARN, 'no gravity direction yet: not publishing'))
-        accel_norm, doubts = self._units.report()
-        for key, doubt in doubts.items():
-            problems.append((DiagnosticStatus.WARN, doubt))
-            self._warn(key, doubt)
-        offset_s = self._future.offset_s
-        if offset_s:
-            problems.append((DiagnosticStatus.WARN, f'publisher clock {abs(offset_s):.3f} s '
-                             f'{"ahead of" if offset_s > 0 else "behind"} the node\'s'))
-        fresh_missing = self._missing.missing - self._missing_reported
-        self._missing_reported = self._missing.missing
-        if fresh_missing:
-            problems.append((DiagnosticStatus.WARN, f'inputs missing: {fresh_missing} since '
-                             'the last report (estimated from the stamps)'))
-        for title, counter in (('inputs rejected', self._rejected),
-                               ('inputs with a caveat', self._caveats),
-                               ('incompatible QoS', self._incompatible_qos)):
-            fresh = counter.new_since_report()
-            if fresh:
-                problems.append((DiagnosticStatus.WARN, f'{title}: ' + ', '.join(
-                    f'{reason} x{n}' for reason, n in sorted(fresh.items()))))
-        level = max((lvl for lvl, _ in problems), default=DiagnosticStatus.OK)
-        values = {
-            'source': self._source,
-            'estimator': settings.estimator.value,
-            'kp': settings.kp,
-            'ki': settings.ki,
-            'initialized': status.initialized,
-            'calibration': status.calibration.value,
-            'gyro offset (rad/s)': _format_vector(status.gyro_offset_rad_s, ''),
-            'PI integral (s)': _format_vector(status.integral, ''),
-            'input rate (Hz)': f'{input_hz:.1f}',
-            'output rate (Hz)': f'{output_hz:.1f}',
-            'executor thread CPU (%)': f'{100.0 * thread_share:.1f}',
-            'inputs': self._inputs.total,
-            'accepted': self._accepted,
-            'outputs': self._outputs.total,
-            'rejected total': sum(self._rejected.values()),
-            'time resets': self._time_resets,
-            'input overloads': self._overloads,
-            'accel norm (m/s^2)': f'{accel_norm:.3f}',  # mean since the last report
-        }
-        if self._source == 'topic':
-            values['inputs missing (estimated)'] = self._missing.missing
-            values['publisher clock offset (s)'] = f'{offset_s:.3f}'
-            values['input frame_id'] = ', '.join(sorted(map(repr, self._input_frame_ids)))
+        level, message, values = self.pipeline.report(
+            elapsed_s, thread_share, device_info, topic_source=self._source == 'topic')
+        values = {'source': self._source, **values}
         if self._ignored_parameters:
             values['ignored parameters'] = self._ignored_parameters
-        values.update({f'rejected: {reason}': n for reason, n in sorted(self._rejected.items())})
-        values.update({f'caveat: {reason}': n for reason, n in sorted(self._caveats.items())})
-        values.update({f'incompatible QoS: {topic}': n
-                       for topic, n in sorted(self._incompatible_qos.items())})
-        hardware_id = self._output_frame_id.decode('utf-8', 'replace')
-        if self._device is not None:
-            hardware_id = self._device_where
-            values.update({f'device {key}': value for key, value in device_info.items()})
+        hardware_id = (self._device_where if self._device is not None
+                       else self.pipeline.output_frame_id.decode('utf-8', 'replace'))
         return DiagnosticStatus(
-            level=level, name=f'{self.get_name()}: orientation filter',
-            message='; '.join(text for _, text in problems) or 'running',
-            hardware_id=hardware_id,
+            level=bytes([level]), name=f'{self.get_name()}: orientation filter',
+            message=message, hardware_id=hardware_id,
             values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
 
     def _publish_diagnostics(self):
@@ -1010,10 +670,7 @@ class ImuDcmFusionNode(Node):
 
     def destroy_node(self):
         """Release the device, answer waiting ~/calibrate calls."""
-        jobs = self._calibration_inbox + self._calibrations_running
-        self._calibration_inbox, self._calibrations_running = [], []
-        for job in jobs:
-            job.reply(Trigger.Response(success=False, message='node shutting down'))
+        self.pipeline.expire_calibrations(message='node shutting down')
         self._calibrate_service.destroy()
         if self._device is not None:
             self._device.close()

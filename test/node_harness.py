@@ -17,7 +17,7 @@
 Used by ``test/test_node.py``, ``test/test_node_faults.py`` and the node
 benchmarks.  Nothing here sources a setup script: :func:`node_environment`
 sets the variables ``install/setup.bash`` would set.  :func:`fuzz_handler`
-runs the node's message handler in this process (the test and
+runs the node's sample pipeline in this process (the test and
 ``benchmarks/bench_soak.py fuzz``).
 """
 
@@ -403,20 +403,38 @@ def corrupt_cdr(rng, data):
     return bytes(damaged)
 
 
-def fuzz_handler(count, seed=0, domain_id=0):
-    """Feed ``count`` random messages to the node's subscription callback, in this process.
+class ListLog:
+    """A logger stand-in (``info``, ``warn``) that keeps the lines."""
 
-    The handler is the node's own ``_on_raw_msg``, the very callback its
-    raw ``imu/data_raw`` subscription runs, given rclpy's serialisation of
-    :func:`random_imu_message`, damaged by :func:`corrupt_cdr` now and
-    then; only DDS is left out.  Every published ``imu/data`` is
-    deserialised by rclpy and checked to be finite with a unit quaternion.
+    def __init__(self):
+        self.lines = []
+
+    def info(self, message):
+        """Keep an INFO line."""
+        self.lines.append('INFO ' + message)
+
+    def warn(self, message):
+        """Keep a WARN line."""
+        self.lines.append('WARN ' + message)
+
+
+def fuzz_handler(count, seed=0):
+    """Feed ``count`` random messages to the node's sample pipeline, in this process.
+
+    :meth:`~imu_dcm_fusion.pipeline.SamplePipeline.take_cdr` is the very
+    callback the node's raw ``imu/data_raw`` subscription runs, given
+    rclpy's serialisation of :func:`random_imu_message`, damaged by
+    :func:`corrupt_cdr` now and then; only the node's shell and DDS are
+    left out.  Every ``imu/data`` output is deserialised by rclpy and
+    checked to be finite with a unit quaternion.  ``expected_frame_id`` is
+    set so that the frame rule is exercised too.
 
     Returns
     -------
     dict
-        ``values`` (the /diagnostics key/values after the run), ``outputs``
-        checked, ``seconds`` spent in the handler.
+        ``values`` (the diagnostics report's key/values after the run, as
+        strings), ``level``, ``outputs`` checked, ``seconds`` spent in the
+        handler, ``log`` lines.
 
     Raises
     ------
@@ -424,21 +442,14 @@ def fuzz_handler(count, seed=0, domain_id=0):
         On a published message with a non-finite field or a non-unit quaternion.
 
     """
-    import rclpy
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import Imu
-    from imu_dcm_fusion.node import ImuDcmFusionNode
+    from imu_dcm_fusion.fusion import DcmFilter, FilterSettings
+    from imu_dcm_fusion.pipeline import Outputs, SamplePipeline
 
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id,
-               args=['fuzz', '--ros-args', '-p', 'source:=topic', '-p', 'calibration_time:=0.1',
-                     '-p', 'expected_frame_id:=imu_link'])
-    node = ImuDcmFusionNode(context=context, argv=[])
     checked = [0]
-    publish = node._imu_pub.publish
 
-    def check_and_publish(data):
+    def check(data):
         msg = deserialize_message(data, Imu)
         o = msg.orientation
         fields = [o.w, o.x, o.y, o.z, msg.angular_velocity.x, msg.angular_velocity.y,
@@ -448,26 +459,22 @@ def fuzz_handler(count, seed=0, domain_id=0):
         assert all(math.isfinite(v) for v in fields), msg
         assert abs(o.w * o.w + o.x * o.x + o.y * o.y + o.z * o.z - 1.0) < 1e-12, o
         checked[0] += 1
-        publish(data)
 
-    node._imu_pub.publish = check_and_publish
-    # No DDS reader here: stand in for one, since the node skips outputs nobody reads.
-    node._subscribers['imu/data'] = 1
+    log = ListLog()
+    flow = SamplePipeline(DcmFilter(FilterSettings(calibration_time=0.1)),
+                          Outputs(imu=check, rpy=lambda data: None), log, time.time_ns,
+                          expected_frame_id='imu_link')
     rng = random.Random(seed)
     now_ns = time.time_ns()
     t_ns = now_ns - 10 ** 9 * 3600  # an hour ago: sane stamps never reach the future rule
-    handle = node._on_raw_msg
+    handle = flow.take_cdr
     elapsed_s = 0.0
-    try:
-        for _ in range(count):
-            t_ns += 1_000_000
-            data = corrupt_cdr(rng, serialize_message(random_imu_message(rng, t_ns, now_ns)))
-            start_s = time.perf_counter()
-            handle(data)
-            elapsed_s += time.perf_counter() - start_s
-        status = node.diagnostic_status()
-    finally:
-        node.destroy_node()
-        context.try_shutdown()
-    return {'values': {kv.key: kv.value for kv in status.values}, 'level': status.level,
-            'outputs': checked[0], 'seconds': elapsed_s}
+    for _ in range(count):
+        t_ns += 1_000_000
+        data = corrupt_cdr(rng, serialize_message(random_imu_message(rng, t_ns, now_ns)))
+        start_s = time.perf_counter()
+        handle(data)
+        elapsed_s += time.perf_counter() - start_s
+    level, _, values = flow.report(1.0, 0.0)
+    return {'values': {k: str(v) for k, v in values.items()}, 'level': level,
+            'outputs': checked[0], 'seconds': elapsed_s, 'log': log.lines}

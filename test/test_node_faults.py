@@ -15,8 +15,8 @@
 """Faults the node must survive: hostile input, a flaky or vanishing I2C device, bad parameters.
 
 Each test but the fuzz run starts the installed node as a process (see
-``node_harness``); the fuzz run drives the node's own subscription callback
-in this process, which is the same code without DDS.
+``node_harness``); the fuzz run drives the node's sample pipeline (what its
+subscription callback runs) in this process, without the shell and DDS.
 """
 
 import math
@@ -49,8 +49,8 @@ def roll_deg(msg):
                                    o.w * o.w - o.x * o.x - o.y * o.y + o.z * o.z))
 
 
-def test_fuzzed_messages_are_all_counted_and_outputs_stay_finite(domain_id):
-    result = harness.fuzz_handler(5000, seed=7, domain_id=(domain_id + 50) % 101 + 1)
+def test_fuzzed_messages_are_all_counted_and_outputs_stay_finite():
+    result = harness.fuzz_handler(5000, seed=7)
     values = result['values']
     rejected = {k[len('rejected: '):]: int(v) for k, v in values.items()
                 if k.startswith('rejected: ')}

@@ -27,10 +27,10 @@ import time
 
 import pytest
 
+from imu_dcm_fusion import stamps
 import node_harness as harness
 
 rclpy = pytest.importorskip('rclpy')
-support = pytest.importorskip('imu_dcm_fusion.node_support')
 
 GRAVITY = 9.80665
 COUNT = 400
@@ -129,7 +129,7 @@ def test_a_publisher_clock_offset_is_learnt_with_one_warning(start_node, peer, o
     assert values['time resets'] == '0'
     future = int(values['rejected: stamp in the future'])
     # Behind: the wild stamp alone; ahead: it and the run of stamps that taught the offset.
-    assert future == 1 if offset_s < 0 else 2 <= future <= 1 + 2 * support.PUBLISHER_CLOCK_RUN
+    assert future == 1 if offset_s < 0 else 2 <= future <= 1 + 2 * stamps.PUBLISHER_CLOCK_RUN
     warnings = [line for line in node.log().splitlines() if 'clock runs' in line]
     assert len(warnings) == 1 and 'WARN' in warnings[0], warnings
     named = re.search(r'clock runs ([0-9.]+) s (ahead of|behind)', warnings[0])
