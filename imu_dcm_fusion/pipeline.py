@@ -29,6 +29,7 @@ import time
 
 from imu_dcm_fusion import cdr
 from imu_dcm_fusion import input_checks
+from imu_dcm_fusion import mounting as mount
 from imu_dcm_fusion.fusion import Calibration, GYRO_ONLY_REASONS
 from imu_dcm_fusion.stamps import (
     diagonal_covariance, overload_reason, PublisherClock, ReasonCounter, RateMeter, StampGate,
@@ -44,8 +45,12 @@ WARN_THROTTLE_S = 5.0
 NO_COVARIANCE = (0.0,) * 9  # REP 145: unknown
 # imu/data_raw of the device sources: identity, covariance -1 (REP 145: no orientation).
 NO_ORIENTATION = (0.0, 0.0, 0.0, 1.0, -1.0) + (0.0,) * 8
-# Extra time a calibration request waits beyond calibration_time for samples.
+# Extra time a calibration or level request waits beyond its window for samples.
 CALIBRATION_MARGIN_S = 2.0
+# geometry_msgs/AccelWithCovarianceStamped after its header: linear, angular, 6x6 covariance.
+ACCEL_WITH_COVARIANCE_FLOAT64_COUNT = 42
+# Its angular part: not estimated (zeros, variance -1 as REP 145's "not provided").
+NO_ANGULAR_ACCELERATION = (0.0, 0.0, 0.0)
 
 
 @dataclasses.dataclass
@@ -58,6 +63,11 @@ class Outputs:
         Take the CDR bytes of ``imu/data`` and ``imu/rpy``.
     raw : callable or None
         Device sources: takes the CDR bytes of ``imu/data_raw``.
+    body_imu : callable or None
+        With a body frame: takes the ``sensor_msgs/Imu`` of the body.
+    linear_acceleration : callable or None
+        Takes the ``geometry_msgs/AccelWithCovarianceStamped`` of the
+        gravity-free acceleration, sensor frame.
     readers : dict of str to int
         Subscribers per topic (the node keeps it from the matched events):
         an output nobody reads is not encoded.
@@ -67,8 +77,10 @@ class Outputs:
     imu: object
     rpy: object
     raw: object = None
-    readers: dict = dataclasses.field(
-        default_factory=lambda: {'imu/data': 1, 'imu/rpy': 1})
+    body_imu: object = None
+    linear_acceleration: object = None
+    readers: dict = dataclasses.field(default_factory=lambda: {
+        'imu/data': 1, 'imu/rpy': 1, 'body/imu/data': 1, 'imu/linear_acceleration': 1})
 
 
 class _CalibrationRequest:
@@ -77,6 +89,18 @@ class _CalibrationRequest:
     def __init__(self, reply, deadline_s):
         self.reply = reply
         self.deadline_s = deadline_s
+
+
+class _LevelRequest(_CalibrationRequest):
+    """A level call: the samples of its window, and what to do with the roll and pitch."""
+
+    def __init__(self, reply, deadline_s, window_s, on_level):
+        super().__init__(reply, deadline_s)
+        self.window_s = window_s
+        self.on_level = on_level
+        self.start_s = None
+        self.gyro = []
+        self.accel = []
 
 
 def format_vector(values, unit=''):
@@ -104,13 +128,17 @@ class SamplePipeline:
         As the node's parameters.
     tilt_stddev_rad, gyro_stddev_rad_s, accel_stddev_m_s2 : float
         As the node's parameters (see :meth:`set_covariances`).
+    body_frame_id : str
+        Non-empty: publish the body's orientation (``outputs.body_imu``)
+        and give ``imu/rpy`` as the body's, through ``mounting``.
+    mounting : imu_dcm_fusion.mounting.Mounting or None
 
     """
 
     def __init__(self, dcm_filter, outputs, log, clock_ns, frame_id='', expected_frame_id='',
                  time_jump_back_s=1.0, future_stamp_tolerance_s=1.0, publish_decimation=1,
                  max_input_rate_hz=2000.0, tilt_stddev_rad=0.05, gyro_stddev_rad_s=0.0,
-                 accel_stddev_m_s2=0.0):
+                 accel_stddev_m_s2=0.0, body_frame_id='', mounting=None):
         self.filter = dcm_filter
         self.outputs = outputs
         self.log = log
@@ -143,6 +171,13 @@ class SamplePipeline:
 
         self._calibration_inbox = []
         self._calibrations_running = []
+        self._levels = []
+        self.body_frame_id = body_frame_id
+        self.mounting = mounting or mount.Mounting()
+        self._body_imu_codec = cdr.StampedFloat64Codec(cdr.IMU_FLOAT64_COUNT, body_frame_id)
+        self._body_rpy_codec = cdr.StampedFloat64Codec(cdr.VECTOR3_STAMPED_FLOAT64_COUNT,
+                                                       body_frame_id)
+        self._linear_codecs = {}
 
         self._codecs = {}
         self.output_frame_id = frame_id.encode('utf-8')
@@ -162,6 +197,9 @@ class SamplePipeline:
         """
         self.orientation_covariance = diagonal_covariance(
             tilt_stddev_rad ** 2, tilt_stddev_rad ** 2, UNKNOWN_YAW_VARIANCE_RAD2)
+        # Gravity removed along a direction known to tilt_stddev_rad: g * tilt
+        # of error across it, added to the accelerometer's own variance.
+        self.gravity_direction_variance = (mount.STANDARD_GRAVITY_M_S2 * tilt_stddev_rad) ** 2
         self.gyro_covariance = diagonal_covariance(*(gyro_stddev_rad_s ** 2,) * 3)
         self.accel_covariance = diagonal_covariance(*(accel_stddev_m_s2 ** 2,) * 3)
 
@@ -330,6 +368,8 @@ class SamplePipeline:
         self.accepted += 1
         if self._calibrations_running and not status.calibrating:
             self._finish_calibrations(status)
+        if self._levels:
+            self._watch_level(t_s, gyro, accel)
         self.status = status
         self.units.observe(gyro, accel, dt_s)
         if not status.initialized:
@@ -338,17 +378,54 @@ class SamplePipeline:
         if self._decimation_count < self.decimation:
             return
         self._decimation_count = 0
-        readers = self.outputs.readers
+        outputs = self.outputs
+        readers = outputs.readers
+        q_ws = estimate.quaternion_wxyz
+        off = status.gyro_offset_rad_s
+        rate = (gyro[0] - off[0], gyro[1] - off[1], gyro[2] - off[2])
         if readers['imu/data']:
-            w, x, y, z = estimate.quaternion_wxyz
-            off = status.gyro_offset_rad_s
-            self.outputs.imu(self._imu_codec.encode(sec, nanosec, (
-                x, y, z, w, *self.orientation_covariance,
-                gyro[0] - off[0], gyro[1] - off[1], gyro[2] - off[2], *gyro_cov,
+            w, x, y, z = q_ws
+            outputs.imu(self._imu_codec.encode(sec, nanosec, (
+                x, y, z, w, *self.orientation_covariance, *rate, *gyro_cov,
                 *accel, *accel_cov)))
-        if readers['imu/rpy']:
-            self.outputs.rpy(self._rpy_codec.encode(sec, nanosec, estimate.euler_rad))
+        if self.body_frame_id:
+            self._publish_body(sec, nanosec, q_ws, rate, accel, gyro_cov, accel_cov)
+        elif readers['imu/rpy']:
+            outputs.rpy(self._rpy_codec.encode(sec, nanosec, estimate.euler_rad))
+        if outputs.linear_acceleration is not None and readers['imu/linear_acceleration']:
+            self._publish_linear_acceleration(sec, nanosec, q_ws, accel, accel_cov)
         self.published.total += 1
+
+    def _publish_body(self, sec, nanosec, q_ws, rate, accel, gyro_cov, accel_cov):
+        """The body's orientation, rates and specific force; ``imu/rpy`` as the body's."""
+        mounting, outputs = self.mounting, self.outputs
+        q_wb = mounting.body_orientation(q_ws)
+        if outputs.body_imu is not None and outputs.readers['body/imu/data']:
+            w, x, y, z = q_wb
+            outputs.body_imu(self._body_imu_codec.encode(sec, nanosec, (
+                x, y, z, w, *self.orientation_covariance,
+                *mounting.to_body(rate), *mounting.covariance_to_body(gyro_cov),
+                *mounting.to_body(accel), *mounting.covariance_to_body(accel_cov))))
+        if outputs.readers['imu/rpy']:
+            outputs.rpy(self._body_rpy_codec.encode(sec, nanosec, mount.euler_rad(q_wb)))
+
+    def _publish_linear_acceleration(self, sec, nanosec, q_ws, accel, accel_cov):
+        codec = self._linear_codecs.get(self.output_frame_id)
+        if codec is None:
+            self._linear_codecs.clear()  # one entry per output frame_id in use
+            codec = self._linear_codecs[self.output_frame_id] = cdr.StampedFloat64Codec(
+                ACCEL_WITH_COVARIANCE_FLOAT64_COUNT,
+                self.output_frame_id.decode('utf-8', 'replace'))
+        extra = self.gravity_direction_variance
+        c = accel_cov
+        covariance = (c[0] + extra, c[1], c[2], 0.0, 0.0, 0.0,
+                      c[3], c[4] + extra, c[5], 0.0, 0.0, 0.0,
+                      c[6], c[7], c[8] + extra, 0.0, 0.0, 0.0,
+                      0.0, 0.0, 0.0, -1.0, 0.0, 0.0,
+                      0.0, 0.0, 0.0, 0.0, -1.0, 0.0,
+                      0.0, 0.0, 0.0, 0.0, 0.0, -1.0)
+        self.outputs.linear_acceleration(codec.encode(sec, nanosec, (
+            *mount.linear_acceleration(q_ws, accel), *NO_ANGULAR_ACCELERATION, *covariance)))
 
     # -- requests --------------------------------------------------------------------
 
@@ -379,9 +456,60 @@ class SamplePipeline:
         self._calibration_inbox.append(
             _CalibrationRequest(reply, now_s + cal_s + CALIBRATION_MARGIN_S))
 
-    def expire_calibrations(self, now_s=None, message=None):
-        """Answer the calibration requests past their deadline (all of them with ``message``)."""
+    def request_level(self, reply, on_level, window_s, now_s=None):
+        """Learn the mounting's roll and pitch while the robot stands level and still.
+
+        Over ``window_s`` of samples (stamp time) the mean specific force
+        gives the roll and pitch (:func:`~imu_dcm_fusion.mounting.level_rpy_deg`);
+        the yaw stays as set.  The filter's calibration tolerances say
+        whether the IMU was still.  Then ``on_level(roll_deg, pitch_deg)``
+        stores them and ``reply(success, message)`` answers; without samples
+        :meth:`expire_calibrations` answers after the window and
+        :data:`CALIBRATION_MARGIN_S`.
+        """
         now_s = time.monotonic() if now_s is None else now_s
+        self._levels.append(_LevelRequest(reply, now_s + window_s + CALIBRATION_MARGIN_S,
+                                          window_s, on_level))
+
+    def _watch_level(self, t_s, gyro, accel):
+        for request in list(self._levels):
+            if request.start_s is None:
+                request.start_s = t_s
+            request.gyro.append(gyro)
+            request.accel.append(accel)
+            if t_s - request.start_s >= request.window_s:
+                self._levels.remove(request)
+                self._finish_level(request)
+
+    def _finish_level(self, request):
+        settings = self.filter.settings
+        n = len(request.accel)
+        mean_accel = [sum(a[k] for a in request.accel) / n for k in range(3)]
+        mean_gyro = [sum(g[k] for g in request.gyro) / n for k in range(3)]
+        still = all(abs(a[k] - mean_accel[k]) <= settings.calibration_accel_tolerance_m_s2
+                    and abs(g[k] - mean_gyro[k]) <= settings.calibration_gyro_tolerance_rad_s
+                    for a, g in zip(request.accel, request.gyro) for k in range(3))
+        if not still:
+            message = ('the IMU moved during the window (beyond the calibration tolerances): '
+                       'mounting unchanged')
+            self.log.warn('level: ' + message)
+            request.reply(False, message)
+            return
+        roll_deg, pitch_deg = mount.level_rpy_deg(mean_accel)
+        request.on_level(roll_deg, pitch_deg)
+        message = (f'mounting roll {roll_deg:.3f} deg, pitch {pitch_deg:.3f} deg from {n} '
+                   f'samples (yaw {self.mounting.rpy_deg[2]:g} deg kept)')
+        self.log.info('level: ' + message)
+        request.reply(True, message)
+
+    def expire_calibrations(self, now_s=None, message=None):
+        """Answer the calibration and level requests past their deadline (all with ``message``)."""
+        now_s = time.monotonic() if now_s is None else now_s
+        for request in [r for r in self._levels if message or r.deadline_s < now_s]:
+            self._levels.remove(request)
+            request.reply(False, message or f'no result within '
+                          f'{request.window_s + CALIBRATION_MARGIN_S:.1f} s: are IMU samples '
+                          'arriving?')
         for requests in (self._calibration_inbox, self._calibrations_running):
             for request in [r for r in requests if message or r.deadline_s < now_s]:
                 requests.remove(request)
