@@ -12,6 +12,25 @@
     # Topic mode: input with another frame_id is rejected (counted on /diagnostics); empty
     # accepts any frame_id.  Read-only.
     expected_frame_id: ""
+    # Non-empty (e.g. base_link): also publish body/imu/data in this frame (the body's
+    # orientation, rates and specific force through the mounting below), and imu/rpy gives the
+    # body's roll, pitch, yaw.  Empty: imu/data in the sensor frame only (REP 145).  Read-only.
+    body_frame_id: ""
+    # Rotation from the body frame to the sensor frame (a static transform's rpy, deg):
+    # upside down is roll 180.0; a board turned a quarter left is yaw 90.0.  ~/level learns roll
+    # and pitch while the robot stands level and still.  Live.
+    mounting:
+      # About x, -180 to 180.
+      roll_deg: 0.0
+      # About y, -90 to 90.
+      pitch_deg: 0.0
+      # About z, -180 to 180 (gravity cannot tell it: ~/level keeps it).
+      yaw_deg: 0.0
+    # ~/level: the window (s) over which the mounting's roll and pitch are learnt.  Live.
+    level_time_s: 2.0
+    # Also publish the acceleration without gravity on imu/linear_acceleration
+    # (geometry_msgs/AccelWithCovarianceStamped, sensor frame).  Read-only.
+    publish_linear_acceleration: false
     # Publish imu/data and imu/rpy every n-th filter step, 1-1000 (the filter still runs on
     # every sample).  Live.
     publish_decimation: 1

@@ -31,11 +31,18 @@ Sources (parameter ``source``, read-only):
 ``topic``
     ``sensor_msgs/Imu`` on ``imu/data_raw``; ``dt`` from the header stamps.
 
-Topics (relative, remappable): ``imu/data`` (``sensor_msgs/Imu``),
-``imu/rpy`` (``geometry_msgs/Vector3Stamped``, roll, pitch, yaw in rad,
-Eq. 16), ``imu/data_raw`` (published by the device sources, REP 145), and
-``/diagnostics``.  Services: ``~/calibrate`` and ``~/reset``
-(``std_srvs/Trigger``).
+Topics (relative, remappable): ``imu/data`` (``sensor_msgs/Imu``, sensor
+frame, REP 145), ``imu/rpy`` (``geometry_msgs/Vector3Stamped``, roll,
+pitch, yaw in rad, Eq. 16: the sensor's, or the body's when
+``body_frame_id`` is set), ``body/imu/data`` (with ``body_frame_id``: the
+body's orientation, rates and specific force through the ``mounting.*``
+rotation, :mod:`imu_dcm_fusion.mounting`), ``imu/linear_acceleration``
+(``publish_linear_acceleration``: ``geometry_msgs/AccelWithCovarianceStamped``,
+the specific force minus gravity in the sensor frame), ``imu/data_raw``
+(published by the device sources, REP 145), and ``/diagnostics``.
+Services (``std_srvs/Trigger``): ``~/calibrate``, ``~/reset`` and
+``~/level`` (learns the mounting's roll and pitch while the robot stands
+level and still, into the ``mounting.*`` parameters).
 
 QoS: the subscription asks for the weakest policies (BEST_EFFORT,
 VOLATILE, KEEP_LAST ``input_queue_depth``), so a RELIABLE and a
@@ -107,7 +114,7 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Vector3Stamped
+from geometry_msgs.msg import AccelWithCovarianceStamped, Vector3Stamped
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
@@ -122,6 +129,7 @@ from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
+from imu_dcm_fusion import mounting
 from imu_dcm_fusion import node_support as support
 from imu_dcm_fusion import pipeline
 from imu_dcm_fusion import stamps
@@ -151,6 +159,22 @@ NODE_SPECS = (
               'rejected; empty accepts any frame_id.', read_only=True),
     ParamSpec('publish_decimation', 1, 'Publish imu/data and imu/rpy every n-th filter '
               'step (the filter still runs on every sample).', value_range=(1, 1000)),
+    ParamSpec('body_frame_id', '', 'Non-empty (base_link, say): also publish the body\'s '
+              'orientation, rates and specific force on body/imu/data in this frame, through '
+              'the mounting, and give imu/rpy as the body\'s.', read_only=True),
+    ParamSpec('mounting.roll_deg', 0.0, 'Rotation from the body frame to the sensor frame, '
+              'roll (about x), deg; composed yaw-pitch-roll as a static transform\'s rpy. '
+              '~/level learns roll and pitch.', value_range=(-180.0, 180.0)),
+    ParamSpec('mounting.pitch_deg', 0.0, 'Mounting pitch (about y), deg.',
+              value_range=(-90.0, 90.0)),
+    ParamSpec('mounting.yaw_deg', 0.0, 'Mounting yaw (about z), deg: not observable from '
+              'gravity, so ~/level keeps it.', value_range=(-180.0, 180.0)),
+    ParamSpec('level_time_s', 2.0, '~/level: the window, s, over which the robot stands level '
+              'and still while the mounting\'s roll and pitch are learnt.',
+              value_range=(0.1, 60.0)),
+    ParamSpec('publish_linear_acceleration', False, 'Also publish the acceleration without '
+              'gravity on imu/linear_acceleration (geometry_msgs/AccelWithCovarianceStamped, '
+              'sensor frame).', read_only=True),
     ParamSpec('publish_raw', True, 'Device sources: also publish the samples on '
               'imu/data_raw (REP 145).', read_only=True),
     ParamSpec('time_jump_back_s', 1.0, 'A stamp earlier than the previous one by more than '
@@ -209,6 +233,7 @@ NODE_SPECS = (
               'opened); false plugs it back, chip at power-on reset: only a re-opened bus '
               'works.'),
 )
+MOUNTING_PARAMETERS = ('mounting.roll_deg', 'mounting.pitch_deg', 'mounting.yaw_deg')
 SIM_FAULTS = ('sim.fault_error_probability', 'sim.fault_disconnected',
               'sim.fault_adapter_unplugged')
 
@@ -309,12 +334,19 @@ class ImuDcmFusionNode(Node):
             raise StartupError(f'source must be one of {", ".join(SOURCES)}, got '
                                f'{self._source!r}{self._origin("source")}', EXIT_BAD_PARAMETERS)
         self._recalibrate_on_reconnect = values['recalibrate_on_reconnect']
-        self._readers = {'imu/data': 0, 'imu/rpy': 0}
+        self._readers = {}
         reliable = QoSProfile(depth=10)
-        imu_pub = self._publisher(Imu, 'imu/data', reliable)
-        rpy_pub = self._publisher(Vector3Stamped, 'imu/rpy', reliable)
-        self._outputs = pipeline.Outputs(imu=imu_pub.publish, rpy=rpy_pub.publish,
-                                         readers=self._readers)
+        self._outputs = pipeline.Outputs(
+            imu=self._publisher(Imu, 'imu/data', reliable),
+            rpy=self._publisher(Vector3Stamped, 'imu/rpy', reliable),
+            body_imu=(self._publisher(Imu, 'body/imu/data', reliable)
+                      if values['body_frame_id'] else None),
+            linear_acceleration=(
+                self._publisher(AccelWithCovarianceStamped, 'imu/linear_acceleration',
+                                reliable) if values['publish_linear_acceleration'] else None),
+            readers=self._readers)
+        for topic in ('body/imu/data', 'imu/linear_acceleration'):
+            self._readers.setdefault(topic, 0)
         self.pipeline = pipeline.SamplePipeline(
             DcmFilter(settings), self._outputs, self.get_logger(),
             lambda: self.get_clock().now().nanoseconds,
@@ -326,7 +358,9 @@ class ImuDcmFusionNode(Node):
             max_input_rate_hz=values['max_input_rate_hz'],
             tilt_stddev_rad=values['tilt_stddev_rad'],
             gyro_stddev_rad_s=values['gyro_stddev_rad_s'],
-            accel_stddev_m_s2=values['accel_stddev_m_s2'])
+            accel_stddev_m_s2=values['accel_stddev_m_s2'],
+            body_frame_id=values['body_frame_id'],
+            mounting=self._mounting(values))
         self._diag_time_s = time.monotonic()
         self._diag_thread_cpu_s = time.thread_time()
 
@@ -347,6 +381,7 @@ class ImuDcmFusionNode(Node):
         self.create_service(Trigger, '~/reset', self._on_reset)
         self._calibrate_service = DeferredService(self, Trigger, '~/calibrate',
                                                   self._on_calibrate)
+        self._level_service = DeferredService(self, Trigger, '~/level', self._on_level)
         self.create_timer(SERVICE_POLL_S, self._serve_calibrations)
         self.create_timer(values['diagnostics_period_s'], self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -357,7 +392,7 @@ class ImuDcmFusionNode(Node):
             'keep the IMU still')
 
     def _publisher(self, msg_type, topic, qos):
-        """Create a publisher whose ``topic`` key in ``_readers`` counts its readers.
+        """Return the ``publish`` of a new publisher whose readers ``_readers[topic]`` counts.
 
         Converting and writing a message nobody reads costs about as much
         as the filter step; the matched event keeps the count without a
@@ -366,10 +401,11 @@ class ImuDcmFusionNode(Node):
         def on_matched(info):
             self._readers[topic] = info.current_count
 
+        self._readers[topic] = 0
         return self.create_publisher(
             msg_type, topic, qos, event_callbacks=PublisherEventCallbacks(
                 incompatible_qos=functools.partial(self._on_incompatible_qos, topic),
-                matched=on_matched))
+                matched=on_matched)).publish
 
     # -- parameters ------------------------------------------------------------------
 
@@ -386,7 +422,7 @@ class ImuDcmFusionNode(Node):
         return support.dataclass_specs(Mpu6050Settings, prefix='mpu6050.', read_only=True)
 
     def _origin(self, name):
-        origin = support.parameter_origin(name, self._argv)
+        origin = support.parameter_origin(name, self._argv, self.get_fully_qualified_name())
         return f' (from {origin})' if origin else ''
 
     def _declare(self, specs):
@@ -424,6 +460,10 @@ class ImuDcmFusionNode(Node):
                 'typo? see config/imu_dcm_fusion.yaml for the names)')
         return values
 
+    @staticmethod
+    def _mounting(values):
+        return mounting.Mounting(*(values[name] for name in MOUNTING_PARAMETERS))
+
     def _validate_parameters(self, params):
         # rclpy has already checked types, ranges and read-only; the filter
         # checks what its fields say together.
@@ -458,6 +498,9 @@ class ImuDcmFusionNode(Node):
             flow.max_input_rate_hz = values['max_input_rate_hz']
         if 'recalibrate_on_reconnect' in values:
             self._recalibrate_on_reconnect = values['recalibrate_on_reconnect']
+        if any(name.startswith('mounting.') for name in values):
+            flow.mounting = self._mounting({name: self.get_parameter(name).value
+                                            for name in MOUNTING_PARAMETERS})
         if self._emulator is not None:  # _validate_parameters refused faults otherwise
             self._apply_sim_faults(values)
         if values.keys() & {'tilt_stddev_rad', 'gyro_stddev_rad_s', 'accel_stddev_m_s2'}:
@@ -630,7 +673,18 @@ class ImuDcmFusionNode(Node):
     def _serve_calibrations(self):
         """Take ~/calibrate calls; answer those whose window never got its samples."""
         self._calibrate_service.take()
+        self._level_service.take()
         self.pipeline.expire_calibrations()
+
+    def _on_level(self, request, reply):
+        self.pipeline.request_level(
+            lambda success, message: reply(Trigger.Response(success=success, message=message)),
+            self._store_level, self.get_parameter('level_time_s').value)
+
+    def _store_level(self, roll_deg, pitch_deg):
+        """Keep what ~/level learnt in the parameters (``ros2 param dump`` saves it)."""
+        self.set_parameters([Parameter('mounting.roll_deg', value=roll_deg),
+                             Parameter('mounting.pitch_deg', value=pitch_deg)])
 
     # -- diagnostics -----------------------------------------------------------------
 
@@ -672,6 +726,7 @@ class ImuDcmFusionNode(Node):
         """Release the device, answer waiting ~/calibrate calls."""
         self.pipeline.expire_calibrations(message='node shutting down')
         self._calibrate_service.destroy()
+        self._level_service.destroy()
         if self._device is not None:
             self._device.close()
         return super().destroy_node()

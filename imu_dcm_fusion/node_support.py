@@ -21,7 +21,6 @@ pipeline in :mod:`imu_dcm_fusion.pipeline`, both without ROS.
 
 import dataclasses
 import enum
-import fnmatch
 import inspect
 import re
 
@@ -176,20 +175,28 @@ def settings_from_values(cls, values, prefix=''):
 
 
 def ros_args(argv):
-    """Return the ``--params-file`` paths and ``-p`` names of a command line.
+    """Return the ``--params-file`` paths and ``-p`` overrides of a command line, as rcl does.
+
+    rcl's forms: ``--ros-args`` sections (each ended by ``--`` or the end),
+    ``--params-file FILE``, ``-p``/``--param NAME:=VALUE`` and
+    ``-p NODE:NAME:=VALUE``, which only the node matching ``NODE`` takes
+    (a plain node name, matched from the root as a section key is, see
+    :func:`node_key_matches`: ``-p front_imu:kp:=1`` reaches ``/front_imu``,
+    not ``/robot/front_imu``).
 
     Parameters
     ----------
     argv : sequence of str
-        The command line (``sys.argv``), ``--ros-args`` sections in it.
+        The command line (``sys.argv``).
 
     Returns
     -------
-    tuple of (list of str, dict of str to str)
-        Parameter files in order, and ``{name: 'NAME:=VALUE'}`` of ``-p``.
+    tuple of (list of str, list of tuple)
+        Parameter files in order, and ``(node_key or None, name, text)``
+        of each ``-p``, ``text`` as typed.
 
     """
-    files, params = [], {}
+    files, params = [], []
     inside = False
     args = list(argv or ())
     for k, arg in enumerate(args):
@@ -201,8 +208,43 @@ def ros_args(argv):
             if arg == '--params-file':
                 files.append(args[k + 1])
             elif arg in ('-p', '--param') and ':=' in args[k + 1]:
-                params[args[k + 1].split(':=', 1)[0]] = args[k + 1]
+                target = args[k + 1].split(':=', 1)[0]
+                # Parameter names hold no ':'; node names no ':' either.
+                node_key, _, name = target.rpartition(':')
+                params.append((node_key or None, name, args[k + 1]))
     return files, params
+
+
+def node_key_matches(key, node_fqn):
+    """Tell whether a parameter-file section (or ``-p NODE:``) serves the node ``node_fqn``.
+
+    rcl's rules (ROS 2 design, "Remapping Names"; rclcpp's
+    ``resolve_parameter_overrides``): a key without a leading ``/`` is
+    taken from the root; ``*`` is exactly one token between slashes, ``**``
+    zero or more; any other token, ``foo*`` included, is matched as it is.
+
+    Parameters
+    ----------
+    key : str
+        ``/**``, ``/robot/*``, ``imu_dcm_fusion``, ``/**/front_imu`` ...
+    node_fqn : str
+        Fully qualified node name (``/robot/front_imu``).
+
+    """
+    tokens = (key if key.startswith('/') else '/' + key).split('/')[1:]
+    pattern = ''.join('(/[^/]+)*' if token == '**' else '/[^/]+' if token == '*'
+                      else '/' + re.escape(token) for token in tokens)
+    return re.fullmatch(pattern, node_fqn) is not None
+
+
+def _is_pattern(key):
+    return any(token in ('*', '**') for token in key.split('/'))
+
+
+def _cli_params(argv, node_fqn):
+    """Return ``{name: (node_key, text)}`` of the ``-p`` overrides that reach ``node_fqn``."""
+    return {name: (key, text) for key, name, text in ros_args(argv)[1]
+            if key is None or node_key_matches(key, node_fqn)}
 
 
 def _load_params_files(argv):
@@ -228,7 +270,7 @@ def _flatten_items(tree, prefix=''):
             yield f'{prefix}{key}', value
 
 
-def parameter_origin(name, argv):
+def parameter_origin(name, argv, node_fqn):
     """Say where a parameter override came from: ``-p`` or which ``--params-file``.
 
     Parameters
@@ -236,6 +278,8 @@ def parameter_origin(name, argv):
     name : str
         A parameter name (``mpu6050.bus``).
     argv : sequence of str
+    node_fqn : str
+        Fully qualified node name: only overrides that reach it count.
 
     Returns
     -------
@@ -243,26 +287,23 @@ def parameter_origin(name, argv):
         ``"-p kp:=2"``, ``"--params-file /path/file.yaml"``, or ``''``.
 
     """
-    params = ros_args(argv)[1]
+    params = _cli_params(argv, node_fqn)
     if name in params:
-        return f'-p {params[name]}'
+        return f'-p {params[name][1]}'
     origin = ''
-    for path, _, values in _load_params_files(argv):
-        if name in values:
+    for path, key, values in _load_params_files(argv):
+        if name in values and node_key_matches(key, node_fqn):
             origin = f'--params-file {path}'  # the last file wins, as in rcl
     return origin
 
 
-def _section_matches(key, node_fqn):
-    return fnmatch.fnmatchcase(node_fqn, key if key.startswith('/') else '/' + key)
-
-
 def set_only_for_all_nodes(name, argv, node_fqn):
-    """Tell whether ``name`` comes only from parameter-file sections with wildcards.
+    """Tell whether ``name`` reaches this node only through sections with wildcards.
 
     A section such as ``/**`` serves every node of a launch, so it may
     hold other nodes' parameters; a section that names this node, or a
-    ``-p`` on its command line, is meant for it alone.
+    ``-p`` on its command line (with no node, or naming it), is meant for
+    it alone.
 
     Parameters
     ----------
@@ -272,12 +313,13 @@ def set_only_for_all_nodes(name, argv, node_fqn):
         Fully qualified node name (``/imu_dcm_fusion``).
 
     """
-    if name in ros_args(argv)[1]:
+    params = _cli_params(argv, node_fqn)
+    if name in params and (params[name][0] is None or not _is_pattern(params[name][0])):
         return False
-    found = False
+    found = name in params
     for _, key, values in _load_params_files(argv):
-        if name in values and _section_matches(key, node_fqn):
-            if not any(c in key for c in '*?'):
+        if name in values and node_key_matches(key, node_fqn):
+            if not _is_pattern(key):
                 return False
             found = True
     return found
@@ -296,7 +338,7 @@ def params_file_type_errors(argv, specs, node_fqn):
     specs : iterable of ParamSpec
     node_fqn : str
         Fully qualified node name (``/imu_dcm_fusion``), matched against the
-        section keys with shell wildcards (``/**``).
+        section keys by rcl's rules (:func:`node_key_matches`).
 
     Returns
     -------
@@ -306,7 +348,7 @@ def params_file_type_errors(argv, specs, node_fqn):
     types = {spec.name: parameter_type(spec.default) for spec in specs}
     errors = []
     for path, key, values in _load_params_files(argv):
-        if not _section_matches(key, node_fqn):
+        if not node_key_matches(key, node_fqn):
             continue
         for name, value in values.items():
             try:

@@ -397,7 +397,7 @@ class SamplePipeline:
         self.published.total += 1
 
     def _publish_body(self, sec, nanosec, q_ws, rate, accel, gyro_cov, accel_cov):
-        """The body's orientation, rates and specific force; ``imu/rpy`` as the body's."""
+        """Publish the body's orientation, rates and specific force; ``imu/rpy`` as the body's."""
         mounting, outputs = self.mounting, self.outputs
         q_wb = mounting.body_orientation(q_ws)
         if outputs.body_imu is not None and outputs.readers['body/imu/data']:
