@@ -99,8 +99,8 @@ def test_remapped_name_and_namespace_give_one_node_and_its_services(install, dom
 
 def test_the_node_streams_and_calibrates_under_rclpy_spin(domain_id):
     from imu_dcm_fusion.node import ImuDcmFusionNode
-    peer = harness.Peer((domain_id + 20) % 101 + 1)
-    rclpy.init(args=['embedded'] + SIM_ARGS, domain_id=(domain_id + 20) % 101 + 1)
+    peer = harness.Peer(domain_id)
+    rclpy.init(args=['embedded'] + SIM_ARGS, domain_id=domain_id)
     node = ImuDcmFusionNode(argv=[])
     failures = []
 
@@ -134,7 +134,7 @@ def test_the_node_shares_a_multithreaded_executor_with_another_node(domain_id):
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     context = rclpy.Context()
     rclpy.init(context=context, args=['embedded'] + SIM_ARGS,
-               domain_id=(domain_id + 40) % 101 + 1)
+               domain_id=domain_id)
     node = ImuDcmFusionNode(context=context, argv=[])
     other = rclpy.create_node('robot_logic', context=context)
     received = []
