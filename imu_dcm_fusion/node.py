@@ -132,18 +132,17 @@ from std_srvs.srv import Trigger
 from imu_dcm_fusion import mounting
 from imu_dcm_fusion import node_support as support
 from imu_dcm_fusion import pipeline
+from imu_dcm_fusion import sources
 from imu_dcm_fusion import stamps
+# The exit codes are the node's interface to scripts (see the module's docstring).
+from imu_dcm_fusion.sources import (  # noqa: F401
+    EXIT_BAD_PARAMETERS, EXIT_INTERNAL, EXIT_NO_DEVICE, EXIT_OK, EXIT_WRONG_DEVICE, StartupError)
 from imu_dcm_fusion.fusion import DcmFilter, FilterSettings
 from imu_dcm_fusion.node_support import ParamSpec
 
 SOURCES = ('sim', 'mpu6050', 'topic')
 SIM_MOTIONS = ('swing', 'static')
 
-EXIT_OK = 0
-EXIT_INTERNAL = 1
-EXIT_BAD_PARAMETERS = 2
-EXIT_NO_DEVICE = 3
-EXIT_WRONG_DEVICE = 4
 
 # MPU-6050 datasheet (PS-MPU-6000A rev. 3.4): gyro total RMS noise
 # 0.05 deg/s at 100 Hz bandwidth, accel 400 ug/sqrt(Hz) over ~100 Hz.
@@ -234,22 +233,12 @@ NODE_SPECS = (
               'works.'),
 )
 MOUNTING_PARAMETERS = ('mounting.roll_deg', 'mounting.pitch_deg', 'mounting.yaw_deg')
-SIM_FAULTS = ('sim.fault_error_probability', 'sim.fault_disconnected',
-              'sim.fault_adapter_unplugged')
 
 DEVICE_FRAME_ID = 'imu_link'
 # Idle wake-up of main()'s executor loop, so that shutdown is noticed.
 IDLE_SPIN_S = 0.1
 # How often ~/calibrate requests are taken and overdue ones answered, s.
 SERVICE_POLL_S = 0.05
-
-
-class StartupError(Exception):
-    """The node cannot run; the message says why, ``exit_code`` says it to scripts."""
-
-    def __init__(self, message, exit_code):
-        super().__init__(message)
-        self.exit_code = exit_code
 
 
 class DeferredService:
@@ -326,14 +315,13 @@ class ImuDcmFusionNode(Node):
         values = self._declare(NODE_SPECS + tuple(self._filter_specs())
                                + tuple(self._device_specs()))
         try:
-            settings = support.settings_from_values(FilterSettings, values)
+            settings = sources.settings_from_values(FilterSettings, values)
         except ValueError as error:
             raise StartupError(f'bad filter parameter: {error}', EXIT_BAD_PARAMETERS) from None
         self._source = values['source']
         if self._source not in SOURCES:
             raise StartupError(f'source must be one of {", ".join(SOURCES)}, got '
                                f'{self._source!r}{self._origin("source")}', EXIT_BAD_PARAMETERS)
-        self._recalibrate_on_reconnect = values['recalibrate_on_reconnect']
         self._readers = {}
         reliable = QoSProfile(depth=10)
         self._outputs = pipeline.Outputs(
@@ -366,7 +354,6 @@ class ImuDcmFusionNode(Node):
 
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', reliable)
         self._device = None
-        self._emulator = None
         if self._source == 'topic':
             qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=values['input_queue_depth'],
                              reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -473,8 +460,8 @@ class ImuDcmFusionNode(Node):
                 self.pipeline.filter.settings.replace(**changes)
             except ValueError as error:
                 return SetParametersResult(successful=False, reason=str(error))
-        faults = [p.name for p in params if p.name in SIM_FAULTS]
-        if faults and self._emulator is None:
+        faults = [p.name for p in params if p.name in sources.SIM_FAULTS]
+        if faults and (self._device is None or self._device.emulator is None):
             return SetParametersResult(successful=False, reason=', '.join(faults)
                                        + f' apply to source sim only (source is {self._source})')
         return SetParametersResult(successful=True)
@@ -496,161 +483,32 @@ class ImuDcmFusionNode(Node):
             flow.publisher_clock.reset()
         if 'max_input_rate_hz' in values:
             flow.max_input_rate_hz = values['max_input_rate_hz']
-        if 'recalibrate_on_reconnect' in values:
-            self._recalibrate_on_reconnect = values['recalibrate_on_reconnect']
+        if 'recalibrate_on_reconnect' in values and self._device is not None:
+            self._device.recalibrate_on_reconnect = values['recalibrate_on_reconnect']
         if any(name.startswith('mounting.') for name in values):
             flow.mounting = self._mounting({name: self.get_parameter(name).value
                                             for name in MOUNTING_PARAMETERS})
-        if self._emulator is not None:  # _validate_parameters refused faults otherwise
-            self._apply_sim_faults(values)
+        if self._device is not None and self._device.emulator is not None:
+            self._device.apply_sim_faults(values)  # _validate_parameters refused them otherwise
         if values.keys() & {'tilt_stddev_rad', 'gyro_stddev_rad_s', 'accel_stddev_m_s2'}:
             flow.set_covariances(*(self.get_parameter(name).value for name in (
                 'tilt_stddev_rad', 'gyro_stddev_rad_s', 'accel_stddev_m_s2')))
 
-    def _apply_sim_faults(self, values):
-        emulator = self._emulator
-        if 'sim.fault_error_probability' in values:
-            emulator.error_probability = values['sim.fault_error_probability']
-        # On changes only: putting back a device that is there would reset
-        # the chip under the driver.
-        for name, take, restore, taken, restored in (
-                ('sim.fault_disconnected', emulator.disconnect, emulator.reconnect,
-                 'device taken off the bus', 'device back on the bus, at power-on reset'),
-                ('sim.fault_adapter_unplugged', emulator.unplug_adapter, emulator.plug_adapter,
-                 'I2C adapter unplugged', 'I2C adapter plugged back in, chip at power-on reset')):
-            active = values.get(name, self._sim_faults[name])
-            if active == self._sim_faults[name]:
-                continue
-            self._sim_faults[name] = active
-            if active:
-                take()
-                self.get_logger().warn(f'sim: {taken} ({name})')
-            else:
-                restore()
-                self.get_logger().info(f'sim: {restored}')
-
-    # -- sources ---------------------------------------------------------------------
-
     def _open_device(self, values):
-        try:
-            from imu_dcm_fusion import mpu6050
-        except ImportError as error:
-            raise StartupError(f'source {self._source} needs the MPU-6050 driver: {error}',
-                               EXIT_NO_DEVICE) from None
-        try:
-            settings = support.settings_from_values(mpu6050.Mpu6050Settings, values,
-                                                    prefix='mpu6050.')
-        except ValueError as error:
-            raise StartupError(f'bad mpu6050 parameter: {error}', EXIT_BAD_PARAMETERS) from None
-        where = f'I2C bus {settings.bus} at 0x{settings.address:02x}'
-        try:
-            if self._source == 'sim':
-                emulated = self._emulate(settings, values)
-                # The emulator opens buses as smbus2.SMBus does: the same
-                # re-opening path as the real chip.
-                device = mpu6050.Mpu6050(emulated, settings, clock_s=emulated.time_s,
-                                         bus_factory=emulated.open_bus)
-                where = f'an emulated MPU-6050 ({values["sim.motion"]} motion)'
-            else:
-                device = mpu6050.Mpu6050.open(settings, bus_missing_ok=values['wait_for_device'])
-        except OSError as error:
-            raise StartupError(f'no MPU-6050 on {where}: {error}', EXIT_NO_DEVICE) from None
-        if self._source == 'sim':
-            # Faults set at start hold from the first transfer: the chip is
-            # absent, or the adapter unplugged, before the node ever sees it.
-            self._emulator = emulated
-            self._sim_faults = {'sim.fault_disconnected': False,
-                                'sim.fault_adapter_unplugged': False}
-            self._apply_sim_faults({name: values[name] for name in SIM_FAULTS})
-        self._device_waiting = False
-        try:
-            device.start()
-        except mpu6050.DeviceIdError as error:
-            raise StartupError(f'wrong device on {where}: {error}', EXIT_WRONG_DEVICE) from None
-        except mpu6050.Mpu6050Error as error:
-            if not values['wait_for_device']:
-                raise StartupError(f'no MPU-6050 on {where} after {mpu6050.START_ATTEMPTS} '
-                                   f'attempts: {error}', EXIT_NO_DEVICE) from None
-            device.start_later()
-            self._device_waiting = True
-            self.get_logger().warn(f'no MPU-6050 on {where} yet ({error}): waiting for it '
-                                   '(wait_for_device)')
-        self._device = device
-        self._device_where = where
-        self._device_reconnects = 0
-        self._device_bus_reopens = 0
-        self._device_lost_s = None
-        self._use_full_scale(settings, values)
-        self.create_timer(values['poll_period_s'], self._poll_device)
+        self._device = sources.DeviceSource(
+            self._source, values, self.pipeline, self.get_logger(),
+            lambda: self.get_clock().now().nanoseconds, self._origin)
+        limit_m_s2 = self._device.accel_limit_m_s2
+        if values['accel_saturation_m_s2'] == 0.0:  # 0 = unknown: now it is known
+            self.set_parameters([Parameter('accel_saturation_m_s2', value=limit_m_s2)])
+            self.pipeline.set_filter_settings(self.pipeline.filter.settings.replace(
+                accel_saturation_m_s2=limit_m_s2))
+            self.get_logger().info(f'accel_saturation_m_s2 {limit_m_s2:.4f} '
+                                   f'({stamps.FULL_SCALE_SHARE:g} of the accelerometer range)')
+        self.create_timer(values['poll_period_s'], self._device.poll)
         if values['publish_raw']:
             self._outputs.raw = self.create_publisher(Imu, 'imu/data_raw',
                                                       QoSProfile(depth=10)).publish
-        if not self._device_waiting:
-            self.get_logger().info(f'reading {where} at {settings.sample_rate_hz} Hz')
-
-    def _emulate(self, settings, values):
-        """Return the real-time emulated MPU-6050 of source sim."""
-        from imu_dcm_fusion import emulator, simulator
-        offset_deg_s = list(values['sim.gyro_offset_deg_s'])
-        if len(offset_deg_s) != 3 or not stamps.all_finite(offset_deg_s):
-            raise StartupError(f'bad parameter sim.gyro_offset_deg_s'
-                               f'{self._origin("sim.gyro_offset_deg_s")}: need 3 finite '
-                               f'values (x, y, z), got {offset_deg_s}', EXIT_BAD_PARAMETERS)
-        motion = (simulator.SwingMotion() if values['sim.motion'] == 'swing'
-                  else simulator.StaticMotion())
-        return emulator.Mpu6050Emulator.realtime(
-            motion, address=settings.address, seed=values['sim.seed'],
-            who_am_i=values['sim.who_am_i'],
-            gyro_bias_rad_s=[math.radians(v) for v in offset_deg_s])
-
-    def _use_full_scale(self, settings, values):
-        """Flag clipped readings: the chip's ranges are known here, not in topic mode."""
-        self.pipeline.gyro_limit_rad_s, accel_limit_m_s2 = stamps.full_scale_limits(
-            settings.gyro_range_dps, settings.accel_range_g)
-        if values['accel_saturation_m_s2'] == 0.0:  # 0 = unknown: now it is known
-            self.set_parameters([Parameter('accel_saturation_m_s2', value=accel_limit_m_s2)])
-            self.pipeline.set_filter_settings(self.pipeline.filter.settings.replace(
-                accel_saturation_m_s2=accel_limit_m_s2))
-            self.get_logger().info(f'accel_saturation_m_s2 {accel_limit_m_s2:.4f} '
-                                   f'({stamps.FULL_SCALE_SHARE:g} of the '
-                                   f'{settings.accel_range_g} g range)')
-
-    def _poll_device(self):
-        device = self._device
-        batch = device.poll()
-        if device.counters.reconnects != self._device_reconnects:
-            self._device_back()
-        if self._device_waiting and len(batch):
-            self._device_waiting = False
-            self._device_bus_reopens = device.counters.bus_reopens  # a first opening
-            self.get_logger().info(f'{self._device_where} answered: reading it at '
-                                   f'{device.settings.sample_rate_hz} Hz')
-        if not len(batch):
-            if self._device_lost_s is None and device.diagnostics()['state'] == 'recovering':
-                self._device_lost_s = time.monotonic()
-                self.pipeline.warn('device lost', f'device lost: {device.last_error}; '
-                                   're-initialising with back-off')
-            return
-        # Device times are on the driver's monotonic clock; shift them onto ROS time.
-        offset_ns = self.get_clock().now().nanoseconds - round(device.clock_s() * 1e9)
-        self.pipeline.take_batch(batch.time_s.tolist(), batch.gyro_rad_s.tolist(),
-                                 batch.accel_m_s2.tolist(), offset_ns)
-
-    def _device_back(self):
-        device = self._device
-        self._device_reconnects = device.counters.reconnects
-        lost_s = 0.0 if self._device_lost_s is None else time.monotonic() - self._device_lost_s
-        self._device_lost_s = None
-        message = f'device back after {lost_s:.1f} s: chip re-initialised'
-        if device.counters.bus_reopens != self._device_bus_reopens:
-            self._device_bus_reopens = device.counters.bus_reopens
-            message += f' on a re-opened I2C bus {device.settings.bus}'
-        dcm_filter = self.pipeline.filter
-        if self._recalibrate_on_reconnect and dcm_filter.settings.calibration_time > 0.0:
-            dcm_filter.start_calibration()
-            message += (f'; calibrating the gyro offset over '
-                        f'{dcm_filter.settings.calibration_time} s: keep the IMU still')
-        self.get_logger().info(message)
 
     def _on_incompatible_qos(self, topic, info):
         self.pipeline.incompatible_qos[topic] += 1
@@ -707,7 +565,7 @@ class ImuDcmFusionNode(Node):
         values = {'source': self._source, **values}
         if self._ignored_parameters:
             values['ignored parameters'] = self._ignored_parameters
-        hardware_id = (self._device_where if self._device is not None
+        hardware_id = (self._device.where if self._device is not None
                        else self.pipeline.output_frame_id.decode('utf-8', 'replace'))
         return DiagnosticStatus(
             level=bytes([level]), name=f'{self.get_name()}: orientation filter',

@@ -161,19 +161,6 @@ def dataclass_specs(cls, prefix='', read_only=False):
     return specs
 
 
-def settings_from_values(cls, values, prefix=''):
-    """Construct a settings dataclass from ``{name: value}`` parameter values.
-
-    Raises
-    ------
-    ValueError
-        From the dataclass' validation, naming the field.
-
-    """
-    names = [f.name for f in dataclasses.fields(cls)]
-    return cls(**{n: values[prefix + n] for n in names if prefix + n in values})
-
-
 def ros_args(argv):
     """Return the ``--params-file`` paths and ``-p`` overrides of a command line, as rcl does.
 
