@@ -1,0 +1,83 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The device source in-process, without ROS: the emulated MPU-6050 behind the real driver."""
+
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import REPO_ROOT
+from imu_dcm_fusion import cdr, sources
+from imu_dcm_fusion.fusion import DcmFilter, FilterSettings
+from imu_dcm_fusion.pipeline import Outputs, SamplePipeline
+import node_harness as harness
+
+
+def config_values(**changes):
+    """Return the package's parameter file as ``{dotted name: value}``, with ``changes``."""
+    tree = yaml.safe_load((REPO_ROOT / 'config' / 'imu_dcm_fusion.yaml').read_text())
+    values = {}
+    for key, value in tree['/**']['ros__parameters'].items():
+        if isinstance(value, dict):
+            values.update({f'{key}.{k}': v for k, v in value.items()})
+        else:
+            values[key] = value
+    values.update({k.replace('__', '.'): v for k, v in changes.items()})
+    return values
+
+
+def source(flow, log, **changes):
+    return sources.DeviceSource('sim', config_values(**changes), flow, log, time.time_ns,
+                                lambda name: '')
+
+
+def test_the_emulated_chip_streams_into_the_pipeline_at_its_rate():
+    rpy = []
+    log = harness.ListLog()
+    flow = SamplePipeline(DcmFilter(FilterSettings()), Outputs(lambda data: None, rpy.append),
+                          log, time.time_ns, frame_id='imu_link')
+    device = source(flow, log, sim__motion='static')
+    try:
+        deadline = time.monotonic() + 20.0
+        while len(rpy) < 300 and time.monotonic() < deadline:
+            device.poll()
+            time.sleep(0.01)
+    finally:
+        device.close()
+    codec = cdr.StampedFloat64Codec(cdr.VECTOR3_STAMPED_FLOAT64_COUNT, 'imu_link')
+    decoded = [codec.decode(data) for data in rpy]
+    stamps_s = np.array([sec + nanosec * 1e-9 for sec, nanosec, _, _ in decoded])
+    assert len(stamps_s) >= 300
+    assert np.median(np.diff(stamps_s)) == pytest.approx(0.005, rel=0.01)
+    assert abs(stamps_s[-1] - time.time()) < 5.0  # on the node's clock
+    assert np.max(np.abs(np.degrees([values[:2] for *_, values in decoded[-100:]]))) < 1.0
+    assert device.diagnostics()['chip'] == 'MPU-6050'
+    assert 'reading an emulated MPU-6050 (static motion) at 200.0 Hz' in ' '.join(log.lines)
+
+
+def test_a_wrong_chip_and_bad_settings_stop_the_start_with_their_codes():
+    log = harness.ListLog()
+    flow = SamplePipeline(DcmFilter(FilterSettings()), Outputs(print, print), log, time.time_ns)
+    with pytest.raises(sources.StartupError, match='wrong device') as error:
+        source(flow, log, sim__who_am_i=0x70)
+    assert error.value.exit_code == sources.EXIT_WRONG_DEVICE
+    with pytest.raises(sources.StartupError, match='sim.gyro_offset_deg_s') as error:
+        source(flow, log, sim__gyro_offset_deg_s=[1.0, 2.0])
+    assert error.value.exit_code == sources.EXIT_BAD_PARAMETERS
+    with pytest.raises(sources.StartupError, match='bad mpu6050 parameter') as error:
+        source(flow, log, mpu6050__gyro_range_dps=300)
+    assert error.value.exit_code == sources.EXIT_BAD_PARAMETERS
