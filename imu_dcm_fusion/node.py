@@ -238,7 +238,7 @@ DEVICE_FRAME_ID = 'imu_link'
 # Idle wake-up of main()'s executor loop, so that shutdown is noticed.
 IDLE_SPIN_S = 0.1
 # How often ~/calibrate requests are taken and overdue ones answered, s.
-SERVICE_POLL_S = 0.05
+SERVICE_POLL_S = 0.1
 
 
 class DeferredService:
