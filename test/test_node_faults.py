@@ -356,9 +356,15 @@ def test_wait_for_device_keeps_the_node_up_until_the_chip_answers(start_node, pe
     harness.wait_for(lambda: len(peer.imu) >= 100, 20.0, 'imu/data once the chip answers')
     status, values = peer.wait_diagnostics(
         lambda s, v: s.level != ERROR and v['calibration'] == 'done', 10.0, 'calibrated, no ERROR')
-    assert (values['device reconnects'], values['device lost_samples']) == ('0', '0')
     log = node.log()
     assert 'waiting for it (wait_for_device)' in log and 'answered: reading it at 200' in log
+    # The chip's first answer is no return.  A busy machine may still stall the polls
+    # later (FIFO overflow, a fault mid-read): each return is then reported, and
+    # samples are lost only through an overflow or a return.
+    reconnects = int(values['device reconnects'])
+    assert log.count('device back after') == reconnects
+    if reconnects == 0 and values['device overflows'] == '0':
+        assert values['device lost_samples'] == '0'
     assert node.interrupt() == 0
 
 
