@@ -6,11 +6,31 @@
     # Where samples come from: sim (emulated MPU-6050, no hardware needed), mpu6050 (the chip
     # over I2C) or topic (sensor_msgs/Imu on imu/data_raw).  Read-only.
     source: sim
-    # frame_id of the published messages.  Read-only.
-    frame_id: imu_link
+    # frame_id of the published messages; empty: the input's (topic mode), imu_link (device
+    # sources).  Read-only.
+    frame_id: ""
     # Topic mode: input with another frame_id is rejected (counted on /diagnostics); empty
     # accepts any frame_id.  Read-only.
-    expected_frame_id: imu_link
+    expected_frame_id: ""
+    # Non-empty (e.g. base_link): also publish body/imu/data in this frame (the body's
+    # orientation, rates and specific force through the mounting below), and imu/rpy gives the
+    # body's roll, pitch, yaw.  Empty: imu/data in the sensor frame only (REP 145).  Read-only.
+    body_frame_id: ""
+    # Rotation from the body frame to the sensor frame (a static transform's rpy, deg):
+    # upside down is roll 180.0; a board turned a quarter left is yaw 90.0.  ~/level learns roll
+    # and pitch while the robot stands level and still.  Live.
+    mounting:
+      # About x, -180 to 180.
+      roll_deg: 0.0
+      # About y, -90 to 90.
+      pitch_deg: 0.0
+      # About z, -180 to 180 (gravity cannot tell it: ~/level keeps it).
+      yaw_deg: 0.0
+    # ~/level: the window (s) over which the mounting's roll and pitch are learnt.  Live.
+    level_time_s: 2.0
+    # Also publish the acceleration without gravity on imu/linear_acceleration
+    # (geometry_msgs/AccelWithCovarianceStamped, sensor frame).  Read-only.
+    publish_linear_acceleration: false
     # Publish imu/data and imu/rpy every n-th filter step, 1-1000 (the filter still runs on
     # every sample).  Live.
     publish_decimation: 1
@@ -21,7 +41,9 @@
     # filter's max_dt_s (below).  Live.
     time_jump_back_s: 1.0
     # Topic mode: a stamp more than this (s) ahead of the node's clock is rejected and does not
-    # become the time reference; 0 = no check (publisher on an unsynchronised clock).  Live.
+    # become the time reference.  A publisher clock consistently ahead or behind (no time sync)
+    # is learnt from a run of consistent stamps (one WARN naming the offset) and the rule then
+    # counts from the publisher's clock; 0 = no check.  Live.
     future_stamp_tolerance_s: 1.0
     # An input rate above this (Hz) is reported as an overload (WARN on /diagnostics); 0 = no
     # ceiling.  The executor thread's load is watched regardless.  Live.

@@ -31,12 +31,18 @@ Sources (parameter ``source``, read-only):
 ``topic``
     ``sensor_msgs/Imu`` on ``imu/data_raw``; ``dt`` from the header stamps.
 
-Topics (relative, remappable): ``imu/data`` (``sensor_msgs/Imu``),
-``imu/rpy`` (``geometry_msgs/Vector3Stamped``, roll, pitch, yaw in rad,
-Eq. 16), ``imu/data_raw`` (published by the device sources, REP 145),
-``imu/temperature`` (``sensor_msgs/Temperature``, the chip's die
-temperature about once a second, device sources), and ``/diagnostics``.
-Services: ``~/calibrate`` and ``~/reset`` (``std_srvs/Trigger``).
+Topics (relative, remappable): ``imu/data`` (``sensor_msgs/Imu``, sensor
+frame, REP 145), ``imu/rpy`` (``geometry_msgs/Vector3Stamped``, roll,
+pitch, yaw in rad, Eq. 16: the sensor's, or the body's when
+``body_frame_id`` is set), ``body/imu/data`` (with ``body_frame_id``: the
+body's orientation, rates and specific force through the ``mounting.*``
+rotation, :mod:`imu_dcm_fusion.mounting`), ``imu/linear_acceleration``
+(``publish_linear_acceleration``: ``geometry_msgs/AccelWithCovarianceStamped``,
+the specific force minus gravity in the sensor frame), ``imu/data_raw``
+(published by the device sources, REP 145), and ``/diagnostics``.
+Services (``std_srvs/Trigger``): ``~/calibrate``, ``~/reset`` and
+``~/level`` (learns the mounting's roll and pitch while the robot stands
+level and still, into the ``mounting.*`` parameters).
 
 QoS: the subscription asks for the weakest policies (BEST_EFFORT,
 VOLATILE, KEEP_LAST ``input_queue_depth``), so a RELIABLE and a
@@ -50,8 +56,13 @@ Input rules (each refused sample is counted by reason on ``/diagnostics``
 with a throttled warning, never integrated; ``inputs = accepted + rejected
 total`` always holds): bytes that are not a CDR ``sensor_msgs/Imu`` (the
 subscription is raw, see :mod:`imu_dcm_fusion.cdr`); a ``frame_id`` other
-than ``expected_frame_id``; a stamp with ``nanosec >= 1e9``; a stamp more
-than ``future_stamp_tolerance_s`` ahead of the node's clock (topic mode);
+than ``expected_frame_id`` (when set: by default any frame_id is taken and
+the outputs carry the input's, unless ``frame_id`` is set); a stamp with
+``nanosec >= 1e9``; a stamp more than ``future_stamp_tolerance_s`` ahead of
+the node's clock plus the publisher clock's offset (topic mode; the offset
+of a publisher clock consistently ahead or behind is learnt from a short
+run of consistent stamps, :class:`~imu_dcm_fusion.node_support.PublisherClock`,
+with one WARN naming it);
 NaN or Inf in a rate or acceleration; readings beyond the filter's
 ``max_gyro_rad_s`` / ``max_accel_m_s2``; a duplicate or out-of-order stamp;
 a step above the filter's ``max_dt_s`` (a gap: the sample re-anchors the
@@ -60,7 +71,8 @@ time base and integration resumes from it).  A jump back by more than
 with a caveat, and counted: an accelerometer without a gravity direction
 (free fall) or at full scale (the gyro alone is integrated until gravity
 returns); a gyro at full scale (device sources); a non-finite input
-covariance (published as unknown, all zeros).  The input's ``orientation``
+covariance (published as unknown, all zeros); a zero stamp (a publisher
+that never sets them: the receive time is used, one WARN).  The input's ``orientation``
 and its covariance are not read.  Inputs that never arrived (DDS drops
 what a full queue cannot hold without a word) are estimated from the steps
 between stamps (:class:`~imu_dcm_fusion.input_checks.MissingInputEstimate`)
@@ -85,52 +97,52 @@ input; the device sources fill them from ``gyro_stddev_rad_s`` and
 ``accel_stddev_m_s2``.  Nothing is published before the first gravity
 direction sets roll and pitch.
 
-Threads: everything runs on one thread under an ``EventsExecutor`` driven
-by ``spin_once`` (its ``spin()`` busy-waits and ignores SIGINT in this
-rclpy); the device is polled between events every ``poll_period_s`` and
-all FIFO frames are processed at once.  Only ``~/calibrate``, which answers
-when its window ends, lives on a helper node spun by a default executor on
-a second thread (the EventsExecutor cannot run coroutine callbacks); it
-talks to the filter's thread through a locked inbox.
+Executors: one node, every callback in its default (mutually exclusive)
+callback group, so it runs under any executor: ``rclpy.spin(node)``, a
+``MultiThreadedExecutor`` shared with other nodes, or :func:`main`'s own
+loop (the default of ``ros2 run``: an ``EventsExecutor`` driven by
+``spin_once``, the cheapest per message).  The device is read on a timer
+every ``poll_period_s``, all FIFO frames at once.  ``~/calibrate``, which
+answers when its window ends, is a :class:`DeferredService`: its requests
+are taken on a timer and answered from the filter step, so no thread
+waits and no second node is needed.
 """
 
 import functools
 import math
 import sys
-import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Vector3Stamped
+from geometry_msgs.msg import AccelWithCovarianceStamped, Vector3Stamped
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile
-from rclpy.qos import ReliabilityPolicy
+from rclpy.qos import qos_profile_services_default, ReliabilityPolicy
+from rclpy.service import Service
 from rcl_interfaces.msg import SetParametersResult
-from sensor_msgs.msg import Imu, Temperature
+from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
-from imu_dcm_fusion import cdr
-from imu_dcm_fusion import input_checks
+from imu_dcm_fusion import mounting
 from imu_dcm_fusion import node_support as support
-from imu_dcm_fusion import offset_store
-from imu_dcm_fusion import registers
-from imu_dcm_fusion import sensor_model
-from imu_dcm_fusion.fusion import Calibration, DcmFilter, FilterSettings, GYRO_ONLY_REASONS
-from imu_dcm_fusion.node_support import ParamSpec, UNKNOWN_YAW_VARIANCE_RAD2, Verdict
+from imu_dcm_fusion import pipeline
+from imu_dcm_fusion import sources
+from imu_dcm_fusion import stamps
+# The exit codes are the node's interface to scripts (see the module's docstring).
+from imu_dcm_fusion.sources import (  # noqa: F401
+    EXIT_BAD_PARAMETERS, EXIT_INTERNAL, EXIT_NO_DEVICE, EXIT_OK, EXIT_WRONG_DEVICE, StartupError)
+from imu_dcm_fusion.fusion import DcmFilter, FilterSettings
+from imu_dcm_fusion.node_support import ParamSpec
 
 SOURCES = ('sim', 'mpu6050', 'topic')
 SIM_MOTIONS = ('swing', 'static')
 
-EXIT_OK = 0
-EXIT_INTERNAL = 1
-EXIT_BAD_PARAMETERS = 2
-EXIT_NO_DEVICE = 3
-EXIT_WRONG_DEVICE = 4
 
 # MPU-6050 datasheet (PS-MPU-6000A rev. 3.4): gyro total RMS noise
 # 0.05 deg/s at 100 Hz bandwidth, accel 400 ug/sqrt(Hz) over ~100 Hz.
@@ -140,11 +152,28 @@ MPU6050_ACCEL_STDDEV_M_S2 = 400e-6 * 9.80665 * math.sqrt(100.0)
 NODE_SPECS = (
     ParamSpec('source', 'sim', 'Where samples come from (restart to change).',
               read_only=True, choices=SOURCES),
-    ParamSpec('frame_id', 'imu_link', 'frame_id of the published messages.', read_only=True),
-    ParamSpec('expected_frame_id', 'imu_link', 'Topic mode: input with another frame_id is '
+    ParamSpec('frame_id', '', 'frame_id of the published messages; empty: the input\'s '
+              '(topic mode) or imu_link (device sources).', read_only=True),
+    ParamSpec('expected_frame_id', '', 'Topic mode: input with another frame_id is '
               'rejected; empty accepts any frame_id.', read_only=True),
     ParamSpec('publish_decimation', 1, 'Publish imu/data and imu/rpy every n-th filter '
               'step (the filter still runs on every sample).', value_range=(1, 1000)),
+    ParamSpec('body_frame_id', '', 'Non-empty (base_link, say): also publish the body\'s '
+              'orientation, rates and specific force on body/imu/data in this frame, through '
+              'the mounting, and give imu/rpy as the body\'s.', read_only=True),
+    ParamSpec('mounting.roll_deg', 0.0, 'Rotation from the body frame to the sensor frame, '
+              'roll (about x), deg; composed yaw-pitch-roll as a static transform\'s rpy. '
+              '~/level learns roll and pitch.', value_range=(-180.0, 180.0)),
+    ParamSpec('mounting.pitch_deg', 0.0, 'Mounting pitch (about y), deg.',
+              value_range=(-90.0, 90.0)),
+    ParamSpec('mounting.yaw_deg', 0.0, 'Mounting yaw (about z), deg: not observable from '
+              'gravity, so ~/level keeps it.', value_range=(-180.0, 180.0)),
+    ParamSpec('level_time_s', 2.0, '~/level: the window, s, over which the robot stands level '
+              'and still while the mounting\'s roll and pitch are learnt.',
+              value_range=(0.1, 60.0)),
+    ParamSpec('publish_linear_acceleration', False, 'Also publish the acceleration without '
+              'gravity on imu/linear_acceleration (geometry_msgs/AccelWithCovarianceStamped, '
+              'sensor frame).', read_only=True),
     ParamSpec('publish_raw', True, 'Device sources: also publish the samples on '
               'imu/data_raw (REP 145).', read_only=True),
     ParamSpec('time_jump_back_s', 1.0, 'A stamp earlier than the previous one by more than '
@@ -152,9 +181,9 @@ NODE_SPECS = (
               'are skipped as out of order.  Gaps forward are the filter\'s max_dt_s.',
               value_range=(0.0, 3600.0)),
     ParamSpec('future_stamp_tolerance_s', 1.0, 'Topic mode: a stamp further than this ahead '
-              'of the node\'s clock is rejected and does not become the time reference; '
-              '0 = no check (stamps from an unsynchronised clock).',
-              value_range=(0.0, 1e6)),
+              'of the node\'s clock (plus the publisher clock offset, learnt from a run of '
+              'consistent stamps) is rejected and does not become the time reference; '
+              '0 = no check.', value_range=(0.0, 1e6)),
     ParamSpec('max_input_rate_hz', 2000.0, 'An input rate above this is reported on '
               '/diagnostics as an overload (WARN); 0 = no ceiling.  The executor thread\'s '
               'load is watched regardless.', value_range=(0.0, 1e6)),
@@ -186,13 +215,9 @@ NODE_SPECS = (
               'x, y, z after 5 s at rest).', read_only=True, choices=SIM_MOTIONS),
     ParamSpec('sim.seed', 0, 'Source sim: seed of the emulated sensor noise and faults.',
               read_only=True, value_range=(0, 2 ** 31 - 1)),
-    ParamSpec('sim.chip', 'auto', 'Source sim: the part emulated (a profile of '
-              'imu_dcm_fusion.registers); auto: the part sim.who_am_i names, the MPU-6050 '
-              'for -1 or an unknown ID.', read_only=True,
-              choices=('auto',) + tuple(registers.PROFILES)),
-    ParamSpec('sim.who_am_i', -1, 'Source sim: what the emulated chip\'s WHO_AM_I reads; '
-              '-1: the part\'s own (an unknown ID tests the wrong-device exit).',
-              read_only=True, value_range=(-1, 255)),
+    ParamSpec('sim.who_am_i', 0x68, 'Source sim: what the emulated chip\'s WHO_AM_I reads '
+              '(104 = 0x68, an MPU-6050; anything else tests the wrong-device exit).',
+              read_only=True, value_range=(0, 255)),
     ParamSpec('sim.fault_error_probability', 0.0, 'Source sim: chance that an I2C transfer '
               'fails (EIO or EREMOTEIO), from the start of streaming.',
               value_range=(0.0, 1.0)),
@@ -207,62 +232,60 @@ NODE_SPECS = (
               'opened); false plugs it back, chip at power-on reset: only a re-opened bus '
               'works.'),
 )
-SIM_FAULTS = ('sim.fault_error_probability', 'sim.fault_disconnected',
-              'sim.fault_adapter_unplugged')
-# The sensor model every sample goes through before the filter, as `calibrate` writes it.
-CALIBRATION_SPECS = tuple(
-    ParamSpec(name, default, sensor_model.PARAMETERS[name] + ' (restart to change).',
-              read_only=True)
-    for name, default in sensor_model.to_params(sensor_model.IDENTITY).items()) + (
-    ParamSpec('state_file', offset_store.DEFAULT_PATH, 'Where the gyro offset the node trusts '
-              'is kept between runs (written at rest and at exit, loaded at start, so that a '
-              'start in motion uses it); $ROS_HOME is ~/.ros unless set, {node} the node\'s '
-              'name; empty disables.', read_only=True),)
-# At most one state-file write per this many seconds while at rest.
-STATE_SAVE_PERIOD_S = 10.0
+MOUNTING_PARAMETERS = ('mounting.roll_deg', 'mounting.pitch_deg', 'mounting.yaw_deg')
 
-# Extra time a ~/calibrate call waits beyond calibration_time for samples.
-CALIBRATION_MARGIN_S = 2.0
-# Idle wake-up of the executor loop in topic mode, so shutdown is noticed.
+DEVICE_FRAME_ID = 'imu_link'
+# Idle wake-up of main()'s executor loop, so that shutdown is noticed.
 IDLE_SPIN_S = 0.1
-TEMPERATURE_PERIOD_S = 1.0  # imu/temperature: the die warms over minutes
-WARN_THROTTLE_S = 5.0
-NO_COVARIANCE = (0.0,) * 9  # REP 145: unknown
-# imu/data_raw of the device sources: identity, covariance -1 (REP 145: no orientation).
-NO_ORIENTATION = (0.0, 0.0, 0.0, 1.0, -1.0) + (0.0,) * 8
+# How often ~/calibrate requests are taken and overdue ones answered, s.
+SERVICE_POLL_S = 0.1
 
 
-class StartupError(Exception):
-    """The node cannot run; the message says why, ``exit_code`` says it to scripts."""
+class DeferredService:
+    """A service whose requests the node takes on a timer and answers when it has the answer.
 
-    def __init__(self, message, exit_code):
-        super().__init__(message)
-        self.exit_code = exit_code
+    Executors never see it: :meth:`take`, called from one of the node's
+    timers (so under any executor), hands each request to
+    ``on_request`` with a ``reply(response)`` to call later.  A request that
+    waits for something (a calibration window) thus blocks no thread,
+    needs no second node, and works where coroutine callbacks do not (the
+    ``EventsExecutor``).  It builds on the same rcl service handle as
+    :meth:`rclpy.node.Node.create_service`; the name is expanded and
+    remapped by rcl as for any service of the node.
 
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    srv_type : type
+    name : str
+    on_request : callable
+        ``on_request(request, reply)``.
 
-class _CalibrationJob:
-    """A ~/calibrate call waiting for the filter thread to run its window."""
+    """
 
-    def __init__(self):
-        self.done = threading.Event()
-        self.success = False
-        self.message = ''
+    def __init__(self, node, srv_type, name, on_request):
+        self._srv_type = srv_type
+        with node.handle:
+            impl = _rclpy.Service(node.handle, srv_type, name,
+                                  qos_profile_services_default.get_c_qos_profile())
+        self._service = Service(impl, srv_type, name, None, node.default_callback_group,
+                                qos_profile_services_default)
+        self._on_request = on_request
 
-    def finish(self, success, message):
-        self.success = success
-        self.message = message
-        self.done.set()
+    def take(self):
+        """Hand every waiting request to ``on_request``."""
+        while True:
+            with self._service.handle:
+                taken = self._service.handle.service_take_request(self._srv_type.Request)
+            if taken is None or taken[1] is None:
+                return
+            request, header = taken
+            self._on_request(request, functools.partial(self._service.send_response,
+                                                        header=header))
 
-
-def _chip_found(device):
-    """Say which part the driver found, for the log."""
-    return (f'{device.chip} (WHO_AM_I 0x{device.who_am_i:02X}, profile {device.chip.name}, '
-            f'stamps {device.diagnostics()["stamp_delay_s"] * 1e3:.2f} ms earlier for the '
-            f'DLPF delay)')
-
-
-def _format_vector(values, unit):
-    return '[' + ', '.join(f'{v:.6f}' for v in values) + f'] {unit}'
+    def destroy(self):
+        """Release the service."""
+        self._service.destroy()
 
 
 class ImuDcmFusionNode(Node):
@@ -290,116 +313,86 @@ class ImuDcmFusionNode(Node):
         self._argv = argv
         self._filter_fields = [s.name for s in self._filter_specs()]
         values = self._declare(NODE_SPECS + tuple(self._filter_specs())
-                               + tuple(self._device_specs()) + CALIBRATION_SPECS)
+                               + tuple(self._device_specs()))
         try:
-            settings = support.settings_from_values(FilterSettings, values)
+            settings = sources.settings_from_values(FilterSettings, values)
         except ValueError as error:
             raise StartupError(f'bad filter parameter: {error}', EXIT_BAD_PARAMETERS) from None
-        try:
-            model = sensor_model.from_params(values)
-        except ValueError as error:
-            raise StartupError(f'bad {error}', EXIT_BAD_PARAMETERS) from None
-        # None keeps the identity's per-sample cost at nothing.
-        self._sensor_model = None if model.is_identity else model
-        self._offset_origin, self._offset_learnt_unix_s = 'none', None
-        self._offset_saved_s = -math.inf
-        self._was_at_rest, self._was_calibrating = False, True
-        self._state_path = offset_store.resolve_path(values['state_file'],
-                                                     self.get_fully_qualified_name())
-        self._filter = DcmFilter(settings)
-        if self._state_path:
-            self._load_offset(model)
         self._source = values['source']
         if self._source not in SOURCES:
             raise StartupError(f'source must be one of {", ".join(SOURCES)}, got '
                                f'{self._source!r}{self._origin("source")}', EXIT_BAD_PARAMETERS)
-        self._frame_id = values['frame_id']
-        self._expected_frame_id = values['expected_frame_id']
-        self._decimation = values['publish_decimation']
-        self._decimation_count = 0
-        self._gate = support.StampGate(settings.max_dt_s, values['time_jump_back_s'])
-        self._future = support.FutureStampCheck(
-            values['future_stamp_tolerance_s'],
-            lambda: self.get_clock().now().nanoseconds * 1e-9)
-        self._max_input_rate_hz = values['max_input_rate_hz']
-        self._recalibrate_on_reconnect = values['recalibrate_on_reconnect']
-
-        self._inputs = support.RateMeter()
-        self._outputs = support.RateMeter()
-        self._accepted = 0
-        self._rejected = support.ReasonCounter()
-        self._caveats = support.ReasonCounter()
-        self._incompatible_qos = support.ReasonCounter()
-        self._warned_s = {}
-        self._time_resets = 0
-        self._missing = input_checks.MissingInputEstimate()
-        self._missing_reported = 0
-        self._last_input_s = -math.inf
-        self._overloads = 0
-        self._units = input_checks.UnitsCheck()
-        self._status = self._filter.status
+        self._readers = {}
+        reliable = QoSProfile(depth=10)
+        self._outputs = pipeline.Outputs(
+            imu=self._publisher(Imu, 'imu/data', reliable),
+            rpy=self._publisher(Vector3Stamped, 'imu/rpy', reliable),
+            body_imu=(self._publisher(Imu, 'body/imu/data', reliable)
+                      if values['body_frame_id'] else None),
+            linear_acceleration=(
+                self._publisher(AccelWithCovarianceStamped, 'imu/linear_acceleration',
+                                reliable) if values['publish_linear_acceleration'] else None),
+            readers=self._readers)
+        for topic in ('body/imu/data', 'imu/linear_acceleration'):
+            self._readers.setdefault(topic, 0)
+        self.pipeline = pipeline.SamplePipeline(
+            DcmFilter(settings), self._outputs, self.get_logger(),
+            lambda: self.get_clock().now().nanoseconds,
+            frame_id=values['frame_id'] or ('' if self._source == 'topic' else DEVICE_FRAME_ID),
+            expected_frame_id=values['expected_frame_id'],
+            time_jump_back_s=values['time_jump_back_s'],
+            future_stamp_tolerance_s=values['future_stamp_tolerance_s'],
+            publish_decimation=values['publish_decimation'],
+            max_input_rate_hz=values['max_input_rate_hz'],
+            tilt_stddev_rad=values['tilt_stddev_rad'],
+            gyro_stddev_rad_s=values['gyro_stddev_rad_s'],
+            accel_stddev_m_s2=values['accel_stddev_m_s2'],
+            body_frame_id=values['body_frame_id'],
+            mounting=self._mounting(values))
         self._diag_time_s = time.monotonic()
         self._diag_thread_cpu_s = time.thread_time()
 
-        self._calibration_lock = threading.Lock()
-        self._calibration_inbox = []
-        self._calibrations_running = []
-
-        self._imu_codec = cdr.StampedFloat64Codec(cdr.IMU_FLOAT64_COUNT, self._frame_id)
-        self._rpy_codec = cdr.StampedFloat64Codec(cdr.VECTOR3_STAMPED_FLOAT64_COUNT,
-                                                  self._frame_id)
-        self._expected_frame_id_bytes = self._expected_frame_id.encode('utf-8')
-        self._set_covariances(values)
-
-        reliable = QoSProfile(depth=10)
-        self._subscribers = {}
-        self._imu_pub = self._publisher(Imu, 'imu/data', reliable)
-        self._rpy_pub = self._publisher(Vector3Stamped, 'imu/rpy', reliable)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', reliable)
-        self._raw_pub = None
-        self._temperature_pub = None
         self._device = None
-        self._emulator = None
-        self._gyro_limit_rad_s = math.inf
-        self._poll_period_s = None
         if self._source == 'topic':
             qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=values['input_queue_depth'],
                              reliability=ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.VOLATILE)
             self.create_subscription(
-                Imu, 'imu/data_raw', self._on_raw_msg, qos, raw=True,
+                Imu, 'imu/data_raw', self.pipeline.take_cdr, qos, raw=True,
                 event_callbacks=SubscriptionEventCallbacks(incompatible_qos=functools.partial(
                     self._on_incompatible_qos, 'imu/data_raw')))
         else:
             self._open_device(values)
 
         self.create_service(Trigger, '~/reset', self._on_reset)
-        self._start_calibration_service()
+        self._calibrate_service = DeferredService(self, Trigger, '~/calibrate',
+                                                  self._on_calibrate)
+        self._level_service = DeferredService(self, Trigger, '~/level', self._on_level)
+        self.create_timer(SERVICE_POLL_S, self._serve_calibrations)
         self.create_timer(values['diagnostics_period_s'], self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
-        settings = self._filter.settings
         self.get_logger().info(
             f'source {self._source}, estimator {settings.estimator.value}, kp {settings.kp}, '
             f'ki {settings.ki}, calibrating the gyro offset over {settings.calibration_time} s: '
             'keep the IMU still')
 
     def _publisher(self, msg_type, topic, qos):
-        """Create a publisher whose ``topic`` key in ``_subscribers`` counts its readers.
+        """Return the ``publish`` of a new publisher whose readers ``_readers[topic]`` counts.
 
         Converting and writing a message nobody reads costs about as much
         as the filter step; the matched event keeps the count without a
         middleware call per sample.
         """
-        self._subscribers[topic] = 0
-
         def on_matched(info):
-            self._subscribers[topic] = info.current_count
+            self._readers[topic] = info.current_count
 
+        self._readers[topic] = 0
         return self.create_publisher(
             msg_type, topic, qos, event_callbacks=PublisherEventCallbacks(
                 incompatible_qos=functools.partial(self._on_incompatible_qos, topic),
-                matched=on_matched))
+                matched=on_matched)).publish
 
     # -- parameters ------------------------------------------------------------------
 
@@ -416,7 +409,7 @@ class ImuDcmFusionNode(Node):
         return support.dataclass_specs(Mpu6050Settings, prefix='mpu6050.', read_only=True)
 
     def _origin(self, name):
-        origin = support.parameter_origin(name, self._argv)
+        origin = support.parameter_origin(name, self._argv, self.get_fully_qualified_name())
         return f' (from {origin})' if origin else ''
 
     def _declare(self, specs):
@@ -454,15 +447,9 @@ class ImuDcmFusionNode(Node):
                 'typo? see config/imu_dcm_fusion.yaml for the names)')
         return values
 
-    def _set_covariances(self, values):
-        # Topic mode passes the input's rate and acceleration covariances on.
-        self._orientation_covariance = support.diagonal_covariance(
-            values['tilt_stddev_rad'] ** 2, values['tilt_stddev_rad'] ** 2,
-            UNKNOWN_YAW_VARIANCE_RAD2)
-        self._gyro_covariance = support.diagonal_covariance(
-            *(values['gyro_stddev_rad_s'] ** 2,) * 3)
-        self._accel_covariance = support.diagonal_covariance(
-            *(values['accel_stddev_m_s2'] ** 2,) * 3)
+    @staticmethod
+    def _mounting(values):
+        return mounting.Mounting(*(values[name] for name in MOUNTING_PARAMETERS))
 
     def _validate_parameters(self, params):
         # rclpy has already checked types, ranges and read-only; the filter
@@ -470,491 +457,100 @@ class ImuDcmFusionNode(Node):
         changes = {p.name: p.value for p in params if p.name in self._filter_fields}
         if changes:
             try:
-                self._filter.settings.replace(**changes)
+                self.pipeline.filter.settings.replace(**changes)
             except ValueError as error:
                 return SetParametersResult(successful=False, reason=str(error))
-        faults = [p.name for p in params if p.name in SIM_FAULTS]
-        if faults and self._emulator is None:
+        faults = [p.name for p in params if p.name in sources.SIM_FAULTS]
+        if faults and (self._device is None or self._device.emulator is None):
             return SetParametersResult(successful=False, reason=', '.join(faults)
                                        + f' apply to source sim only (source is {self._source})')
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params):
+        flow = self.pipeline
         changes = {p.name: p.value for p in params if p.name in self._filter_fields}
         if changes:
-            self._filter.set_settings(self._filter.settings.replace(**changes))
-            self._gate.max_gap_s = self._filter.settings.max_dt_s
+            flow.set_filter_settings(flow.filter.settings.replace(**changes))
             self.get_logger().info('filter settings: ' + ', '.join(
                 f'{k}={v}' for k, v in sorted(changes.items())))
         values = {p.name: p.value for p in params}
         if 'publish_decimation' in values:
-            self._decimation = values['publish_decimation']
+            flow.decimation = values['publish_decimation']
         if 'time_jump_back_s' in values:
-            self._gate.jump_back_s = values['time_jump_back_s']
+            flow.gate.jump_back_s = values['time_jump_back_s']
         if 'future_stamp_tolerance_s' in values:
-            self._future.tolerance_s = values['future_stamp_tolerance_s']
-            self._future.reset()
+            flow.publisher_clock.tolerance_s = values['future_stamp_tolerance_s']
+            flow.publisher_clock.reset()
         if 'max_input_rate_hz' in values:
-            self._max_input_rate_hz = values['max_input_rate_hz']
-        if 'recalibrate_on_reconnect' in values:
-            self._recalibrate_on_reconnect = values['recalibrate_on_reconnect']
-        if self._emulator is not None:  # _validate_parameters refused faults otherwise
-            self._apply_sim_faults(values)
+            flow.max_input_rate_hz = values['max_input_rate_hz']
+        if 'recalibrate_on_reconnect' in values and self._device is not None:
+            self._device.recalibrate_on_reconnect = values['recalibrate_on_reconnect']
+        if any(name.startswith('mounting.') for name in values):
+            flow.mounting = self._mounting({name: self.get_parameter(name).value
+                                            for name in MOUNTING_PARAMETERS})
+        if self._device is not None and self._device.emulator is not None:
+            self._device.apply_sim_faults(values)  # _validate_parameters refused them otherwise
         if values.keys() & {'tilt_stddev_rad', 'gyro_stddev_rad_s', 'accel_stddev_m_s2'}:
-            self._set_covariances({p.name: p.value
-                                   for p in self.get_parameters(self._param_names)})
-
-    def _apply_sim_faults(self, values):
-        emulator = self._emulator
-        if 'sim.fault_error_probability' in values:
-            emulator.error_probability = values['sim.fault_error_probability']
-        # On changes only: putting back a device that is there would reset
-        # the chip under the driver.
-        for name, take, restore, taken, restored in (
-                ('sim.fault_disconnected', emulator.disconnect, emulator.reconnect,
-                 'device taken off the bus', 'device back on the bus, at power-on reset'),
-                ('sim.fault_adapter_unplugged', emulator.unplug_adapter, emulator.plug_adapter,
-                 'I2C adapter unplugged', 'I2C adapter plugged back in, chip at power-on reset')):
-            active = values.get(name, self._sim_faults[name])
-            if active == self._sim_faults[name]:
-                continue
-            self._sim_faults[name] = active
-            if active:
-                take()
-                self.get_logger().warn(f'sim: {taken} ({name})')
-            else:
-                restore()
-                self.get_logger().info(f'sim: {restored}')
-
-    # -- sources ---------------------------------------------------------------------
+            flow.set_covariances(*(self.get_parameter(name).value for name in (
+                'tilt_stddev_rad', 'gyro_stddev_rad_s', 'accel_stddev_m_s2')))
 
     def _open_device(self, values):
-        try:
-            from imu_dcm_fusion import mpu6050
-        except ImportError as error:
-            raise StartupError(f'source {self._source} needs the MPU-6050 driver: {error}',
-                               EXIT_NO_DEVICE) from None
-        try:
-            settings = support.settings_from_values(mpu6050.Mpu6050Settings, values,
-                                                    prefix='mpu6050.')
-        except ValueError as error:
-            raise StartupError(f'bad mpu6050 parameter: {error}', EXIT_BAD_PARAMETERS) from None
-        where = f'I2C bus {settings.bus} at 0x{settings.address:02x}'
-        try:
-            if self._source == 'sim':
-                emulated = self._emulate(settings, values)
-                # The emulator opens buses as smbus2.SMBus does: the same
-                # re-opening path as the real chip.
-                device = mpu6050.Mpu6050(emulated, settings, clock_s=emulated.time_s,
-                                         bus_factory=emulated.open_bus)
-                where = f'an emulated {emulated.chip.part} ({values["sim.motion"]} motion)'
-            else:
-                device = mpu6050.Mpu6050.open(settings, bus_missing_ok=values['wait_for_device'])
-        except OSError as error:
-            raise StartupError(f'no MPU-6050 on {where}: {error}', EXIT_NO_DEVICE) from None
-        if self._source == 'sim':
-            # Faults set at start hold from the first transfer: the chip is
-            # absent, or the adapter unplugged, before the node ever sees it.
-            self._emulator = emulated
-            self._sim_faults = {'sim.fault_disconnected': False,
-                                'sim.fault_adapter_unplugged': False}
-            self._apply_sim_faults({name: values[name] for name in SIM_FAULTS})
-        self._device_waiting = False
-        try:
-            device.start()
-        except mpu6050.DeviceIdError as error:
-            raise StartupError(f'wrong device on {where}: {error}', EXIT_WRONG_DEVICE) from None
-        except mpu6050.Mpu6050Error as error:
-            if not values['wait_for_device']:
-                raise StartupError(f'no MPU-6050 on {where} after {mpu6050.START_ATTEMPTS} '
-                                   f'attempts: {error}', EXIT_NO_DEVICE) from None
-            device.start_later()
-            self._device_waiting = True
-            self.get_logger().warn(f'no MPU-6050 on {where} yet ({error}): waiting for it '
-                                   '(wait_for_device)')
-        self._device = device
-        self._device_where = where
-        self._device_reconnects = 0
-        self._device_bus_reopens = 0
-        self._device_lost_s = None
-        self._use_full_scale(settings, values)
-        self._poll_period_s = values['poll_period_s']
-        self._next_poll_s = time.monotonic()
-        if values['publish_raw']:
-            self._raw_pub = self.create_publisher(Imu, 'imu/data_raw', QoSProfile(depth=10))
-        self._temperature_pub = self.create_publisher(Temperature, 'imu/temperature',
-                                                      QoSProfile(depth=10))
-        self._temperature_next_s = -math.inf
-        if not self._device_waiting:
-            self.get_logger().info(f'reading {where} at {settings.sample_rate_hz} Hz: '
-                                   f'{_chip_found(device)}')
-
-    def _emulate(self, settings, values):
-        """Return the real-time emulated MPU-6050 of source sim."""
-        from imu_dcm_fusion import emulator, simulator
-        offset_deg_s = list(values['sim.gyro_offset_deg_s'])
-        if len(offset_deg_s) != 3 or not support.all_finite(offset_deg_s):
-            raise StartupError(f'bad parameter sim.gyro_offset_deg_s'
-                               f'{self._origin("sim.gyro_offset_deg_s")}: need 3 finite '
-                               f'values (x, y, z), got {offset_deg_s}', EXIT_BAD_PARAMETERS)
-        motion = (simulator.SwingMotion() if values['sim.motion'] == 'swing'
-                  else simulator.StaticMotion())
-        return emulator.Mpu6050Emulator.realtime(
-            motion, address=settings.address, seed=values['sim.seed'],
-            who_am_i=None if values['sim.who_am_i'] < 0 else values['sim.who_am_i'],
-            chip=None if values['sim.chip'] == 'auto' else values['sim.chip'],
-            gyro_bias_rad_s=[math.radians(v) for v in offset_deg_s])
-
-    def _use_full_scale(self, settings, values):
-        """Flag clipped readings: the chip's ranges are known here, not in topic mode."""
-        self._gyro_limit_rad_s, accel_limit_m_s2 = support.full_scale_limits(
-            settings.gyro_range_dps, settings.accel_range_g)
+        self._device = sources.DeviceSource(
+            self._source, values, self.pipeline, self.get_logger(),
+            lambda: self.get_clock().now().nanoseconds, self._origin)
+        limit_m_s2 = self._device.accel_limit_m_s2
         if values['accel_saturation_m_s2'] == 0.0:  # 0 = unknown: now it is known
-            self.set_parameters([Parameter('accel_saturation_m_s2', value=accel_limit_m_s2)])
-            self._filter.set_settings(self._filter.settings.replace(
-                accel_saturation_m_s2=accel_limit_m_s2))
-            self.get_logger().info(f'accel_saturation_m_s2 {accel_limit_m_s2:.4f} '
-                                   f'({support.FULL_SCALE_SHARE:g} of the '
-                                   f'{settings.accel_range_g} g range)')
-
-    def spin_timeout_s(self):
-        """Poll the device if due; return how long the executor may wait for events."""
-        if self._device is None:
-            return IDLE_SPIN_S
-        now = time.monotonic()
-        if now >= self._next_poll_s:
-            self._poll_device()
-            # Fixed cadence, but never a burst of catch-up polls after a stall.
-            self._next_poll_s = max(self._next_poll_s + self._poll_period_s, now)
-        return max(0.0, self._next_poll_s - time.monotonic())
-
-    def _poll_device(self):
-        device = self._device
-        batch = device.poll()
-        if device.counters.reconnects != self._device_reconnects:
-            self._device_back()
-        if self._device_waiting and len(batch):
-            self._device_waiting = False
-            self._device_bus_reopens = device.counters.bus_reopens  # a first opening
-            self.get_logger().info(f'{self._device_where} answered: reading it at '
-                                   f'{device.settings.sample_rate_hz} Hz: '
-                                   f'{_chip_found(device)}')
-        if not len(batch):
-            if self._device_lost_s is None and device.diagnostics()['state'] == 'recovering':
-                self._device_lost_s = time.monotonic()
-                self._warn('device lost', f'device lost: {device.last_error}; '
-                           're-initialising with back-off')
-            return
-        # Device times are on the driver's monotonic clock; shift them onto ROS time.
-        offset_ns = self.get_clock().now().nanoseconds - round(device.clock_s() * 1e9)
-        raw_pub = self._raw_pub
-        gyro_limit = self._gyro_limit_rad_s
-        gyro_cov, accel_cov = self._gyro_covariance, self._accel_covariance
-        for t_s, gyro, accel in zip(batch.time_s.tolist(), batch.gyro_rad_s.tolist(),
-                                    batch.accel_m_s2.tolist()):
-            sec, nanosec = divmod(round(t_s * 1e9) + offset_ns, 1_000_000_000)
-            self._inputs.total += 1
-            if raw_pub is not None:
-                raw_pub.publish(self._imu_codec.encode(sec, nanosec, (
-                    *NO_ORIENTATION, *gyro, *gyro_cov, *accel, *accel_cov)))
-            if max(abs(gyro[0]), abs(gyro[1]), abs(gyro[2])) >= gyro_limit:
-                self._caveat('gyro at full scale')
-            self._process(t_s, sec, nanosec, gyro, accel, gyro_cov, accel_cov)
-        if t_s >= self._temperature_next_s:
-            self._temperature_next_s = t_s + TEMPERATURE_PERIOD_S
-            msg = Temperature(temperature=float(batch.temperature_c[-1]), variance=0.0)
-            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-            msg.header.frame_id = self._frame_id
-            self._temperature_pub.publish(msg)
-
-    def _device_back(self):
-        device = self._device
-        self._device_reconnects = device.counters.reconnects
-        lost_s = 0.0 if self._device_lost_s is None else time.monotonic() - self._device_lost_s
-        self._device_lost_s = None
-        message = f'device back after {lost_s:.1f} s: chip re-initialised'
-        if device.counters.bus_reopens != self._device_bus_reopens:
-            self._device_bus_reopens = device.counters.bus_reopens
-            message += f' on a re-opened I2C bus {device.settings.bus}'
-        if self._recalibrate_on_reconnect and self._filter.settings.calibration_time > 0.0:
-            self._filter.start_calibration()
-            message += (f'; calibrating the gyro offset over '
-                        f'{self._filter.settings.calibration_time} s: keep the IMU still')
-        self.get_logger().info(message)
-
-    def _on_raw_msg(self, data):
-        """Take one ``imu/data_raw`` message in its CDR bytes (a raw subscription)."""
-        self._inputs.total += 1
-        try:
-            sec, nanosec, frame_id, values = self._imu_codec.decode(data)
-        except cdr.MalformedMessage as error:
-            self._reject('malformed message', str(error))
-            return
-        expected = self._expected_frame_id_bytes
-        if expected and frame_id != expected:
-            self._reject('wrong frame_id', f'{frame_id.decode("utf-8", "replace")!r}, '
-                         f'expected {self._expected_frame_id!r}')
-            return
-        if nanosec >= 1_000_000_000:
-            self._reject('invalid stamp', f'nanosec {nanosec} >= 1e9')
-            return
-        t_s = sec + nanosec * 1e-9
-        if self._future.is_future(t_s):
-            self._reject('stamp in the future', f'{t_s:.3f} s is more than '
-                         f'{self._future.tolerance_s} s ahead of the node\'s clock')
-            return
-        self._watch_stamp_steps(t_s)
-        gyro_cov = values[cdr.IMU_ANGULAR_VELOCITY_COVARIANCE]
-        if not support.all_finite(gyro_cov):
-            self._caveat('non-finite covariance', 'angular_velocity_covariance: published '
-                         'as unknown')
-            gyro_cov = NO_COVARIANCE
-        accel_cov = values[cdr.IMU_LINEAR_ACCELERATION_COVARIANCE]
-        if not support.all_finite(accel_cov):
-            self._caveat('non-finite covariance', 'linear_acceleration_covariance: '
-                         'published as unknown')
-            accel_cov = NO_COVARIANCE
-        self._process(t_s, sec, nanosec, values[cdr.IMU_ANGULAR_VELOCITY],
-                      values[cdr.IMU_LINEAR_ACCELERATION], gyro_cov, accel_cov)
-
-    def _watch_stamp_steps(self, t_s):
-        # Every readable stamp counts, the inputs rejected later included:
-        # only inputs that never arrived leave a longer step.
-        step_s = t_s - self._last_input_s
-        if -self._gate.jump_back_s <= step_s <= 0.0:
-            return  # a duplicate or out of order: the later stamp stays the reference
-        self._last_input_s = t_s
-        if 0.0 < step_s <= self._gate.max_gap_s:
-            self._missing.observe(step_s)
-        else:
-            self._missing.reset()  # a gap or a restart: the period is learnt anew
-
-    # -- the filter step -------------------------------------------------------------
-
-    def _warn(self, key, message):
-        """Log ``message`` unless ``key`` was logged within the last WARN_THROTTLE_S.
-
-        rclpy's own throttle inspects the caller's frame on every call
-        (~0.3 ms): too dear per sample at 1 kHz, so throttle here.
-        """
-        now_s = time.monotonic()
-        if now_s - self._warned_s.get(key, -math.inf) >= WARN_THROTTLE_S:
-            self._warned_s[key] = now_s
-            self.get_logger().warn(message)
-
-    def _reject(self, reason, detail=''):
-        self._rejected[reason] += 1
-        if time.monotonic() - self._warned_s.get(reason, -math.inf) >= WARN_THROTTLE_S:
-            self._warn(reason, f'input rejected: {reason}' + (f': {detail}' if detail else '')
-                       + f' ({self._rejected[reason]} so far)')
-
-    def _caveat(self, reason, detail=''):
-        self._caveats[reason] += 1
-        if time.monotonic() - self._warned_s.get(reason, -math.inf) >= WARN_THROTTLE_S:
-            self._warn(reason, f'input used with a caveat: {reason}'
-                       + (f': {detail}' if detail else '') + f' ({self._caveats[reason]} so far)')
+            self.set_parameters([Parameter('accel_saturation_m_s2', value=limit_m_s2)])
+            self.pipeline.set_filter_settings(self.pipeline.filter.settings.replace(
+                accel_saturation_m_s2=limit_m_s2))
+            self.get_logger().info(f'accel_saturation_m_s2 {limit_m_s2:.4f} '
+                                   f'({stamps.FULL_SCALE_SHARE:g} of the accelerometer range)')
+        self.create_timer(values['poll_period_s'], self._device.poll)
+        if values['publish_raw']:
+            self._outputs.raw = self.create_publisher(Imu, 'imu/data_raw',
+                                                      QoSProfile(depth=10)).publish
 
     def _on_incompatible_qos(self, topic, info):
-        self._incompatible_qos[topic] += 1
-        self._warn('qos ' + topic, f'{topic}: a peer asks for a QoS this node does not offer '
-                   f'or offers one it cannot take ({QoSPolicyKind(info.last_policy_kind).name}):'
-                   ' nothing flows between them')
-
-    def _process(self, t_s, sec, nanosec, gyro, accel, gyro_cov, accel_cov):
-        isfinite = math.isfinite
-        if not (isfinite(gyro[0]) and isfinite(gyro[1]) and isfinite(gyro[2])
-                and isfinite(accel[0]) and isfinite(accel[1]) and isfinite(accel[2])):
-            self._reject('non-finite input')
-            return
-        if self._sensor_model is not None:
-            gyro = tuple(self._sensor_model.gyro(gyro).tolist())
-            accel = tuple(self._sensor_model.accel(accel).tolist())
-        verdict, dt_s = self._gate.check(t_s)
-        if verdict is Verdict.JUMP_BACK:
-            self._time_resets += 1
-            self._warn('time jumped back', f'time jumped back by more than '
-                       f'{self._gate.jump_back_s} s (to {t_s:.3f} s): filter reset')
-            self._filter.reset()
-            self._future.reset()
-        elif verdict is not Verdict.OK and verdict is not Verdict.FIRST:
-            self._reject(verdict.value)
-            return
-        if self._calibration_inbox:
-            self._begin_calibrations()
-        estimate = self._filter.update(gyro, accel, dt_s)
-        status = estimate.status
-        if status.rejected:
-            if status.rejected not in GYRO_ONLY_REASONS:
-                self._reject(status.rejected)  # the filter's state is untouched
-                return
-            self._caveat('gyro only: ' + status.rejected)
-        self._gate.commit(t_s)
-        self._accepted += 1
-        if self._calibrations_running and not status.calibrating:
-            self._finish_calibrations(status)
-        self._status = status
-        if status.at_rest or status.calibrating or self._was_at_rest or self._was_calibrating:
-            self._track_offset(status)
-        self._units.observe(gyro, accel, dt_s)
-        if not status.initialized:
-            return  # no gravity direction yet: an orientation would be made up
-        self._decimation_count += 1
-        if self._decimation_count < self._decimation:
-            return
-        self._decimation_count = 0
-        if self._subscribers['imu/data']:
-            w, x, y, z = estimate.quaternion_wxyz
-            off = status.gyro_offset_rad_s
-            self._imu_pub.publish(self._imu_codec.encode(sec, nanosec, (
-                x, y, z, w, *self._orientation_covariance,
-                gyro[0] - off[0], gyro[1] - off[1], gyro[2] - off[2], *gyro_cov,
-                *accel, *accel_cov)))
-        if self._subscribers['imu/rpy']:
-            self._rpy_pub.publish(self._rpy_codec.encode(sec, nanosec, estimate.euler_rad))
-        self._outputs.total += 1
-
-    # -- the stored gyro offset ------------------------------------------------------
-
-    def _load_offset(self, model):
-        stored, problem = offset_store.load(self._state_path, self.get_fully_qualified_name())
-        if problem:
-            self.get_logger().warn(f'state file {self._state_path} ignored: {problem}')
-            return
-        if stored is None:
-            return
-        settings = self._filter.settings
-        self._filter.set_gyro_offset(
-            offset_store.filter_offset(stored, model),
-            stored.uncertainty_after(time.time(), settings.offset_random_walk_rad_s,
-                                     settings.offset_sigma_max_rad_s))
-        self._offset_origin = f'state file ({stored.origin})'
-        self._offset_learnt_unix_s = stored.learnt_unix_s
-        self.get_logger().info(f'gyro offset from {self._state_path}, learnt '
-                               f'{time.time() - stored.learnt_unix_s:.0f} s ago ({stored.origin})')
-
-    def _track_offset(self, status):
-        """Follow where the filter's offset comes from; save it when a rest refined it."""
-        if self._was_calibrating and not status.calibrating:
-            if status.calibration is Calibration.DONE:
-                self._offset_origin, self._offset_learnt_unix_s = 'start calibration', time.time()
-                self._save_offset()
-            elif not any(status.gyro_offset_rad_s):
-                # A window aborted after a reset: the filter is back at zero, not at
-                # what was learnt before, and zero is nothing to store.
-                self._offset_origin, self._offset_learnt_unix_s = 'none', None
-        elif status.at_rest:
-            self._offset_origin, self._offset_learnt_unix_s = 'rest', time.time()
-            if time.monotonic() - self._offset_saved_s >= STATE_SAVE_PERIOD_S:
-                self._save_offset()
-        elif self._was_at_rest:
-            self._save_offset()  # the rest is over: its offset is the newest
-        self._was_at_rest, self._was_calibrating = status.at_rest, status.calibrating
-
-    def _save_offset(self):
-        if not self._state_path or self._offset_learnt_unix_s is None \
-                or self._offset_origin.startswith('state file'):
-            return  # nothing learnt by this run, or nothing new
-        settings = self._filter.settings
-        # The offset is a mean over the window (Eq. 10): noise density / sqrt(2 T).
-        window_s = settings.calibration_time if self._offset_origin == 'start calibration' \
-            else settings.rest_min_time_s
-        uncertainty = settings.gyro_noise_density_rad_s / math.sqrt(2.0 * max(window_s, 0.1))
-        stored = offset_store.StoredOffset(
-            node=self.get_fully_qualified_name(),
-            offset_rad_s=offset_store.raw_offset(self._status.gyro_offset_rad_s,
-                                                 self._sensor_model or sensor_model.IDENTITY),
-            uncertainty_rad_s=uncertainty, origin=self._offset_origin,
-            learnt_unix_s=self._offset_learnt_unix_s)
-        self._offset_saved_s = time.monotonic()
-        try:
-            offset_store.save(self._state_path, stored)
-        except OSError as error:
-            self._warn('state file', f'cannot write the state file {self._state_path}: {error}')
+        self.pipeline.incompatible_qos[topic] += 1
+        policy = QoSPolicyKind(info.last_policy_kind).name
+        self.pipeline.warn('qos ' + topic, f'{topic}: a peer asks for a QoS this node does not '
+                           f'offer or offers one it cannot take ({policy}): nothing flows '
+                           'between them')
 
     # -- services --------------------------------------------------------------------
 
     def _on_reset(self, request, response):
-        self._filter.reset()
-        self._gate.reset()
-        self._future.reset()
-        cal_s = self._filter.settings.calibration_time
         response.success = True
-        response.message = ('orientation, gyro offset and integral cleared'
-                            + (f'; calibrating over the next {cal_s} s: keep the IMU still'
-                               if cal_s > 0 else ''))
-        self.get_logger().info('reset: ' + response.message)
+        response.message = self.pipeline.reset()
         return response
 
-    def _start_calibration_service(self):
-        # A default executor on its own thread may block in the callback
-        # while the window runs, without stalling the filter thread.
-        self._service_node = Node(self.get_name() + '_calibration', namespace=self.get_namespace(),
-                                  context=self.context, start_parameter_services=False,
-                                  enable_rosout=False)
-        self._service_node.create_service(Trigger, self.resolve_service_name('~/calibrate'),
-                                          self._on_calibrate)
-        self._service_executor = SingleThreadedExecutor(context=self.context)
-        self._service_executor.add_node(self._service_node)
-        self._service_thread = threading.Thread(target=self._spin_services, daemon=True,
-                                                name='calibrate service')
-        self._service_thread.start()
+    def _on_calibrate(self, request, reply):
+        self.pipeline.request_calibration(
+            lambda success, message: reply(Trigger.Response(success=success, message=message)))
 
-    def _spin_services(self):
-        try:
-            self._service_executor.spin()
-        except ExternalShutdownException:
-            pass
+    def _serve_calibrations(self):
+        """Take ~/calibrate calls; answer those whose window never got its samples."""
+        self._calibrate_service.take()
+        self._level_service.take()
+        self.pipeline.expire_calibrations()
 
-    def _on_calibrate(self, request, response):
-        cal_s = self._filter.settings.calibration_time
-        if cal_s <= 0.0:
-            response.success = False
-            response.message = 'calibration_time is 0 (calibration off): set it above 0 first'
-            return response
-        job = _CalibrationJob()
-        with self._calibration_lock:
-            self._calibration_inbox.append(job)
-        if not job.done.wait(cal_s + CALIBRATION_MARGIN_S):
-            with self._calibration_lock:
-                if job in self._calibration_inbox:
-                    self._calibration_inbox.remove(job)
-            job.finish(False, f'no result within {cal_s + CALIBRATION_MARGIN_S:.1f} s: '
-                       'are IMU samples arriving?')
-        response.success = job.success
-        response.message = job.message
-        return response
+    def _on_level(self, request, reply):
+        self.pipeline.request_level(
+            lambda success, message: reply(Trigger.Response(success=success, message=message)),
+            self._store_level, self.get_parameter('level_time_s').value)
 
-    def _begin_calibrations(self):
-        with self._calibration_lock:
-            jobs, self._calibration_inbox = self._calibration_inbox, []
-        self._filter.start_calibration()
-        self._calibrations_running.extend(jobs)
-        self.get_logger().info(f'calibrating the gyro offset over '
-                               f'{self._filter.settings.calibration_time} s: keep the IMU still')
-
-    def _finish_calibrations(self, status):
-        offset = _format_vector(status.gyro_offset_rad_s, 'rad/s')
-        if status.calibration is Calibration.DONE:
-            success, message = True, f'gyro offset {offset}'
-            self.get_logger().info('calibration done: ' + message)
-        else:
-            success, message = False, (f'calibration {status.calibration.value}: the IMU moved '
-                                       f'during the window; kept the offset {offset}')
-            self.get_logger().warn(message)
-        for job in self._calibrations_running:
-            job.finish(success, message)
-        self._calibrations_running = []
+    def _store_level(self, roll_deg, pitch_deg):
+        """Keep what ~/level learnt in the parameters (``ros2 param dump`` saves it)."""
+        self.set_parameters([Parameter('mounting.roll_deg', value=roll_deg),
+                             Parameter('mounting.pitch_deg', value=pitch_deg)])
 
     # -- diagnostics -----------------------------------------------------------------
 
     def diagnostic_status(self):
         """Return the ``DiagnosticStatus`` of the period since the previous call.
 
-        Level: ERROR while the device is lost; WARN for no input, an input
-        overload, a running or aborted calibration, no gravity direction
-        yet, rejected or caveated inputs, an incompatible QoS peer; else OK.
-        The message lists every problem.  Counters are totals since start;
-        ``inputs == accepted + rejected total``.
+        See :meth:`imu_dcm_fusion.pipeline.SamplePipeline.report`; the CPU
+        share is the calling thread's (the executor's, in :func:`main`).
         """
         now_s = time.monotonic()
         elapsed_s = now_s - self._diag_time_s
@@ -963,88 +559,17 @@ class ImuDcmFusionNode(Node):
         thread_share = ((thread_cpu_s - self._diag_thread_cpu_s) / elapsed_s
                         if elapsed_s > 0.0 else 0.0)
         self._diag_thread_cpu_s = thread_cpu_s
-        input_hz = self._inputs.rate_hz(elapsed_s)
-        output_hz = self._outputs.rate_hz(elapsed_s)
-        status = self._status
-        settings = self._filter.settings
-        problems = []  # (level, text)
         device_info = self._device.diagnostics() if self._device is not None else {}
-        if device_info.get('state') == 'recovering':
-            problems.append((DiagnosticStatus.ERROR, 'device lost: ' + device_info['last_error']
-                             + '; re-initialising with back-off'))
-        elif device_info.get('state') == 'waiting':
-            problems.append((DiagnosticStatus.ERROR, 'waiting for the device: '
-                             + device_info['last_error']))
-        elif input_hz == 0.0:
-            problems.append((DiagnosticStatus.WARN, 'no input samples'))
-        overload = support.overload_reason(input_hz, self._max_input_rate_hz, thread_share)
-        if overload:
-            self._overloads += 1
-            problems.append((DiagnosticStatus.WARN, 'input overload: ' + overload))
-            self._warn('overload', 'input overload: ' + overload)
-        if status.calibrating:
-            problems.append((DiagnosticStatus.WARN, 'calibrating the gyro offset'))
-        elif status.calibration is Calibration.MOVING:
-            problems.append((DiagnosticStatus.WARN, 'calibration aborted: the IMU moved'))
-        if not status.initialized and self._inputs.total:
-            problems.append((DiagnosticStatus.WARN, 'no gravity direction yet: not publishing'))
-        accel_norm, doubts = self._units.report()
-        for key, doubt in doubts.items():
-            problems.append((DiagnosticStatus.WARN, doubt))
-            self._warn(key, doubt)
-        fresh_missing = self._missing.missing - self._missing_reported
-        self._missing_reported = self._missing.missing
-        if fresh_missing:
-            problems.append((DiagnosticStatus.WARN, f'inputs missing: {fresh_missing} since '
-                             'the last report (estimated from the stamps)'))
-        for title, counter in (('inputs rejected', self._rejected),
-                               ('inputs with a caveat', self._caveats),
-                               ('incompatible QoS', self._incompatible_qos)):
-            fresh = counter.new_since_report()
-            if fresh:
-                problems.append((DiagnosticStatus.WARN, f'{title}: ' + ', '.join(
-                    f'{reason} x{n}' for reason, n in sorted(fresh.items()))))
-        level = max((lvl for lvl, _ in problems), default=DiagnosticStatus.OK)
-        values = {
-            'source': self._source,
-            'estimator': settings.estimator.value,
-            'kp': settings.kp,
-            'ki': settings.ki,
-            'initialized': status.initialized,
-            'calibration': status.calibration.value,
-            'gyro offset (rad/s)': _format_vector(status.gyro_offset_rad_s, ''),
-            'gyro offset origin': self._offset_origin,
-            'gyro offset age (s)': 'n/a' if self._offset_learnt_unix_s is None
-            else f'{time.time() - self._offset_learnt_unix_s:.0f}',
-            'state file': self._state_path or 'off',
-            'PI integral (s)': _format_vector(status.integral, ''),
-            'input rate (Hz)': f'{input_hz:.1f}',
-            'output rate (Hz)': f'{output_hz:.1f}',
-            'executor thread CPU (%)': f'{100.0 * thread_share:.1f}',
-            'inputs': self._inputs.total,
-            'accepted': self._accepted,
-            'outputs': self._outputs.total,
-            'rejected total': sum(self._rejected.values()),
-            'time resets': self._time_resets,
-            'input overloads': self._overloads,
-            'accel norm (m/s^2)': f'{accel_norm:.3f}',  # mean since the last report
-        }
-        if self._source == 'topic':
-            values['inputs missing (estimated)'] = self._missing.missing
+        level, message, values = self.pipeline.report(
+            elapsed_s, thread_share, device_info, topic_source=self._source == 'topic')
+        values = {'source': self._source, **values}
         if self._ignored_parameters:
             values['ignored parameters'] = self._ignored_parameters
-        values.update({f'rejected: {reason}': n for reason, n in sorted(self._rejected.items())})
-        values.update({f'caveat: {reason}': n for reason, n in sorted(self._caveats.items())})
-        values.update({f'incompatible QoS: {topic}': n
-                       for topic, n in sorted(self._incompatible_qos.items())})
-        hardware_id = self._frame_id
-        if self._device is not None:
-            hardware_id = self._device_where
-            values.update({f'device {key}': value for key, value in device_info.items()})
+        hardware_id = (self._device.where if self._device is not None
+                       else self.pipeline.output_frame_id.decode('utf-8', 'replace'))
         return DiagnosticStatus(
-            level=level, name=f'{self.get_name()}: orientation filter',
-            message='; '.join(text for _, text in problems) or 'running',
-            hardware_id=hardware_id,
+            level=bytes([level]), name=f'{self.get_name()}: orientation filter',
+            message=message, hardware_id=hardware_id,
             values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
 
     def _publish_diagnostics(self):
@@ -1056,33 +581,27 @@ class ImuDcmFusionNode(Node):
     # -- lifecycle -------------------------------------------------------------------
 
     def destroy_node(self):
-        """Release the device, answer waiting ~/calibrate calls, stop the helper thread."""
-        with self._calibration_lock:
-            jobs = self._calibration_inbox + self._calibrations_running
-            self._calibration_inbox, self._calibrations_running = [], []
-        for job in jobs:
-            job.finish(False, 'node shutting down')
-        self._service_executor.shutdown(timeout_sec=1.0)
-        self._service_thread.join(timeout=2.0)
-        self._service_node.destroy_node()
+        """Release the device, answer waiting ~/calibrate calls."""
+        self.pipeline.expire_calibrations(message='node shutting down')
+        self._calibrate_service.destroy()
+        self._level_service.destroy()
         if self._device is not None:
             self._device.close()
-        self._save_offset()
         return super().destroy_node()
 
 
 def spin(node):
-    """Run the node until shutdown: the EventsExecutor driven by ``spin_once``.
+    """Run the node until shutdown: :func:`main`'s loop, an EventsExecutor driven by ``spin_once``.
 
     ``EventsExecutor.spin()`` busy-waits and ignores SIGINT in this rclpy,
-    while ``spin_once`` with a timeout sleeps until the next event; the
-    timeout is also the device's poll cadence.
+    while ``spin_once`` with a timeout sleeps until the next event.  Any
+    other executor runs the node as well (see the module's docstring).
     """
     executor = EventsExecutor(context=node.context)
     executor.add_node(node)
     try:
         while rclpy.ok(context=node.context):
-            executor.spin_once(timeout_sec=node.spin_timeout_s())
+            executor.spin_once(timeout_sec=IDLE_SPIN_S)
     finally:
         executor.remove_node(node)
         executor.shutdown()

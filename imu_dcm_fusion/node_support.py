@@ -12,28 +12,20 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Helpers of the node that need no executor: parameter specs, input rules, counters.
+"""The node's parameter handling: specs, descriptors, and where an override came from.
 
 Kept apart from :mod:`imu_dcm_fusion.node` so that the node is a thin
-adapter and these rules can be read (and tested) on their own.  Only the
-parameter descriptors touch ROS message types.
+shell; the input rules live in :mod:`imu_dcm_fusion.stamps` and the sample
+pipeline in :mod:`imu_dcm_fusion.pipeline`, both without ROS.
 """
 
-import collections
 import dataclasses
 import enum
-import fnmatch
 import inspect
-import math
 import re
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
-
-# The variance of a heading uniform on [-pi, pi): what a 6-axis filter
-# honestly knows about yaw in ENU (REP 145 wants a value, not -1, since
-# orientation is provided).
-UNKNOWN_YAW_VARIANCE_RAD2 = math.pi ** 2 / 3.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -169,222 +161,29 @@ def dataclass_specs(cls, prefix='', read_only=False):
     return specs
 
 
-def settings_from_values(cls, values, prefix=''):
-    """Construct a settings dataclass from ``{name: value}`` parameter values.
-
-    Raises
-    ------
-    ValueError
-        From the dataclass' validation, naming the field.
-
-    """
-    names = [f.name for f in dataclasses.fields(cls)]
-    return cls(**{n: values[prefix + n] for n in names if prefix + n in values})
-
-
-class Verdict(enum.Enum):
-    """What the stamp gate says about a sample's time."""
-
-    FIRST = 'first sample'
-    OK = 'ok'
-    DUPLICATE = 'duplicate stamp'
-    OUT_OF_ORDER = 'stamp out of order'
-    GAP = 'gap in stamps'
-    JUMP_BACK = 'time jumped back'
-
-
-class StampGate:
-    """Turn sample stamps into integration steps, refusing the ones that lie.
-
-    The filter integrates the gyro over ``dt``; a wrong ``dt`` rotates the
-    estimate by a wrong angle, so only a plausible step passes:
-
-    * ``0 < dt <= max_gap_s``: OK, integrate over ``dt``;
-    * ``dt == 0``: a duplicate, skipped;
-    * ``-jump_back_s <= dt < 0``: out of order, skipped (the later stamp
-      stays the reference);
-    * ``dt < -jump_back_s``: time restarted (a bag loop, a sensor reboot):
-      the caller resets the filter and this sample starts afresh;
-    * ``dt > max_gap_s``: samples were lost; the sample is not integrated
-      but becomes the new reference, so integration resumes with it.
-
-    ``max_gap_s`` is the filter's ``max_dt_s``: one rule owns the gap.
-    An OK or FIRST sample becomes the reference only when the caller
-    :meth:`commit` s it (after the filter used it), so that a sample the
-    filter refuses does not shorten the next step.
-
-    Parameters
-    ----------
-    max_gap_s : float
-    jump_back_s : float
-
-    """
-
-    def __init__(self, max_gap_s, jump_back_s):
-        self.max_gap_s = max_gap_s
-        self.jump_back_s = jump_back_s
-        self.reset()
-
-    def reset(self):
-        """Forget the reference stamp; the next sample is a first one."""
-        self._last_s = None
-
-    def check(self, t_s):
-        """Classify a stamp; re-anchor on a gap or a jump back, as the rules above say.
-
-        Parameters
-        ----------
-        t_s : float
-            Sample time, s.
-
-        Returns
-        -------
-        tuple of (Verdict, float)
-            The verdict and the step to integrate (0 unless OK).
-
-        """
-        last = self._last_s
-        if last is None:
-            return Verdict.FIRST, 0.0
-        dt = t_s - last
-        if 0.0 < dt <= self.max_gap_s:
-            return Verdict.OK, dt
-        if dt == 0.0:
-            return Verdict.DUPLICATE, 0.0
-        if dt > 0.0:
-            self._last_s = t_s
-            return Verdict.GAP, 0.0
-        if dt >= -self.jump_back_s:
-            return Verdict.OUT_OF_ORDER, 0.0
-        self._last_s = t_s
-        return Verdict.JUMP_BACK, 0.0
-
-    def commit(self, t_s):
-        """Make ``t_s`` the reference of the next step."""
-        self._last_s = t_s
-
-
-class FutureStampCheck:
-    """Topic mode: refuse stamps further than ``tolerance_s`` ahead of the node's clock.
-
-    One stamp from the far future (a corrupted ``sec`` field, a publisher
-    with a wrong clock) would otherwise become the gate's reference, and
-    every good sample after it would look like a jump back in time.  The
-    clock is read only when a stamp passes the horizon of the previous
-    reading (a clock that advances only moves the horizon later), so the
-    check costs a comparison per sample.  A clock reading 0 (simulated
-    time before the first ``/clock``) is unknown: nothing is refused.
-
-    Parameters
-    ----------
-    tolerance_s : float
-        0 turns the check off.
-    clock_s : callable
-        Returns the node's time, s.
-
-    """
-
-    def __init__(self, tolerance_s, clock_s):
-        self.tolerance_s = tolerance_s
-        self._clock_s = clock_s
-        self.reset()
-
-    def reset(self):
-        """Forget the horizon (after the clock may have jumped back)."""
-        self._horizon_s = -math.inf
-
-    def is_future(self, t_s):
-        """Tell whether ``t_s`` lies beyond the clock plus the tolerance."""
-        if t_s <= self._horizon_s or self.tolerance_s <= 0.0:
-            return False
-        now_s = self._clock_s()
-        if now_s <= 0.0:
-            return False
-        self._horizon_s = now_s + self.tolerance_s
-        return t_s > self._horizon_s
-
-
-# A reading at or above this share of the sensor's full scale is clipped.
-FULL_SCALE_SHARE = 0.99
-
-
-def full_scale_limits(gyro_range_dps, accel_range_g, gravity_m_s2=9.80665):
-    """Return the readings above which an MPU-6050 output is clipped.
-
-    Parameters
-    ----------
-    gyro_range_dps : int
-        Gyro full scale, deg/s.
-    accel_range_g : int
-        Accelerometer full scale, standard g.
-    gravity_m_s2 : float
-
-    Returns
-    -------
-    tuple of (float, float)
-        Gyro limit in rad/s and accelerometer limit in m/s^2, each
-        :data:`FULL_SCALE_SHARE` of the full scale.
-
-    """
-    return (FULL_SCALE_SHARE * math.radians(gyro_range_dps),
-            FULL_SCALE_SHARE * accel_range_g * gravity_m_s2)
-
-
-def diagonal_covariance(xx, yy, zz):
-    """Return a row-major 3x3 covariance (a 9-tuple) with the given variances on the diagonal."""
-    return (xx, 0.0, 0.0, 0.0, yy, 0.0, 0.0, 0.0, zz)
-
-
-def all_finite(values):
-    """Tell whether every number in ``values`` (a sequence or a NumPy array) is finite."""
-    return all(map(math.isfinite, values))
-
-
-def overload_reason(input_hz, max_input_rate_hz, thread_cpu_share, max_cpu_share=0.9):
-    """Say why the input is more than the node can or should take, or return ''.
-
-    Parameters
-    ----------
-    input_hz : float
-        Samples handled per second over the last diagnostics period.
-    max_input_rate_hz : float
-        Configured ceiling; 0 = none.
-    thread_cpu_share : float
-        CPU time of the executor thread over the period, as a share of one
-        core.  Near 1 the thread cannot keep up and the middleware drops
-        what the queue cannot hold, even below the rate ceiling.
-    max_cpu_share : float
-
-    Returns
-    -------
-    str
-
-    """
-    reasons = []
-    if max_input_rate_hz > 0.0 and input_hz > max_input_rate_hz:
-        reasons.append(f'input rate {input_hz:.0f} Hz above max_input_rate_hz '
-                       f'{max_input_rate_hz:.0f} Hz')
-    if thread_cpu_share > max_cpu_share:
-        reasons.append(f'executor thread at {100.0 * thread_cpu_share:.0f} % of a core: '
-                       'samples may be dropped')
-    return '; '.join(reasons)
-
-
 def ros_args(argv):
-    """Return the ``--params-file`` paths and ``-p`` names of a command line.
+    """Return the ``--params-file`` paths and ``-p`` overrides of a command line, as rcl does.
+
+    rcl's forms: ``--ros-args`` sections (each ended by ``--`` or the end),
+    ``--params-file FILE``, ``-p``/``--param NAME:=VALUE`` and
+    ``-p NODE:NAME:=VALUE``, which only the node matching ``NODE`` takes
+    (a plain node name, matched from the root as a section key is, see
+    :func:`node_key_matches`: ``-p front_imu:kp:=1`` reaches ``/front_imu``,
+    not ``/robot/front_imu``).
 
     Parameters
     ----------
     argv : sequence of str
-        The command line (``sys.argv``), ``--ros-args`` sections in it.
+        The command line (``sys.argv``).
 
     Returns
     -------
-    tuple of (list of str, dict of str to str)
-        Parameter files in order, and ``{name: 'NAME:=VALUE'}`` of ``-p``.
+    tuple of (list of str, list of tuple)
+        Parameter files in order, and ``(node_key or None, name, text)``
+        of each ``-p``, ``text`` as typed.
 
     """
-    files, params = [], {}
+    files, params = [], []
     inside = False
     args = list(argv or ())
     for k, arg in enumerate(args):
@@ -396,8 +195,43 @@ def ros_args(argv):
             if arg == '--params-file':
                 files.append(args[k + 1])
             elif arg in ('-p', '--param') and ':=' in args[k + 1]:
-                params[args[k + 1].split(':=', 1)[0]] = args[k + 1]
+                target = args[k + 1].split(':=', 1)[0]
+                # Parameter names hold no ':'; node names no ':' either.
+                node_key, _, name = target.rpartition(':')
+                params.append((node_key or None, name, args[k + 1]))
     return files, params
+
+
+def node_key_matches(key, node_fqn):
+    """Tell whether a parameter-file section (or ``-p NODE:``) serves the node ``node_fqn``.
+
+    rcl's rules (ROS 2 design, "Remapping Names"; rclcpp's
+    ``resolve_parameter_overrides``): a key without a leading ``/`` is
+    taken from the root; ``*`` is exactly one token between slashes, ``**``
+    zero or more; any other token, ``foo*`` included, is matched as it is.
+
+    Parameters
+    ----------
+    key : str
+        ``/**``, ``/robot/*``, ``imu_dcm_fusion``, ``/**/front_imu`` ...
+    node_fqn : str
+        Fully qualified node name (``/robot/front_imu``).
+
+    """
+    tokens = (key if key.startswith('/') else '/' + key).split('/')[1:]
+    pattern = ''.join('(/[^/]+)*' if token == '**' else '/[^/]+' if token == '*'
+                      else '/' + re.escape(token) for token in tokens)
+    return re.fullmatch(pattern, node_fqn) is not None
+
+
+def _is_pattern(key):
+    return any(token in ('*', '**') for token in key.split('/'))
+
+
+def _cli_params(argv, node_fqn):
+    """Return ``{name: (node_key, text)}`` of the ``-p`` overrides that reach ``node_fqn``."""
+    return {name: (key, text) for key, name, text in ros_args(argv)[1]
+            if key is None or node_key_matches(key, node_fqn)}
 
 
 def _load_params_files(argv):
@@ -423,7 +257,7 @@ def _flatten_items(tree, prefix=''):
             yield f'{prefix}{key}', value
 
 
-def parameter_origin(name, argv):
+def parameter_origin(name, argv, node_fqn):
     """Say where a parameter override came from: ``-p`` or which ``--params-file``.
 
     Parameters
@@ -431,6 +265,8 @@ def parameter_origin(name, argv):
     name : str
         A parameter name (``mpu6050.bus``).
     argv : sequence of str
+    node_fqn : str
+        Fully qualified node name: only overrides that reach it count.
 
     Returns
     -------
@@ -438,26 +274,23 @@ def parameter_origin(name, argv):
         ``"-p kp:=2"``, ``"--params-file /path/file.yaml"``, or ``''``.
 
     """
-    params = ros_args(argv)[1]
+    params = _cli_params(argv, node_fqn)
     if name in params:
-        return f'-p {params[name]}'
+        return f'-p {params[name][1]}'
     origin = ''
-    for path, _, values in _load_params_files(argv):
-        if name in values:
+    for path, key, values in _load_params_files(argv):
+        if name in values and node_key_matches(key, node_fqn):
             origin = f'--params-file {path}'  # the last file wins, as in rcl
     return origin
 
 
-def _section_matches(key, node_fqn):
-    return fnmatch.fnmatchcase(node_fqn, key if key.startswith('/') else '/' + key)
-
-
 def set_only_for_all_nodes(name, argv, node_fqn):
-    """Tell whether ``name`` comes only from parameter-file sections with wildcards.
+    """Tell whether ``name`` reaches this node only through sections with wildcards.
 
     A section such as ``/**`` serves every node of a launch, so it may
     hold other nodes' parameters; a section that names this node, or a
-    ``-p`` on its command line, is meant for it alone.
+    ``-p`` on its command line (with no node, or naming it), is meant for
+    it alone.
 
     Parameters
     ----------
@@ -467,12 +300,13 @@ def set_only_for_all_nodes(name, argv, node_fqn):
         Fully qualified node name (``/imu_dcm_fusion``).
 
     """
-    if name in ros_args(argv)[1]:
+    params = _cli_params(argv, node_fqn)
+    if name in params and (params[name][0] is None or not _is_pattern(params[name][0])):
         return False
-    found = False
+    found = name in params
     for _, key, values in _load_params_files(argv):
-        if name in values and _section_matches(key, node_fqn):
-            if not any(c in key for c in '*?'):
+        if name in values and node_key_matches(key, node_fqn):
+            if not _is_pattern(key):
                 return False
             found = True
     return found
@@ -491,7 +325,7 @@ def params_file_type_errors(argv, specs, node_fqn):
     specs : iterable of ParamSpec
     node_fqn : str
         Fully qualified node name (``/imu_dcm_fusion``), matched against the
-        section keys with shell wildcards (``/**``).
+        section keys by rcl's rules (:func:`node_key_matches`).
 
     Returns
     -------
@@ -501,7 +335,7 @@ def params_file_type_errors(argv, specs, node_fqn):
     types = {spec.name: parameter_type(spec.default) for spec in specs}
     errors = []
     for path, key, values in _load_params_files(argv):
-        if not _section_matches(key, node_fqn):
+        if not node_key_matches(key, node_fqn):
             continue
         for name, value in values.items():
             try:
@@ -519,32 +353,3 @@ TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'bool (true/false)',
               ParameterType.PARAMETER_DOUBLE: 'float (with a decimal point)',
               ParameterType.PARAMETER_STRING: 'string',
               ParameterType.PARAMETER_DOUBLE_ARRAY: 'list of floats (with decimal points)'}
-
-
-class RateMeter:
-    """Count events and report their rate over the time since the last report."""
-
-    def __init__(self):
-        self.total = 0
-        self._count_at_report = 0
-
-    def rate_hz(self, elapsed_s):
-        """Return the events per second since the previous call."""
-        count = self.total - self._count_at_report
-        self._count_at_report = self.total
-        return count / elapsed_s if elapsed_s > 0.0 else 0.0
-
-
-class ReasonCounter(collections.Counter):
-    """Events (rejected inputs, caveats) by reason, with the count at the previous report."""
-
-    def __init__(self):
-        super().__init__()
-        self._reported = collections.Counter()
-
-    def new_since_report(self):
-        """Return ``{reason: count}`` of the events since the previous call."""
-        fresh = {reason: n - self._reported[reason] for reason, n in self.items()
-                 if n > self._reported[reason]}
-        self._reported = collections.Counter(self)
-        return fresh

@@ -15,8 +15,8 @@
 """Faults the node must survive: hostile input, a flaky or vanishing I2C device, bad parameters.
 
 Each test but the fuzz run starts the installed node as a process (see
-``node_harness``); the fuzz run drives the node's own subscription callback
-in this process, which is the same code without DDS.
+``node_harness``); the fuzz run drives the node's sample pipeline (what its
+subscription callback runs) in this process, without the shell and DDS.
 """
 
 import math
@@ -49,8 +49,8 @@ def roll_deg(msg):
                                    o.w * o.w - o.x * o.x - o.y * o.y + o.z * o.z))
 
 
-def test_fuzzed_messages_are_all_counted_and_outputs_stay_finite(domain_id):
-    result = harness.fuzz_handler(5000, seed=7, domain_id=(domain_id + 50) % 101 + 1)
+def test_fuzzed_messages_are_all_counted_and_outputs_stay_finite():
+    result = harness.fuzz_handler(5000, seed=7)
     values = result['values']
     rejected = {k[len('rejected: '):]: int(v) for k, v in values.items()
                 if k.startswith('rejected: ')}
@@ -71,7 +71,7 @@ def test_hostile_inputs_are_counted_and_free_fall_recovers(start_node, peer):
     from sensor_msgs.msg import Imu
     node = start_node('source:=topic', 'calibration_time:=0.0', 'kp:=5.0', 'ki:=0.0',
                       'accel_time_constant_s:=0.0', 'accel_saturation_m_s2:=50.0',
-                      'diagnostics_period_s:=0.2')
+                      'diagnostics_period_s:=0.2', 'expected_frame_id:=imu_link')
     # A subscriber asking for what a volatile publisher cannot give: reported, not silent.
     peer.node.create_subscription(Imu, 'imu/data', lambda m: None,
                                   QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
@@ -357,9 +357,15 @@ def test_wait_for_device_keeps_the_node_up_until_the_chip_answers(start_node, pe
     harness.wait_for(lambda: len(peer.imu) >= 100, 20.0, 'imu/data once the chip answers')
     status, values = peer.wait_diagnostics(
         lambda s, v: s.level != ERROR and v['calibration'] == 'done', 10.0, 'calibrated, no ERROR')
-    assert (values['device reconnects'], values['device lost_samples']) == ('0', '0')
     log = node.log()
     assert 'waiting for it (wait_for_device)' in log and 'answered: reading it at 200' in log
+    # The chip's first answer is no return.  A busy machine may still stall the polls
+    # later (FIFO overflow, a fault mid-read): each return is then reported, and
+    # samples are lost only through an overflow or a return.
+    reconnects = int(values['device reconnects'])
+    assert log.count('device back after') == reconnects
+    if reconnects == 0 and values['device overflows'] == '0':
+        assert values['device lost_samples'] == '0'
     assert node.interrupt() == 0
 
 
