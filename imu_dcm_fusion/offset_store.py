@@ -27,8 +27,11 @@ import json
 import math
 import os
 import tempfile
+import time
 
 import numpy as np
+
+from imu_dcm_fusion.fusion import Calibration
 
 FORMAT = 'imu_dcm_fusion gyro offset 1'
 # Beyond this no MPU-6050 offset lies (datasheet: +-20 deg/s at 25 C).
@@ -167,3 +170,121 @@ def load(path, node_name):
                         uncertainty_rad_s=float(uncertainty),
                         origin=str(payload.get('origin', '')), learnt_unix_s=float(learnt),
                         temperature_c=None if temperature is None else float(temperature)), None
+
+
+# At most one state-file write per this many seconds while at rest.
+SAVE_PERIOD_S = 10.0
+
+
+class OffsetKeeper:
+    """Keep the filter's gyro offset in a state file: loaded at start, saved when refined.
+
+    The offset is saved at the end of the start window, every
+    :data:`SAVE_PERIOD_S` at rest, when a rest ends and at :meth:`save`
+    (exit); an offset loaded and not refined since is not written back.
+
+    Parameters
+    ----------
+    path : str
+        The resolved ``state_file`` (see :func:`resolve_path`); '' keeps
+        nothing on disk but still tracks the origin for the report.
+    node_name : str
+        Fully qualified name of the node.
+    dcm_filter : imu_dcm_fusion.fusion.DcmFilter
+    model : imu_dcm_fusion.sensor_model.SensorModel
+        The sensor model before the filter (the file holds the raw offset).
+    log : object
+        With ``info(str)`` and ``warn(str)``.
+    warn : callable
+        ``warn(key, message)``, throttled (a write that keeps failing).
+
+    """
+
+    def __init__(self, path, node_name, dcm_filter, model, log, warn):
+        self.path = path
+        self._node_name = node_name
+        self._filter = dcm_filter
+        self._model = model
+        self._log, self._warn = log, warn
+        self.origin, self.learnt_unix_s = 'none', None
+        self._saved_s = -math.inf
+        self._was_at_rest, self._was_calibrating = False, True
+        self._status = dcm_filter.status
+        self._temperature_c = None
+
+    def load(self):
+        """Seed the filter with the stored offset, if the file holds a usable one."""
+        if not self.path:
+            return
+        stored, problem = load(self.path, self._node_name)
+        if problem:
+            self._log.warn(f'state file {self.path} ignored: {problem}')
+            return
+        if stored is None:
+            return
+        settings = self._filter.settings
+        now_s = time.time()
+        # The model's temperature term at the temperature it was learnt at:
+        # what is left is the filter's share, whatever the die does now.
+        self._filter.set_gyro_offset(
+            filter_offset(stored, self._model, stored.temperature_c),
+            stored.uncertainty_after(now_s, settings.offset_random_walk_rad_s,
+                                     settings.offset_sigma_max_rad_s))
+        self.origin = f'state file ({stored.origin})'
+        self.learnt_unix_s = stored.learnt_unix_s
+        self._log.info(f'gyro offset from {self.path}, learnt '
+                       f'{now_s - stored.learnt_unix_s:.0f} s ago ({stored.origin})')
+
+    def track(self, status, temperature_c=None):
+        """Follow where the filter's offset comes from after a step; save what a rest refined."""
+        self._status = status
+        self._temperature_c = temperature_c
+        if not (status.at_rest or status.calibrating or self._was_at_rest
+                or self._was_calibrating):
+            return
+        if self._was_calibrating and not status.calibrating:
+            if status.calibration is Calibration.DONE:
+                self.origin, self.learnt_unix_s = 'start calibration', time.time()
+                self.save()
+            elif not any(status.gyro_offset_rad_s):
+                # A window aborted after a reset: the filter is back at zero, not at
+                # what was learnt before, and zero is nothing to store.
+                self.origin, self.learnt_unix_s = 'none', None
+        elif status.at_rest:
+            self.origin, self.learnt_unix_s = 'rest', time.time()
+            if time.monotonic() - self._saved_s >= SAVE_PERIOD_S:
+                self.save()
+        elif self._was_at_rest:
+            self.save()  # the rest is over: its offset is the newest
+        self._was_at_rest, self._was_calibrating = status.at_rest, status.calibrating
+
+    def save(self):
+        """Write the offset learnt by this run, if any (the exit's last write)."""
+        if not self.path or self.learnt_unix_s is None or self.origin.startswith('state file'):
+            return  # nothing learnt by this run, or nothing new
+        settings = self._filter.settings
+        # The offset is a mean over the window (Eq. 10): noise density / sqrt(2 T).
+        window_s = (settings.calibration_time if self.origin == 'start calibration'
+                    else settings.rest_min_time_s)
+        uncertainty = settings.gyro_noise_density_rad_s / math.sqrt(2.0 * max(window_s, 0.1))
+        temperature_c = self._temperature_c
+        stored = StoredOffset(
+            node=self._node_name,
+            offset_rad_s=raw_offset(self._status.gyro_offset_rad_s, self._model, temperature_c),
+            uncertainty_rad_s=uncertainty, origin=self.origin,
+            learnt_unix_s=self.learnt_unix_s,
+            temperature_c=None if temperature_c is None else float(temperature_c))
+        self._saved_s = time.monotonic()
+        try:
+            save(self.path, stored)
+        except OSError as error:
+            self._warn('state file', f'cannot write the state file {self.path}: {error}')
+
+    def report(self):
+        """Return the ``/diagnostics`` entries: the offset's origin and age, the file."""
+        return {
+            'gyro offset origin': self.origin,
+            'gyro offset age (s)': ('n/a' if self.learnt_unix_s is None
+                                    else f'{time.time() - self.learnt_unix_s:.0f}'),
+            'state file': self.path or 'off',
+        }
