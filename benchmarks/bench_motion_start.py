@@ -57,15 +57,14 @@ repository root::
 
 import argparse
 import multiprocessing
-import os
 import time
 from pathlib import Path
 
 import numpy as np
 
+from bench_accuracy import broad_paths
 from imu_dcm_fusion import fusion, metrics, recording, tuning
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
 DEV_OFFSET_DEG_S = (0.5, -0.3, 4.0)
 VARIANTS = {
     'dev': {'offset_deg_s': DEV_OFFSET_DEG_S},
@@ -85,22 +84,6 @@ CV_REFINE = 24
 
 # Datasets, filled in by main() before the worker pool forks.
 DATA = {}
-
-
-def broad_recordings():
-    """Return the 14 BROAD trials as recorded.
-
-    Raises
-    ------
-    SystemExit
-        If the shared data is not there.
-
-    """
-    data = Path(os.environ.get('IMU_DCM_FUSION_DATA', REPO_ROOT.parent / 'shared' / 'data'))
-    paths = sorted((data / 'broad').glob('*.csv.gz'))
-    if not paths:
-        raise SystemExit(f'no BROAD trials in {data / "broad"}')
-    return [recording.read_csv(p) for p in paths]
 
 
 def motion_start(rec, offset_deg_s=(0.0, 0.0, 0.0), ramp_deg_s=None, swing_deg_s=0.0,
@@ -262,7 +245,7 @@ def main():
                         help="cross-validate the estimator's settings instead")
     args = parser.parse_args()
     start = time.perf_counter()
-    DATA.update(datasets(broad_recordings()))
+    DATA.update(datasets([recording.read_csv(p) for p in broad_paths(quick=False)]))
     if args.cv:
         cross_validate()
     else:
