@@ -93,7 +93,7 @@ def start_node(install, domain_id, tmp_path):
         for override in overrides:
             command += ['-p', override]
         process = node_harness.NodeProcess(
-            command, node_harness.node_environment(install, domain_id),
+            command, node_harness.node_environment(install, domain_id, tmp_path / 'ros_home'),
             tmp_path / f'node{len(started)}.log')
         started.append(process)
         return process

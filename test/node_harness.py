@@ -27,6 +27,7 @@ import random
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -77,9 +78,15 @@ def share_dir(install):
     return Path(install) / PACKAGE / 'share' / PACKAGE
 
 
-def node_environment(install, domain_id):
-    """Return the environment of a sourced workspace, isolated on ``domain_id``."""
+def node_environment(install, domain_id, ros_home=None):
+    """Return the environment of a sourced workspace, isolated on ``domain_id``.
+
+    ``ros_home`` becomes the node's ROS_HOME (its state file and logs); None
+    makes a new temporary one, so that a started node never writes ~/.ros.
+    """
     env = dict(os.environ)
+    env['ROS_HOME'] = str(ros_home) if ros_home is not None else tempfile.mkdtemp(
+        prefix='imu_dcm_fusion_ros_home_')
     prefix = Path(install) / PACKAGE
     site = prefix / 'lib' / PYTHON_DIR / 'site-packages'
     for name, value in (('AMENT_PREFIX_PATH', prefix), ('PYTHONPATH', site)):

@@ -66,7 +66,7 @@ def test_remapped_name_and_namespace_give_one_node_and_its_services(install, dom
     command = [str(harness.executable(install)), '--ros-args', '--params-file',
                str(harness.share_dir(install) / 'config/imu_dcm_fusion.yaml'),
                '-p', 'sim.motion:=static', '-r', '__node:=front_imu', '-r', '__ns:=/robot']
-    process = harness.NodeProcess(command, harness.node_environment(install, domain_id),
+    process = harness.NodeProcess(command, harness.node_environment(install, domain_id, tmp_path),
                                   tmp_path / 'node.log')
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     context = rclpy.Context()
