@@ -200,3 +200,24 @@
       # ENODEV, the bus cannot be opened), false plugs it back (chip at power-on reset); the
       # driver closes the dead bus and re-opens it.  Live.
       fault_adapter_unplugged: false
+    # Where the gyro offset the node trusts is kept between runs (written at rest and at exit,
+    # loaded at start, so that a start in motion uses it): $ROS_HOME is ~/.ros unless set,
+    # {node} the node's name; empty disables.  Read-only.
+    state_file: $ROS_HOME/{node}_gyro_offset.json
+    # The sensor model every sample goes through before the filter (docs/calibration.md), as
+    # "python3 -m imu_dcm_fusion calibrate" writes it; the defaults are the identity (samples as
+    # they come).  All read-only.
+    calibration:
+      # Accelerometer zero-g offset b, sensor frame, m/s^2.
+      accel_bias_m_s2: [0.0, 0.0, 0.0]
+      # Accelerometer scale, cross-axis and alignment matrix K, row by row; a = K^-1 (a_raw - b).
+      accel_matrix: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+      # Gyro offset o_ref at the reference temperature, rad/s.
+      gyro_offset_rad_s: [0.0, 0.0, 0.0]
+      # Change of the gyro offset per deg C of die temperature (device sources), rad/s/C.
+      gyro_temperature_slope_rad_s_per_c: [0.0, 0.0, 0.0]
+      # Die temperature T_ref of gyro_offset_rad_s, C (topic input, without a temperature,
+      # uses the offset at T_ref).
+      gyro_reference_temperature_c: 25.0
+      # Gyro per-axis scale S; omega = (omega_raw - o(T)) / S.
+      gyro_scale: [1.0, 1.0, 1.0]

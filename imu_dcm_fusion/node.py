@@ -131,7 +131,9 @@ from std_srvs.srv import Trigger
 
 from imu_dcm_fusion import mounting
 from imu_dcm_fusion import node_support as support
+from imu_dcm_fusion import offset_store
 from imu_dcm_fusion import pipeline
+from imu_dcm_fusion import sensor_model
 from imu_dcm_fusion import sources
 from imu_dcm_fusion import stamps
 # The exit codes are the node's interface to scripts (see the module's docstring).
@@ -231,7 +233,15 @@ NODE_SPECS = (
               'USB-I2C adapter (every transfer fails with ENODEV, the bus cannot be '
               'opened); false plugs it back, chip at power-on reset: only a re-opened bus '
               'works.'),
-)
+    ParamSpec('state_file', offset_store.DEFAULT_PATH, 'Where the gyro offset the node trusts '
+              'is kept between runs (written at rest and at exit, loaded at start, so that a '
+              'start in motion uses it); $ROS_HOME is ~/.ros unless set, {node} the node\'s '
+              'name; empty disables.', read_only=True),
+) + tuple(
+    # The sensor model every sample goes through before the filter, as `calibrate` writes it.
+    ParamSpec(name, default, sensor_model.PARAMETERS[name] + ' (restart to change).',
+              read_only=True)
+    for name, default in sensor_model.to_params(sensor_model.IDENTITY).items())
 MOUNTING_PARAMETERS = ('mounting.roll_deg', 'mounting.pitch_deg', 'mounting.yaw_deg')
 
 DEVICE_FRAME_ID = 'imu_link'
@@ -318,6 +328,10 @@ class ImuDcmFusionNode(Node):
             settings = sources.settings_from_values(FilterSettings, values)
         except ValueError as error:
             raise StartupError(f'bad filter parameter: {error}', EXIT_BAD_PARAMETERS) from None
+        try:
+            model = sensor_model.from_params(values)
+        except ValueError as error:
+            raise StartupError(f'bad {error}', EXIT_BAD_PARAMETERS) from None
         self._source = values['source']
         if self._source not in SOURCES:
             raise StartupError(f'source must be one of {", ".join(SOURCES)}, got '
@@ -335,8 +349,14 @@ class ImuDcmFusionNode(Node):
             readers=self._readers)
         for topic in ('body/imu/data', 'imu/linear_acceleration'):
             self._readers.setdefault(topic, 0)
+        dcm_filter = DcmFilter(settings)
+        fqn = self.get_fully_qualified_name()
+        self._offset_keeper = offset_store.OffsetKeeper(
+            offset_store.resolve_path(values['state_file'], fqn), fqn, dcm_filter, model,
+            self.get_logger(), lambda key, message: self.pipeline.warn(key, message))
+        self._offset_keeper.load()
         self.pipeline = pipeline.SamplePipeline(
-            DcmFilter(settings), self._outputs, self.get_logger(),
+            dcm_filter, self._outputs, self.get_logger(),
             lambda: self.get_clock().now().nanoseconds,
             frame_id=values['frame_id'] or ('' if self._source == 'topic' else DEVICE_FRAME_ID),
             expected_frame_id=values['expected_frame_id'],
@@ -348,7 +368,8 @@ class ImuDcmFusionNode(Node):
             gyro_stddev_rad_s=values['gyro_stddev_rad_s'],
             accel_stddev_m_s2=values['accel_stddev_m_s2'],
             body_frame_id=values['body_frame_id'],
-            mounting=self._mounting(values))
+            mounting=self._mounting(values), sensor_model=model,
+            offset_keeper=self._offset_keeper)
         self._diag_time_s = time.monotonic()
         self._diag_thread_cpu_s = time.thread_time()
 
@@ -581,12 +602,13 @@ class ImuDcmFusionNode(Node):
     # -- lifecycle -------------------------------------------------------------------
 
     def destroy_node(self):
-        """Release the device, answer waiting ~/calibrate calls."""
+        """Release the device, answer waiting ~/calibrate calls, store the gyro offset."""
         self.pipeline.expire_calibrations(message='node shutting down')
         self._calibrate_service.destroy()
         self._level_service.destroy()
         if self._device is not None:
             self._device.close()
+        self._offset_keeper.save()
         return super().destroy_node()
 
 

@@ -20,6 +20,8 @@ sensor model), so that it stays right when the calibration file changes:
 the sensor model.  :func:`save` replaces the file atomically (a crash
 mid-write leaves the old one); :func:`load` names why a file is refused
 (corrupt, another node's, implausible) instead of raising.
+:class:`OffsetKeeper` is the node's use of them: what it loads at start,
+when it saves, and what ``/diagnostics`` says of the offset.
 """
 
 import dataclasses

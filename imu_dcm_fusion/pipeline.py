@@ -68,6 +68,10 @@ class Outputs:
     linear_acceleration : callable or None
         Takes the ``geometry_msgs/AccelWithCovarianceStamped`` of the
         gravity-free acceleration, sensor frame.
+    temperature : callable or None
+        Device sources: ``temperature(sec, nanosec, frame_id, temperature_c)``
+        publishes the die temperature (see
+        :meth:`~imu_dcm_fusion.sources.DeviceSource.poll`).
     readers : dict of str to int
         Subscribers per topic (the node keeps it from the matched events):
         an output nobody reads is not encoded.
@@ -79,6 +83,7 @@ class Outputs:
     raw: object = None
     body_imu: object = None
     linear_acceleration: object = None
+    temperature: object = None
     readers: dict = dataclasses.field(default_factory=lambda: {
         'imu/data': 1, 'imu/rpy': 1, 'body/imu/data': 1, 'imu/linear_acceleration': 1})
 
@@ -132,14 +137,25 @@ class SamplePipeline:
         Non-empty: publish the body's orientation (``outputs.body_imu``)
         and give ``imu/rpy`` as the body's, through ``mounting``.
     mounting : imu_dcm_fusion.mounting.Mounting or None
+    sensor_model : imu_dcm_fusion.sensor_model.SensorModel or None
+        Applied to every sample before the filter (the ``calibration.*``
+        parameters); None: the samples as they come.
+    offset_keeper : imu_dcm_fusion.offset_store.OffsetKeeper or None
+        Told of every filter step (the stored gyro offset), and part of the
+        report.
 
     """
 
     def __init__(self, dcm_filter, outputs, log, clock_ns, frame_id='', expected_frame_id='',
                  time_jump_back_s=1.0, future_stamp_tolerance_s=1.0, publish_decimation=1,
                  max_input_rate_hz=2000.0, tilt_stddev_rad=0.05, gyro_stddev_rad_s=0.0,
-                 accel_stddev_m_s2=0.0, body_frame_id='', mounting=None):
+                 accel_stddev_m_s2=0.0, body_frame_id='', mounting=None, sensor_model=None,
+                 offset_keeper=None):
         self.filter = dcm_filter
+        # None keeps the identity's per-sample cost at nothing.
+        self.sensor_model = (None if sensor_model is None or sensor_model.is_identity
+                             else sensor_model)
+        self.offset_keeper = offset_keeper
         self.outputs = outputs
         self.log = log
         self.clock_ns = clock_ns
@@ -285,12 +301,19 @@ class SamplePipeline:
         self._process(t_s, sec, nanosec, values[cdr.IMU_ANGULAR_VELOCITY],
                       values[cdr.IMU_LINEAR_ACCELERATION], gyro_cov, accel_cov)
 
-    def take_batch(self, time_s, gyro_rad_s, accel_m_s2, offset_ns):
-        """Take device samples: times (s) and 3-lists, stamped ``offset_ns`` later (ROS time)."""
+    def take_batch(self, time_s, gyro_rad_s, accel_m_s2, offset_ns, temperature_c=None):
+        """Take device samples: times (s) and 3-lists, stamped ``offset_ns`` later (ROS time).
+
+        ``temperature_c``, the die temperature of each sample where known,
+        drives the sensor model's gyro temperature term; ``imu/data_raw``
+        carries the samples as read, before the sensor model.
+        """
         raw = self.outputs.raw
         gyro_limit = self.gyro_limit_rad_s
         gyro_cov, accel_cov = self.gyro_covariance, self.accel_covariance
-        for t_s, gyro, accel in zip(time_s, gyro_rad_s, accel_m_s2):
+        if temperature_c is None:
+            temperature_c = [None] * len(time_s)
+        for t_s, gyro, accel, temp_c in zip(time_s, gyro_rad_s, accel_m_s2, temperature_c):
             sec, nanosec = divmod(round(t_s * 1e9) + offset_ns, 1_000_000_000)
             self.inputs.total += 1
             if raw is not None:
@@ -298,7 +321,7 @@ class SamplePipeline:
                     *NO_ORIENTATION, *gyro, *gyro_cov, *accel, *accel_cov)))
             if max(abs(gyro[0]), abs(gyro[1]), abs(gyro[2])) >= gyro_limit:
                 self.caveat('gyro at full scale')
-            self._process(t_s, sec, nanosec, gyro, accel, gyro_cov, accel_cov)
+            self._process(t_s, sec, nanosec, gyro, accel, gyro_cov, accel_cov, temp_c)
 
     def _use_input_frame_id(self, frame_id):
         """Publish in the input's frame (``frame_id`` empty)."""
@@ -339,12 +362,17 @@ class SamplePipeline:
 
     # -- the filter step -------------------------------------------------------------
 
-    def _process(self, t_s, sec, nanosec, gyro, accel, gyro_cov, accel_cov):
+    def _process(self, t_s, sec, nanosec, gyro, accel, gyro_cov, accel_cov, temperature_c=None):
         isfinite = math.isfinite
         if not (isfinite(gyro[0]) and isfinite(gyro[1]) and isfinite(gyro[2])
                 and isfinite(accel[0]) and isfinite(accel[1]) and isfinite(accel[2])):
             self.reject('non-finite input')
             return
+        model = self.sensor_model
+        if model is not None:
+            # No temperature (topic input): the gyro offset at the model's T_ref.
+            gyro = tuple(model.gyro(gyro, temperature_c).tolist())
+            accel = tuple(model.accel(accel).tolist())
         verdict, dt_s = self.gate.check(t_s)
         if verdict is Verdict.JUMP_BACK:
             self.time_resets += 1
@@ -371,6 +399,8 @@ class SamplePipeline:
         if self._levels:
             self._watch_level(t_s, gyro, accel)
         self.status = status
+        if self.offset_keeper is not None:
+            self.offset_keeper.track(status, temperature_c)
         self.units.observe(gyro, accel, dt_s)
         if not status.initialized:
             return  # no gravity direction yet: an orientation would be made up
@@ -614,6 +644,9 @@ class SamplePipeline:
             'initialized': status.initialized,
             'calibration': status.calibration.value,
             'gyro offset (rad/s)': format_vector(status.gyro_offset_rad_s),
+            'gyro offset sigma (deg/s)': '[' + ', '.join(
+                f'{math.degrees(v):.4f}' for v in status.gyro_offset_sigma_rad_s) + ']',
+            **(self.offset_keeper.report() if self.offset_keeper is not None else {}),
             'PI integral (s)': format_vector(status.integral),
             'input rate (Hz)': f'{input_hz:.1f}',
             'output rate (Hz)': f'{output_hz:.1f}',

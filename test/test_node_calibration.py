@@ -34,9 +34,10 @@ def flat_with_bias(t0_ns, count=300, rate_hz=100):
 
 
 def roll_deg(start_node, peer, *params_files):
-    # No offset learnt by the filter: the published rate shows the calibration alone.
+    # No offset learnt by the filter (no start window, rest or in-motion estimate): the
+    # published rate shows the calibration alone.
     node = start_node('source:=topic', 'calibration_time:=0.0', 'rest_detection:=false',
-                      params_files=params_files)
+                      'offset_in_motion:=false', params_files=params_files)
     peer.wait_connected()
     peer.prime(0)
     assert peer.trigger(peer.reset).success
@@ -97,7 +98,9 @@ def turning(t0_ns, seconds, rate_hz=100):
 def yaw_error_after_turning(start_node, peer, state_file):
     node = start_node('source:=topic', f'state_file:={state_file}')
     peer.wait_connected()
-    peer.prime(0)
+    # Not stamp 0, which means a stamp never set (the receive time is used): the turn's
+    # stamps would then jump back and reset the filter, stored offset and all.
+    peer.prime(1)
     messages, yaw_true_deg = turning(2 * 10 ** 8, 30.0)
     harness.send_paced(peer, messages)
     yaw_deg = math.degrees(peer.rpy[-1].vector.z)

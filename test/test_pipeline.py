@@ -21,6 +21,7 @@ moves; the oracle is the integral of the rates over the true steps.
 
 import math
 
+import numpy as np
 import pytest
 
 from imu_dcm_fusion import cdr
@@ -194,3 +195,44 @@ def test_the_report_is_ok_for_a_clean_stream():
     assert (level, message) == (OK, 'running'), message
     assert values['inputs'] == values['accepted'] == values['outputs'] == 200
     assert values['input rate (Hz)'] == '200.0'
+
+
+def test_device_samples_take_the_gyro_temperature_model_and_topic_samples_t_ref():
+    from imu_dcm_fusion import sensor_model
+    offset_ref, slope = (0.01, -0.02, 0.005), (0.001, 0.0, -0.002)
+    model = sensor_model.SensorModel(gyro_offset_rad_s=offset_ref,
+                                     gyro_temperature_slope_rad_s_per_c=slope,
+                                     gyro_reference_temperature_c=25.0)
+    # At 35 C the gyro at rest reads o_ref + 10 C * slope.
+    raw_gyro = [o + 10.0 * s for o, s in zip(offset_ref, slope)]
+    settings = FilterSettings(calibration_time=0.0, rest_detection=False,
+                              offset_in_motion=False)
+    rig = Rig(settings=settings, sensor_model=model, frame_id='imu_link')
+    raw = []
+    rig.flow.outputs.raw = raw.append
+    times_s = [k * 0.01 for k in range(50)]
+    rig.flow.take_batch(times_s, [raw_gyro] * 50, [FLAT] * 50, NOW_NS - 10 * NS,
+                        [35.0] * 50)
+    codec = cdr.StampedFloat64Codec(cdr.IMU_FLOAT64_COUNT, 'imu_link')
+    rate = codec.decode(rig.imu[-1])[3][cdr.IMU_ANGULAR_VELOCITY]
+    assert rate == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+    assert codec.decode(raw[-1])[3][cdr.IMU_ANGULAR_VELOCITY] == pytest.approx(raw_gyro)
+
+    topic = Rig(settings=settings, sensor_model=model)
+    topic.send(NOW_NS - NS, raw_gyro)
+    topic.send(NOW_NS - NS + 10_000_000, raw_gyro)
+    rate = topic.imu_codec.decode(topic.imu[-1])[3][cdr.IMU_ANGULAR_VELOCITY]
+    assert rate == pytest.approx([10.0 * s for s in slope], abs=1e-12)
+
+
+def test_the_report_gives_the_offset_uncertainty_in_deg_s():
+    settings = FilterSettings(calibration_time=0.0)
+    rig = Rig(settings=settings)
+    rig.send(NOW_NS - NS)
+    prior_deg_s = math.degrees(settings.offset_sigma_max_rad_s)
+    assert rig.values()['gyro offset sigma (deg/s)'] == f'[{prior_deg_s:.4f}, ' \
+        f'{prior_deg_s:.4f}, {prior_deg_s:.4f}]'
+    rig.flow.filter.set_gyro_offset((0.0, 0.0, 0.0), (0.001, 0.002, 0.003))
+    rig.send(NOW_NS - NS + 10_000_000)
+    sigma = [float(v) for v in rig.values()['gyro offset sigma (deg/s)'].strip('[]').split(',')]
+    assert sigma == pytest.approx(np.degrees([0.001, 0.002, 0.003]), abs=2e-4)
