@@ -39,7 +39,9 @@ body's orientation, rates and specific force through the ``mounting.*``
 rotation, :mod:`imu_dcm_fusion.mounting`), ``imu/linear_acceleration``
 (``publish_linear_acceleration``: ``geometry_msgs/AccelWithCovarianceStamped``,
 the specific force minus gravity in the sensor frame), ``imu/data_raw``
-(published by the device sources, REP 145), and ``/diagnostics``.
+(published by the device sources, REP 145), ``imu/temperature``
+(``sensor_msgs/Temperature``, the chip's die temperature about once a
+second, device sources), and ``/diagnostics``.
 Services (``std_srvs/Trigger``): ``~/calibrate``, ``~/reset`` and
 ``~/level`` (learns the mounting's roll and pitch while the robot stands
 level and still, into the ``mounting.*`` parameters).
@@ -126,13 +128,14 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile
 from rclpy.qos import qos_profile_services_default, ReliabilityPolicy
 from rclpy.service import Service
 from rcl_interfaces.msg import SetParametersResult
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, Temperature
 from std_srvs.srv import Trigger
 
 from imu_dcm_fusion import mounting
 from imu_dcm_fusion import node_support as support
 from imu_dcm_fusion import offset_store
 from imu_dcm_fusion import pipeline
+from imu_dcm_fusion import registers
 from imu_dcm_fusion import sensor_model
 from imu_dcm_fusion import sources
 from imu_dcm_fusion import stamps
@@ -217,9 +220,13 @@ NODE_SPECS = (
               'x, y, z after 5 s at rest).', read_only=True, choices=SIM_MOTIONS),
     ParamSpec('sim.seed', 0, 'Source sim: seed of the emulated sensor noise and faults.',
               read_only=True, value_range=(0, 2 ** 31 - 1)),
-    ParamSpec('sim.who_am_i', 0x68, 'Source sim: what the emulated chip\'s WHO_AM_I reads '
-              '(104 = 0x68, an MPU-6050; anything else tests the wrong-device exit).',
-              read_only=True, value_range=(0, 255)),
+    ParamSpec('sim.chip', 'auto', 'Source sim: the part emulated (a profile of '
+              'imu_dcm_fusion.registers); auto: the part sim.who_am_i names, the MPU-6050 '
+              'for -1 or an unknown ID.', read_only=True,
+              choices=('auto',) + tuple(registers.PROFILES)),
+    ParamSpec('sim.who_am_i', -1, 'Source sim: what the emulated chip\'s WHO_AM_I reads; '
+              '-1: the part\'s own (an unknown ID tests the wrong-device exit).',
+              read_only=True, value_range=(-1, 255)),
     ParamSpec('sim.fault_error_probability', 0.0, 'Source sim: chance that an I2C transfer '
               'fails (EIO or EREMOTEIO), from the start of streaming.',
               value_range=(0.0, 1.0)),
@@ -530,6 +537,16 @@ class ImuDcmFusionNode(Node):
         if values['publish_raw']:
             self._outputs.raw = self.create_publisher(Imu, 'imu/data_raw',
                                                       QoSProfile(depth=10)).publish
+        temperature_pub = self.create_publisher(Temperature, 'imu/temperature',
+                                                QoSProfile(depth=10))
+
+        def publish_temperature(sec, nanosec, frame_id, temperature_c):
+            msg = Temperature(temperature=float(temperature_c), variance=0.0)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+            msg.header.frame_id = frame_id
+            temperature_pub.publish(msg)
+
+        self._outputs.temperature = publish_temperature
 
     def _on_incompatible_qos(self, topic, info):
         self.pipeline.incompatible_qos[topic] += 1

@@ -34,6 +34,8 @@ EXIT_BAD_PARAMETERS = 2
 EXIT_NO_DEVICE = 3
 EXIT_WRONG_DEVICE = 4
 
+# imu/temperature: the die warms over minutes, once a second follows it.
+TEMPERATURE_PERIOD_S = 1.0
 SIM_FAULTS = ('sim.fault_error_probability', 'sim.fault_disconnected',
               'sim.fault_adapter_unplugged')
 
@@ -80,7 +82,8 @@ class DeviceSource:
     Attributes
     ----------
     chip : str
-        The chip's name, for the logs and ``/diagnostics``.
+        The part's name, for the logs and ``/diagnostics``: the family's
+        until the chip answered, then its profile's part.
     where : str
         Where it is (bus and address, or the emulated motion).
     accel_limit_m_s2 : float
@@ -104,7 +107,7 @@ class DeviceSource:
             settings = settings_from_values(mpu6050.Mpu6050Settings, values, prefix='mpu6050.')
         except ValueError as error:
             raise StartupError(f'bad mpu6050 parameter: {error}', EXIT_BAD_PARAMETERS) from None
-        self.chip = 'MPU-6050'
+        self.chip = 'MPU-6050'  # the family, until WHO_AM_I names the part
         self._flow, self._log, self._clock_ns = flow, log, clock_ns
         self.recalibrate_on_reconnect = values['recalibrate_on_reconnect']
         self.emulator = None
@@ -117,6 +120,7 @@ class DeviceSource:
                 device = mpu6050.Mpu6050(self.emulator, settings,
                                          clock_s=self.emulator.time_s,
                                          bus_factory=self.emulator.open_bus)
+                self.chip = self.emulator.chip.part
                 where = f'an emulated {self.chip} ({values["sim.motion"]} motion)'
             else:
                 device = mpu6050.Mpu6050.open(settings, bus_missing_ok=values['wait_for_device'])
@@ -143,6 +147,7 @@ class DeviceSource:
             log.warn(f'no {self.chip} on {where} yet ({error}): waiting for it '
                      '(wait_for_device)')
         self.device = device
+        self._temperature_next_s = -math.inf
         self._reconnects = 0
         self._bus_reopens = 0
         self._lost_s = None
@@ -150,10 +155,24 @@ class DeviceSource:
         flow.gyro_limit_rad_s, self.accel_limit_m_s2 = stamps.full_scale_limits(
             settings.gyro_range_dps, settings.accel_range_g)
         if not self.waiting:
-            log.info(f'reading {where} at {settings.sample_rate_hz} Hz')
+            self.chip = str(device.chip)
+            log.info(f'reading {where} at {settings.sample_rate_hz} Hz: {self._found()}')
+
+    def _found(self):
+        """Say which part the driver found, for the log."""
+        device = self.device
+        return (f'{device.chip} (WHO_AM_I 0x{device.who_am_i:02X}, profile {device.chip.name}, '
+                f'stamps {device.diagnostics()["stamp_delay_s"] * 1e3:.2f} ms earlier for the '
+                'DLPF delay)')
 
     def poll(self):
-        """Read what the FIFO holds into the pipeline; report a device lost, back or found."""
+        """Read what the FIFO holds into the pipeline; report a device lost, back or found.
+
+        The die temperature goes with every sample to the pipeline (the
+        sensor model's gyro temperature term) and, at most every
+        :data:`TEMPERATURE_PERIOD_S` of sample time, to
+        ``outputs.temperature`` with the stamp of the batch's last sample.
+        """
         device = self.device
         batch = device.poll()
         if device.counters.reconnects != self._reconnects:
@@ -161,8 +180,9 @@ class DeviceSource:
         if self.waiting and len(batch):
             self.waiting = False
             self._bus_reopens = device.counters.bus_reopens  # a first opening
+            self.chip = str(device.chip)
             self._log.info(f'{self.where} answered: reading it at '
-                           f'{device.settings.sample_rate_hz} Hz')
+                           f'{device.settings.sample_rate_hz} Hz: {self._found()}')
         if not len(batch):
             if self._lost_s is None and device.diagnostics()['state'] == 'recovering':
                 self._lost_s = time.monotonic()
@@ -171,8 +191,17 @@ class DeviceSource:
             return
         # Device times are on the driver's monotonic clock; shift them onto ROS time.
         offset_ns = self._clock_ns() - round(device.clock_s() * 1e9)
-        self._flow.take_batch(batch.time_s.tolist(), batch.gyro_rad_s.tolist(),
-                              batch.accel_m_s2.tolist(), offset_ns)
+        flow = self._flow
+        temperature_c = batch.temperature_c.tolist()
+        flow.take_batch(batch.time_s.tolist(), batch.gyro_rad_s.tolist(),
+                        batch.accel_m_s2.tolist(), offset_ns, temperature_c)
+        last_s = float(batch.time_s[-1])
+        publish = flow.outputs.temperature
+        if publish is not None and last_s >= self._temperature_next_s:
+            self._temperature_next_s = last_s + TEMPERATURE_PERIOD_S
+            sec, nanosec = divmod(round(last_s * 1e9) + offset_ns, 1_000_000_000)
+            publish(sec, nanosec, flow.output_frame_id.decode('utf-8', 'replace'),
+                    temperature_c[-1])
 
     def _device_back(self):
         device = self.device
@@ -214,8 +243,10 @@ class DeviceSource:
                 self._log.info(f'sim: {restored}')
 
     def diagnostics(self):
-        """Return the driver's own figures, with the chip's name."""
-        return {'chip': self.chip, **self.device.diagnostics()}
+        """Return the driver's own figures; ``chip`` the family's name until the part answers."""
+        info = self.device.diagnostics()
+        info['chip'] = info.get('chip') or self.chip
+        return info
 
     def close(self):
         """Release the bus."""
@@ -234,5 +265,6 @@ def _emulate(settings, values, origin):
               else simulator.StaticMotion())
     return emulator.Mpu6050Emulator.realtime(
         motion, address=settings.address, seed=values['sim.seed'],
-        who_am_i=values['sim.who_am_i'],
+        who_am_i=None if values['sim.who_am_i'] < 0 else values['sim.who_am_i'],
+        chip=None if values['sim.chip'] == 'auto' else values['sim.chip'],
         gyro_bias_rad_s=[math.radians(v) for v in offset_deg_s])

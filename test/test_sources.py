@@ -65,15 +65,16 @@ def test_the_emulated_chip_streams_into_the_pipeline_at_its_rate():
     assert np.median(np.diff(stamps_s)) == pytest.approx(0.005, rel=0.01)
     assert abs(stamps_s[-1] - time.time()) < 5.0  # on the node's clock
     assert np.max(np.abs(np.degrees([values[:2] for *_, values in decoded[-100:]]))) < 1.0
-    assert device.diagnostics()['chip'] == 'MPU-6050'
-    assert 'reading an emulated MPU-6050 (static motion) at 200.0 Hz' in ' '.join(log.lines)
+    assert device.diagnostics()['chip'] == 'MPU-6050/MPU-6000'
+    assert 'reading an emulated MPU-6050/MPU-6000 (static motion) at 200.0 Hz' \
+        in ' '.join(log.lines)
 
 
 def test_a_wrong_chip_and_bad_settings_stop_the_start_with_their_codes():
     log = harness.ListLog()
     flow = SamplePipeline(DcmFilter(FilterSettings()), Outputs(print, print), log, time.time_ns)
     with pytest.raises(sources.StartupError, match='wrong device') as error:
-        source(flow, log, sim__who_am_i=0x70)
+        source(flow, log, sim__who_am_i=0x55)
     assert error.value.exit_code == sources.EXIT_WRONG_DEVICE
     with pytest.raises(sources.StartupError, match='sim.gyro_offset_deg_s') as error:
         source(flow, log, sim__gyro_offset_deg_s=[1.0, 2.0])
@@ -81,3 +82,33 @@ def test_a_wrong_chip_and_bad_settings_stop_the_start_with_their_codes():
     with pytest.raises(sources.StartupError, match='bad mpu6050 parameter') as error:
         source(flow, log, mpu6050__gyro_range_dps=300)
     assert error.value.exit_code == sources.EXIT_BAD_PARAMETERS
+
+
+def test_the_die_temperature_goes_out_once_a_second_with_the_last_sample_stamp():
+    imu, temperatures = [], []
+    log = harness.ListLog()
+    outputs = Outputs(imu.append, lambda data: None,
+                      temperature=lambda *message: temperatures.append((message, len(imu))))
+    flow = SamplePipeline(DcmFilter(FilterSettings()), outputs, log, time.time_ns,
+                          frame_id='imu_link')
+    device = source(flow, log, sim__motion='static', sim__chip='mpu6500')
+    try:
+        deadline = time.monotonic() + 30.0
+        while len(temperatures) < 3 and time.monotonic() < deadline:
+            device.poll()
+            time.sleep(0.01)
+    finally:
+        device.close()
+    assert len(temperatures) >= 3
+    codec = cdr.StampedFloat64Codec(cdr.IMU_FLOAT64_COUNT, 'imu_link')
+    stamps_ns = []
+    for (sec, nanosec, frame_id, temperature_c), published in temperatures:
+        assert frame_id == 'imu_link'
+        assert temperature_c == pytest.approx(25.0, abs=0.01)  # the emulated die
+        if published:  # the stamp of the batch's last sample (published after the first ones)
+            last_sec, last_nanosec, _, _ = codec.decode(imu[published - 1])
+            assert (sec, nanosec) == (last_sec, last_nanosec)
+        stamps_ns.append(sec * 10 ** 9 + nanosec)
+    gaps_s = np.diff(stamps_ns) * 1e-9
+    assert np.all((gaps_s >= 1.0) & (gaps_s <= 1.5)), gaps_s
+    assert 'MPU-6500 (WHO_AM_I 0x70, profile mpu6500' in ' '.join(log.lines)
