@@ -489,7 +489,7 @@ class Mpu6050:
         self._needs_fifo_reset = False
         self._next_index = 0
         self._pending_lost = 0
-        self._last_count_s = 0.0
+        self._frames_since_s = 0.0
         self.chip = None
         self.who_am_i = None
         self._stamp_delay_s = 0.0
@@ -720,9 +720,11 @@ class Mpu6050:
         self._write(reg.USER_CTRL, 0)
         self._write(reg.USER_CTRL, reg.USER_CTRL_FIFO_RESET)
         self._read_byte(reg.INT_STATUS)  # clears a stale FIFO_OFLOW_INT
+        t_before_enable_s = self.clock_s()
         self._write(reg.USER_CTRL, reg.USER_CTRL_FIFO_EN)
         self._write(reg.FIFO_EN, reg.FIFO_EN_STREAM)
         self._anchor(self.clock_s(), count_lost)
+        self._frames_since_s = t_before_enable_s
         self._needs_fifo_reset = False
 
     def _anchor(self, t_anchor_s, count_lost):
@@ -734,7 +736,6 @@ class Mpu6050:
             self._pending_lost += lost
             self.counters.lost_samples += lost
         self._clock.anchor(t_anchor_s, self._next_index)
-        self._last_count_s = t_anchor_s
         self._window_start_s = t_anchor_s
         self._window_index = self._next_index
 
@@ -810,6 +811,7 @@ class Mpu6050:
         if self._needs_fifo_reset:
             self.counters.fifo_resets += 1
             self._reset_fifo(count_lost=True)
+        t_before_count_s = self.clock_s()
         high, low = self._read(reg.FIFO_COUNTH, 2)
         t_count_s = self.clock_s()
         count = (high << 8) | low
@@ -819,11 +821,13 @@ class Mpu6050:
         rate = self.settings.sample_rate_hz
         # The previous read left less than a frame, so no more can have
         # arrived than the elapsed time allows (1 % clock tolerance + slack).
-        allowed = (t_count_s - self._last_count_s) * rate * 1.05 + 2
-        if frames > allowed:
-            raise self._fifo_fault(f'{frames} frames in {t_count_s - self._last_count_s:.4f} s '
-                                   f'at {rate:g} Hz')
-        self._last_count_s = t_count_s
+        # The time is measured from before the previous count was read: a
+        # stall of the host between that read and its clock reading must
+        # not shorten the window and make a healthy FIFO look stuck.
+        window_s = t_count_s - self._frames_since_s
+        if frames > window_s * rate * 1.05 + 2:
+            raise self._fifo_fault(f'{frames} frames in {window_s:.4f} s at {rate:g} Hz')
+        self._frames_since_s = t_before_count_s
         self._needs_fifo_reset = True
         chunks = []
         for first in range(0, frames, reg.FRAMES_PER_READ):

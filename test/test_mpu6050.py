@@ -851,6 +851,49 @@ def test_stuck_fifo_with_zero_count_is_a_fault_then_recovered_by_reset():
     assert len(batches[-1]) >= 1
 
 
+class _StallAfterCount:
+    """The emulator as a bus, the host stalling after every ``every``-th FIFO_COUNT read.
+
+    The stall comes after the count was read and before the driver reads
+    its clock, the moment a busy machine may deschedule the process; the
+    chip keeps sampling meanwhile.
+    """
+
+    def __init__(self, emu, stall_s, every):
+        self.emu, self.stall_s, self.every, self.counts = emu, stall_s, every, 0
+
+    def __getattr__(self, name):
+        return getattr(self.emu, name)
+
+    def read_i2c_block_data(self, address, register, length):
+        data = self.emu.read_i2c_block_data(address, register, length)
+        if register == 0x72:  # FIFO_COUNTH
+            self.counts += 1
+            if self.counts % self.every == 0:
+                self.emu.advance(self.stall_s)
+        return data
+
+
+@pytest.mark.parametrize('rate_hz', [200.0, 1000.0])
+def test_a_host_stall_after_the_count_read_is_no_fifo_fault(rate_hz):
+    settings = Mpu6050Settings(sample_rate_hz=rate_hz)
+    emu = Mpu6050Emulator(motion=SwingMotion(), seed=3)
+    bus = _StallAfterCount(emu, stall_s=0.012, every=7)
+    imu = Mpu6050(bus, settings, clock_s=emu.time_s, sleep_s=emu.advance)
+    imu.configure()
+    imu.start_fifo()
+    batches = []
+    while emu.time_s() < 20.0:
+        emu.advance(0.003)
+        batches.append(imu.read_fifo())  # a fault would raise here
+    emu.advance(0.002)
+    batches.append(imu.read_fifo())
+    index, t_s, gyro, accel = collect(batches)
+    assert imu.counters.fifo_faults == 0 and bus.counts > 1000
+    np.testing.assert_array_equal(index, np.arange(len(index)))
+    match_truth(emu, settings, t_s, gyro, accel)
+
+
 @pytest.mark.parametrize('stuck_frames, poll_s', [(10, 0.002), (1, 0.005)])
 def test_stuck_fifo_with_data_never_returns_garbage(stuck_frames, poll_s):
     settings = Mpu6050Settings(sample_rate_hz=1000.0, dlpf_cfg=1)
