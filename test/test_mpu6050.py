@@ -981,7 +981,8 @@ FRAMES = st.lists(st.lists(st.integers(-32768, 32767), min_size=7, max_size=7).f
        st.sampled_from([250, 500, 1000, 2000]), st.sampled_from([2, 4, 8, 16]))
 def test_fifo_frames_decode_big_endian_in_register_order(frames, gyro_dps, accel_g):
     bus = FifoBus(b''.join(frame_bytes(values) for values in frames))
-    clock = iter([0.0, 0.2])
+    # Before and at the FIFO's start, then before and after the count read.
+    clock = iter([0.0, 0.0, 0.2, 0.2])
     settings = Mpu6050Settings(gyro_range_dps=gyro_dps, accel_range_g=accel_g)
     imu = Mpu6050(bus, settings, clock_s=lambda: next(clock))
     imu.start_fifo()
@@ -1000,7 +1001,8 @@ def test_fifo_frames_decode_big_endian_in_register_order(frames, gyro_dps, accel
 def test_frame_of_one_repeated_byte_is_refused():
     good = frame_bytes([1, 2, 3, 4, 5, 6, 7])
     bus = FifoBus(good + bytes([0x5A]) * 14)
-    clock = iter([0.0, 0.2])
+    # Before and at the FIFO's start, then before and after the count read.
+    clock = iter([0.0, 0.0, 0.2, 0.2])
     imu = Mpu6050(bus, clock_s=lambda: next(clock))
     imu.start_fifo()
     with pytest.raises(Mpu6050Error, match='repeated byte'):
