@@ -87,7 +87,8 @@ def time_callback(count=20000, repeats=5):
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=harness.domain_id_for(os.getpid()),
-               args=['bench', '--ros-args', '-p', 'source:=topic', '-p', 'calibration_time:=0.1'])
+               args=['bench', '--ros-args', '-p', 'source:=topic', '-p', 'calibration_time:=0.1',
+                     '-p', "state_file:=''"])  # a benchmark keeps no gyro offset
     node = ImuDcmFusionNode(context=context, argv=[])
     node._readers['imu/data'] = 1  # as if read: the output is encoded and written
     t0_ns = time.time_ns() - 3600 * 10 ** 9

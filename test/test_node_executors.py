@@ -35,6 +35,12 @@ rclpy = pytest.importorskip('rclpy')
 SIM_ARGS = ['--ros-args', '-p', 'sim.motion:=static', '-p', 'diagnostics_period_s:=0.2']
 
 
+@pytest.fixture(autouse=True)
+def ros_home(monkeypatch, tmp_path):
+    """Give the nodes made in this process a temporary ROS_HOME: their state file is not ~/.ros."""
+    monkeypatch.setenv('ROS_HOME', str(tmp_path / 'ros_home'))
+
+
 def inclination_deg(msg):
     o = msg.orientation
     return math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (o.x * o.x + o.y * o.y)))))
