@@ -113,3 +113,38 @@ def test_paths_and_growing_uncertainty():
     assert record.uncertainty_after(record.learnt_unix_s + 100.0, 1e-4, 1.0) == \
         pytest.approx(math.sqrt(1e-8 + 1e-8 * 100.0))
     assert record.uncertainty_after(record.learnt_unix_s + 1e12, 1e-4, 0.01) == 0.01
+
+
+def test_the_keeper_stores_the_raw_offset_at_its_temperature_and_seeds_it_back(tmp_path):
+    """A start window at 35 C stores o(35) + the filter's share; a restart seeds that share."""
+    import time
+    from imu_dcm_fusion.pipeline import Outputs, SamplePipeline
+    import node_harness as harness
+    model = sensor_model.SensorModel(gyro_offset_rad_s=(0.01, -0.02, 0.005),
+                                     gyro_temperature_slope_rad_s_per_c=(0.001, 0.0, -0.002))
+    residual = np.array([0.003, -0.004, 0.002])  # what the calibration file missed
+    raw_gyro = model.gyro_offset(35.0) + residual
+    settings = fusion.FilterSettings(calibration_time=0.5, rest_detection=False,
+                                     offset_in_motion=False)
+    path = str(tmp_path / 'ros' / 'imu.json')
+    log = harness.ListLog()
+
+    def pipeline_with_keeper():
+        dcm_filter = fusion.DcmFilter(settings)
+        keeper = offset_store.OffsetKeeper(path, '/imu', dcm_filter, model, log,
+                                           lambda key, message: log.warn(message))
+        keeper.load()
+        return SamplePipeline(dcm_filter, Outputs(lambda data: None, lambda data: None), log,
+                              time.time_ns, sensor_model=model, offset_keeper=keeper), keeper
+
+    flow, keeper = pipeline_with_keeper()
+    flow.take_batch([k * 0.01 for k in range(100)], [raw_gyro.tolist()] * 100,
+                    [[0.0, 0.0, G]] * 100, 0, [35.0] * 100)
+    assert keeper.report()['gyro offset origin'] == 'start calibration'
+    stored, problem = offset_store.load(path, '/imu')
+    assert problem is None and stored.temperature_c == 35.0
+    assert stored.offset_rad_s == pytest.approx(raw_gyro, abs=1e-9)
+
+    flow, keeper = pipeline_with_keeper()
+    assert keeper.report()['gyro offset origin'] == 'state file (start calibration)'
+    assert flow.filter.status.gyro_offset_rad_s == pytest.approx(residual, abs=1e-9)
