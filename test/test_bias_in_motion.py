@@ -17,6 +17,7 @@
 import importlib.util
 import math
 from pathlib import Path
+import sys
 
 import numpy as np
 import pytest
@@ -29,7 +30,13 @@ BENCH = Path(__file__).resolve().parent.parent / 'benchmarks' / 'bench_motion_st
 
 
 def bench_module():
-    """Load the benchmark, whose definition of the development set the tests share."""
+    """Load the benchmark, whose definition of the development set the tests share.
+
+    Its folder goes on the path, as when the script runs: it imports its
+    sibling ``bench_accuracy``.
+    """
+    if str(BENCH.parent) not in sys.path:
+        sys.path.append(str(BENCH.parent))
     spec = importlib.util.spec_from_file_location('bench_motion_start', BENCH)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
