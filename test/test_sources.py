@@ -110,5 +110,7 @@ def test_the_die_temperature_goes_out_once_a_second_with_the_last_sample_stamp()
             assert (sec, nanosec) == (last_sec, last_nanosec)
         stamps_ns.append(sec * 10 ** 9 + nanosec)
     gaps_s = np.diff(stamps_ns) * 1e-9
-    assert np.all((gaps_s >= 1.0) & (gaps_s <= 1.5)), gaps_s
+    # Once a second of sample time; on ROS time within the microseconds by
+    # which each poll's offset between the two clocks differs.
+    assert np.all((gaps_s >= 1.0 - 1e-3) & (gaps_s <= 1.5)), gaps_s
     assert 'MPU-6500 (WHO_AM_I 0x70, profile mpu6500' in ' '.join(log.lines)
