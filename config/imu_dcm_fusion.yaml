@@ -83,7 +83,8 @@
     calibration_time: 1.0
     # Estimator of the paper: 'gyro', 'accel', 'full' or 'pi'.
     estimator: pi
-    # Orientation update: 'imp' (Eq. 8) or 'comp' (Eq. 4).
+    # Orientation update: 'imp' (Eq. 8, third-order error) or 'comp' (Eq. 4: the increment as
+    # z-y-x Euler angles, second-order error).
     dcm_path: imp
     # Time constant of the earth-frame accelerometer low-pass before the error, s; 0 = raw
     # accelerometer (Eq. 11). Range 0 to 100.

@@ -156,7 +156,8 @@ class FilterSettings:
     estimator: Estimator = _setting(
         Estimator.PI, "estimator of the paper: 'gyro', 'accel', 'full' or 'pi'")
     dcm_path: DcmPath = _setting(
-        DcmPath.IMP, "orientation update: 'imp' (Eq. 8) or 'comp' (Eq. 4)")
+        DcmPath.IMP, "orientation update: 'imp' (Eq. 8, third-order error) or 'comp' "
+        "(Eq. 4: the increment as z-y-x Euler angles, second-order error)")
     accel_time_constant_s: float = _setting(
         2.25, 'time constant of the earth-frame accelerometer low-pass before the error, s; '
         '0 = raw accelerometer (Eq. 11)', 0.0, 100.0)
