@@ -142,6 +142,12 @@ class Mpu6050Emulator:
         Seed of the noise and of the random faults.
     gyro_bias_rad_s : sequence of 3 float
         Constant zero-rate offset.
+    accel_bias_m_s2 : sequence of 3 float
+        Zero-g offset ``b`` of the accelerometer.
+    accel_matrix : 3x3 array_like or None
+        ``K``: the accelerometer reads ``K a + b`` (scale on the diagonal,
+        cross-axis coupling off it; the errors of
+        :func:`imu_dcm_fusion.simulator.datasheet_board`); None: identity.
     noise : bool
         Add white noise at the datasheet densities.
     temperature_c : float
@@ -183,13 +189,22 @@ class Mpu6050Emulator:
     def __init__(self, motion=None, address=0x68, seed=0, gyro_bias_rad_s=(0.0, 0.0, 0.0),
                  noise=True, temperature_c=25.0, who_am_i=None, clock_s=None,
                  record_truth=True, gravity_m_s2=STANDARD_GRAVITY_M_S2,
-                 sample_clock_error=0.0, chip=None):
+                 sample_clock_error=0.0, chip=None, accel_bias_m_s2=(0.0, 0.0, 0.0),
+                 accel_matrix=None):
         """Create the emulator at power-on reset (asleep) at emulated time 0."""
         self.chip = _profile(chip, who_am_i)
         self.who_am_i = who_am_i if who_am_i is not None else self.chip.who_am_i[0]
         self.motion = motion if motion is not None else StaticMotion()
         self.address = address
         self.gyro_bias_rad_s = np.asarray(gyro_bias_rad_s, dtype=float)
+        self.accel_bias_m_s2 = np.asarray(accel_bias_m_s2, dtype=float)
+        self.accel_matrix = np.eye(3) if accel_matrix is None else np.asarray(accel_matrix,
+                                                                              dtype=float)
+        if self.accel_bias_m_s2.shape != (3,) or self.accel_matrix.shape != (3, 3) \
+                or not np.all(np.isfinite(self.accel_bias_m_s2)) \
+                or not np.all(np.isfinite(self.accel_matrix)):
+            raise ValueError('accel_bias_m_s2 must be 3 finite values and accel_matrix a '
+                             'finite 3x3 matrix')
         self.noise = noise
         self.temperature_c = temperature_c
         self.record_truth = record_truth
@@ -317,7 +332,7 @@ class Mpu6050Emulator:
             accel = ideal_imu(self.motion, t - accel_dlpf.delay_s, g['period_s'],
                               self.gravity_m_s2)[2]
         gyro_meas = gyro + self.gyro_bias_rad_s
-        accel_meas = accel.copy()
+        accel_meas = accel @ self.accel_matrix.T + self.accel_bias_m_s2
         if self.noise:
             gyro_meas += self._rng.normal(
                 0.0, MPU6050_GYRO_NOISE_DENSITY_RAD_S * math.sqrt(gyro_dlpf.bandwidth_hz),
