@@ -177,8 +177,13 @@
       accept_who_am_i: ''
     # Source sim.
     sim:
-      # Emulated motion: swing (5 s at rest, then +-90 deg about x, y, z) or static.  Read-only.
+      # Emulated motion: swing (5 s at rest, then +-90 deg about x, y, z), static, or poses
+      # (5 s still in each face up, four corners, the faces again: for calibrate --live).
+      # Read-only.
       motion: swing
+      # Emulated accelerometer errors: -1 an ideal one; a seed draws bias, scale and
+      # cross-axis errors within the datasheet limits (simulator.datasheet_board).  Read-only.
+      board_seed: -1
       # Seed of the emulated sensor noise and faults.  Read-only.
       seed: 0
       # The part emulated: auto (the part of who_am_i; the MPU-6050 for -1 or an unknown ID)

@@ -146,7 +146,7 @@ from imu_dcm_fusion.fusion import DcmFilter, FilterSettings
 from imu_dcm_fusion.node_support import ParamSpec
 
 SOURCES = ('sim', 'mpu6050', 'topic')
-SIM_MOTIONS = ('swing', 'static')
+SIM_MOTIONS = ('swing', 'static', 'poses')
 
 
 # MPU-6050 datasheet (PS-MPU-6000A rev. 3.4): gyro total RMS noise
@@ -217,7 +217,13 @@ NODE_SPECS = (
     ParamSpec('diagnostics_period_s', 1.0, 'Period of /diagnostics.', read_only=True,
               value_range=(0.1, 60.0)),
     ParamSpec('sim.motion', 'swing', 'Source sim: the emulated motion (swing: +-90 deg about '
-              'x, y, z after 5 s at rest).', read_only=True, choices=SIM_MOTIONS),
+              'x, y, z after 5 s at rest; poses: 5 s still in each of the six faces up, '
+              'four corners, the faces again, 2 s turns between: for calibrate --live).',
+              read_only=True, choices=SIM_MOTIONS),
+    ParamSpec('sim.board_seed', -1, 'Source sim: -1 an ideal accelerometer; otherwise its '
+              'bias, scale and cross-axis errors drawn within the MPU6050 datasheet limits '
+              'from this seed, as simulator.datasheet_board (the calibrate command\'s '
+              'simulated boards).', read_only=True, value_range=(-1, 2 ** 31 - 1)),
     ParamSpec('sim.seed', 0, 'Source sim: seed of the emulated sensor noise and faults.',
               read_only=True, value_range=(0, 2 ** 31 - 1)),
     ParamSpec('sim.chip', 'auto', 'Source sim: the part emulated (a profile of '

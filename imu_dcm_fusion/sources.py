@@ -255,16 +255,34 @@ class DeviceSource:
 
 def _emulate(settings, values, origin):
     """Return the real-time emulated MPU-6050 of source sim."""
+    import numpy as np
+
     from imu_dcm_fusion import emulator, simulator
     offset_deg_s = list(values['sim.gyro_offset_deg_s'])
     if len(offset_deg_s) != 3 or not stamps.all_finite(offset_deg_s):
         raise StartupError(f'bad parameter sim.gyro_offset_deg_s'
                            f'{origin("sim.gyro_offset_deg_s")}: need 3 finite '
                            f'values (x, y, z), got {offset_deg_s}', EXIT_BAD_PARAMETERS)
-    motion = (simulator.SwingMotion() if values['sim.motion'] == 'swing'
-              else simulator.StaticMotion())
+    motion = emulated_motion(values['sim.motion'])
+    accel_errors = {}
+    if values['sim.board_seed'] >= 0:
+        board = simulator.datasheet_board(np.random.default_rng(values['sim.board_seed']))
+        accel_errors = {'accel_bias_m_s2': board.accel_bias_m_s2,
+                        'accel_matrix': board.accel_matrix}
     return emulator.Mpu6050Emulator.realtime(
         motion, address=settings.address, seed=values['sim.seed'],
         who_am_i=None if values['sim.who_am_i'] < 0 else values['sim.who_am_i'],
         chip=None if values['sim.chip'] == 'auto' else values['sim.chip'],
-        gyro_bias_rad_s=[math.radians(v) for v in offset_deg_s])
+        gyro_bias_rad_s=[math.radians(v) for v in offset_deg_s], **accel_errors)
+
+
+def emulated_motion(name):
+    """Return the motion of ``sim.motion`` (one of ``node.SIM_MOTIONS``)."""
+    from imu_dcm_fusion import simulator
+    if name == 'swing':
+        return simulator.SwingMotion()
+    if name == 'poses':
+        # The faces again at the end, for a calibration that joined after the first.
+        return simulator.PoseMotion.from_up(
+            simulator.FACES + simulator.CORNERS + simulator.FACES, hold_s=5.0, move_s=2.0)
+    return simulator.StaticMotion()
