@@ -511,11 +511,20 @@ def add_calibrate(subparsers):
     parser = subparsers.add_parser(
         'calibrate', help='fit the accelerometer and gyro calibration from rests in six or more '
                           'poses; write a ROS 2 parameter file')
-    parser.add_argument('files', nargs='+',
+    parser.add_argument('files', nargs='*',
                         help='recordings (CSV or bag) of the board resting in at least six '
                              'orientations (each axis up and down; four corners as well for '
                              'the cross-axis terms), still for a few seconds each')
     parser.add_argument('--out', required=True, help='parameter YAML for --params-file')
+    live = parser.add_argument_group('live (instead of recordings; needs rclpy)')
+    live.add_argument('--live', action='store_true',
+                      help='guide the poses on the imu/data_raw of a running node (a device '
+                           'source), then fit and write the same file')
+    live.add_argument('--poses', type=int, default=6, metavar='N',
+                      help='distinct poses to take, 6 to 10: the faces, then corners (9 or '
+                           'more fit the cross-axis terms; default %(default)s)')
+    live.add_argument('--timeout', type=float, default=300.0, metavar='S',
+                      help='give up (exit 2, no file) after S seconds (default %(default)s)')
     parser.add_argument('--gravity', type=float, default=calibrate.STANDARD_GRAVITY_M_S2,
                         metavar='M_S2', help='local gravity, m/s^2 (default %(default)s)')
     parser.add_argument('--accel-range-g', type=float, default=2.0, metavar='G',
@@ -539,8 +548,14 @@ def run_calibrate(args):
     settings = calibrate.CalibrationSettings(
         gravity_m_s2=args.gravity,
         accel_full_scale_m_s2=args.accel_range_g * calibrate.STANDARD_GRAVITY_M_S2)
-    recordings = read_inputs(args, args.files)
-    result = calibrate.calibrate(recordings, settings)
+    if args.live == bool(args.files):
+        raise ValueError('calibrate takes recordings or --live, one of the two')
+    if args.live:
+        from imu_dcm_fusion import live_calibration
+        topic = 'imu/data_raw' if args.topic == bag.DEFAULT_TOPIC else args.topic
+        result = live_calibration.run(settings, args.poses, topic, args.timeout)
+    else:
+        result = calibrate.calibrate(read_inputs(args, args.files), settings)
     text = calibrate.params_yaml(result)
     partial = f'{args.out}.partial'
     with open(partial, 'w', encoding='utf-8') as stream:
