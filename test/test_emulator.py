@@ -463,3 +463,26 @@ def test_unplugged_adapter_fails_every_handle_and_only_a_new_one_works():
     with pytest.raises(OSError) as info:
         new.read_byte_data(A, 0x75)
     assert info.value.errno == errno.EBADF
+
+
+def test_accelerometer_reads_k_a_plus_b():
+    bias_m_s2 = (0.4, -0.5, 0.7)
+    matrix = ((1.02, 0.01, -0.015), (0.01, 0.97, 0.02), (-0.015, 0.02, 1.03))
+    motion = StaticMotion(roll_rad=0.3, pitch_rad=-0.2)
+    emu = Mpu6050Emulator(motion, noise=False, accel_bias_m_s2=bias_m_s2, accel_matrix=matrix)
+    wake(emu)
+    emu.advance(0.1)
+    reading = np.array([word(emu, 0x3B + 2 * axis) for axis in range(3)]) / 16384.0 * G
+    # The specific force of the tilted board at rest, from the motion's own orientation.
+    accel = ideal_imu(motion, np.array([0.1]), 0.001)[2][0]
+    expected = np.asarray(matrix) @ accel + np.asarray(bias_m_s2)
+    np.testing.assert_allclose(reading, expected, atol=G / 16384.0)
+    assert np.max(np.abs(reading - accel)) > 0.2   # the errors are there
+
+
+@pytest.mark.parametrize('kwargs', [{'accel_bias_m_s2': (0.0, 0.0)},
+                                    {'accel_matrix': np.eye(2)},
+                                    {'accel_bias_m_s2': (np.nan, 0.0, 0.0)}])
+def test_malformed_accelerometer_errors_are_refused(kwargs):
+    with pytest.raises(ValueError):
+        Mpu6050Emulator(**kwargs)
