@@ -23,11 +23,11 @@ import pytest
 import yaml
 
 import node_harness as harness
-from imu_dcm_fusion import calibrate, cli, simulator
+from imu_dcm_fusion import calibrate, cli, recording, simulator
 
 pytest.importorskip('rclpy')
 
-BOARD_SEED = 7
+BOARD_SEED = 6   # -49, 48, 52 mg: one of the larger datasheet boards
 NODE_GYRO_OFFSET_DEG_S = (2.5, -1.8, 1.2)   # the node's default sim.gyro_offset_deg_s
 
 
@@ -54,7 +54,6 @@ def test_live_flow_calibrates_the_emulated_board(start_node, install, domain_id,
     params = yaml.safe_load(out.read_text())['/**']['ros__parameters']['calibration']
     error_mg = (np.array(params['accel_bias_m_s2']) - truth.accel_bias_m_s2) / calibrate.MG_M_S2
     assert np.all(np.abs(error_mg) < 5.0), error_mg
-    print(f'live calibration bias error mg: {np.round(error_mg, 2).tolist()}')
 
     # A held tilted trial of the same board, scored raw, calibrated and on an ideal board.
     gyro_bias = tuple(np.radians(NODE_GYRO_OFFSET_DEG_S))
@@ -66,7 +65,6 @@ def test_live_flow_calibrates_the_emulated_board(start_node, install, domain_id,
     paths = {}
     for name, errors in (('trial', board), ('ideal', ideal)):
         paths[name] = str(tmp_path / f'{name}.csv')
-        from imu_dcm_fusion import recording
         recording.write_csv(simulator.simulate(motion, 200.0, motion.duration_s, errors,
                                                seed=5), paths[name])
     scores = {}
@@ -75,7 +73,9 @@ def test_live_flow_calibrates_the_emulated_board(start_node, install, domain_id,
                               ('ideal', paths['ideal'], [])):
         assert cli.main(['evaluate', path, '--json', *extra]) == 0
         scores[name] = json.loads(capsys.readouterr().out)['mean_inclination_rmse_deg']
-    print(f'inclination RMSE deg: {scores}')
+    with capsys.disabled():
+        print(f'\nlive calibration: bias error mg {np.round(error_mg, 2).tolist()}, '
+              f'inclination RMSE deg {scores}')
     assert scores['raw'] > 1.0
     assert scores['calibrated'] <= scores['ideal'] + 0.1
 
