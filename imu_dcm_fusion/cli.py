@@ -36,7 +36,7 @@ import sys
 import numpy as np
 
 from imu_dcm_fusion import bag, calibrate, fusion, input_checks, metrics, recording, report
-from imu_dcm_fusion import sensor_model, simulator, tuning
+from imu_dcm_fusion import params_file, sensor_model, simulator, tuning
 
 
 def add_filter_options(parser, skip=(), extra_estimators=()):
@@ -136,10 +136,8 @@ def params_from_file(args):
     except yaml.YAMLError as error:
         raise ValueError(f'{path}: not YAML: {error}') from None
     values = {}
-    for node in tree.values() if isinstance(tree, dict) else ():
-        section = node.get('ros__parameters') if isinstance(node, dict) else None
-        if isinstance(section, dict):
-            values.update(_flatten(section))
+    for _, section in params_file.node_sections(tree):
+        values.update(section)
     if not values:
         raise ValueError(f'{path}: no "ros__parameters" section (a ROS 2 parameter file '
                          'starts "/**:" then "  ros__parameters:")')
@@ -155,14 +153,6 @@ def params_from_file(args):
         raise ValueError(f'{path}: {error}') from None
     setattr(args, '_params_from_file', (settings, model))
     return settings, model
-
-
-def _flatten(tree, prefix=''):
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            yield from _flatten(value, f'{prefix}{key}.')
-        else:
-            yield f'{prefix}{key}', value
 
 
 def add_input_options(parser):

@@ -27,6 +27,8 @@ import re
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
 
+from imu_dcm_fusion import params_file
+
 
 @dataclasses.dataclass(frozen=True)
 class ParamSpec:
@@ -243,18 +245,8 @@ def _load_params_files(argv):
                 tree = yaml.safe_load(f) or {}
         except (OSError, yaml.YAMLError):
             continue  # rcl refuses these files before the node exists
-        for key, node in tree.items() if isinstance(tree, dict) else ():
-            ros = node.get('ros__parameters') if isinstance(node, dict) else None
-            if isinstance(ros, dict):
-                yield path, str(key), dict(_flatten_items(ros))
-
-
-def _flatten_items(tree, prefix=''):
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            yield from _flatten_items(value, f'{prefix}{key}.')
-        else:
-            yield f'{prefix}{key}', value
+        for key, values in params_file.node_sections(tree):
+            yield path, key, values
 
 
 def parameter_origin(name, argv, node_fqn):
