@@ -646,7 +646,13 @@ def spin(node):
     executor.add_node(node)
     try:
         while rclpy.ok(context=node.context):
-            executor.spin_once(timeout_sec=IDLE_SPIN_S)
+            try:
+                executor.spin_once(timeout_sec=IDLE_SPIN_S)
+            except _rclpy.RCLError:
+                if rclpy.ok(context=node.context):
+                    raise
+                # Ctrl-C shut the context down while a callback was publishing: a
+                # clean stop, not a failure.
     finally:
         executor.remove_node(node)
         executor.shutdown()

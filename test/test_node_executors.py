@@ -132,6 +132,25 @@ def test_the_node_streams_and_calibrates_under_rclpy_spin(domain_id):
     assert not spinner.is_alive() and not failures, failures
 
 
+def test_main_loop_stops_cleanly_when_shutdown_races_a_publishing_callback(domain_id):
+    """Ctrl-C shuts the context down; a timer already running then publishes into it."""
+    from imu_dcm_fusion import node as node_module
+    context = rclpy.Context()
+    rclpy.init(context=context, args=['embedded'] + SIM_ARGS, domain_id=domain_id)
+    node = node_module.ImuDcmFusionNode(context=context, argv=[])
+
+    def shutdown_then_publish():
+        context.try_shutdown()
+        node._publish_diagnostics()  # what the diagnostics timer does
+    node.create_timer(0.2, shutdown_then_publish)
+    try:
+        node_module.spin(node)  # returns instead of raising RCLError
+    finally:
+        node.destroy_node()
+        context.try_shutdown()
+    assert not rclpy.ok(context=context)
+
+
 def test_the_node_shares_a_multithreaded_executor_with_another_node(domain_id):
     from rclpy.executors import MultiThreadedExecutor
     from sensor_msgs.msg import Imu
