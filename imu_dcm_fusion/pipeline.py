@@ -45,7 +45,10 @@ WARN_THROTTLE_S = 5.0
 NO_COVARIANCE = (0.0,) * 9  # REP 145: unknown
 # imu/data_raw of the device sources: identity, covariance -1 (REP 145: no orientation).
 NO_ORIENTATION = (0.0, 0.0, 0.0, 1.0, -1.0) + (0.0,) * 8
-# Extra time a calibration or level request waits beyond its window for samples.
+# How long a calibration or level request waits for samples beyond its
+# window, and, once that passed, for the next accepted sample: a starved
+# process (a busy machine, a FIFO overflowing) makes the window's stamp time
+# longer than its wall time, and that is no reason to give up.
 CALIBRATION_MARGIN_S = 2.0
 # geometry_msgs/AccelWithCovarianceStamped after its header: linear, angular, 6x6 covariance.
 ACCEL_WITH_COVARIANCE_FLOAT64_COUNT = 42
@@ -89,18 +92,23 @@ class Outputs:
 
 
 class _CalibrationRequest:
-    """A calibration call waiting for its window, answered when it ends or at ``deadline_s``."""
+    """A calibration call waiting for its window, answered when it ends or at ``deadline_s``.
 
-    def __init__(self, reply, deadline_s):
+    ``accepted`` is the pipeline's count of accepted samples when the
+    deadline was last set: while it grows, the deadline moves on.
+    """
+
+    def __init__(self, reply, deadline_s, accepted):
         self.reply = reply
         self.deadline_s = deadline_s
+        self.accepted = accepted
 
 
 class _LevelRequest(_CalibrationRequest):
     """A level call: the samples of its window, and what to do with the roll and pitch."""
 
-    def __init__(self, reply, deadline_s, window_s, on_level):
-        super().__init__(reply, deadline_s)
+    def __init__(self, reply, deadline_s, accepted, window_s, on_level):
+        super().__init__(reply, deadline_s, accepted)
         self.window_s = window_s
         self.on_level = on_level
         self.start_s = None
@@ -476,7 +484,8 @@ class SamplePipeline:
 
         The reply comes from the sample that ends the window, or from
         :meth:`expire_calibrations` once ``calibration_time`` plus
-        :data:`CALIBRATION_MARGIN_S` passed without one.
+        :data:`CALIBRATION_MARGIN_S` passed without one and no sample was
+        accepted in the last :data:`CALIBRATION_MARGIN_S`.
         """
         cal_s = self.filter.settings.calibration_time
         if cal_s <= 0.0:
@@ -484,7 +493,7 @@ class SamplePipeline:
             return
         now_s = time.monotonic() if now_s is None else now_s
         self._calibration_inbox.append(
-            _CalibrationRequest(reply, now_s + cal_s + CALIBRATION_MARGIN_S))
+            _CalibrationRequest(reply, now_s + cal_s + CALIBRATION_MARGIN_S, self.accepted))
 
     def request_level(self, reply, on_level, window_s, now_s=None):
         """Learn the mounting's roll and pitch while the robot stands level and still.
@@ -495,11 +504,11 @@ class SamplePipeline:
         whether the IMU was still.  Then ``on_level(roll_deg, pitch_deg)``
         stores them and ``reply(success, message)`` answers; without samples
         :meth:`expire_calibrations` answers after the window and
-        :data:`CALIBRATION_MARGIN_S`.
+        :data:`CALIBRATION_MARGIN_S` (later while samples are accepted).
         """
         now_s = time.monotonic() if now_s is None else now_s
         self._levels.append(_LevelRequest(reply, now_s + window_s + CALIBRATION_MARGIN_S,
-                                          window_s, on_level))
+                                          self.accepted, window_s, on_level))
 
     def _watch_level(self, t_s, gyro, accel):
         for request in list(self._levels):
@@ -533,19 +542,28 @@ class SamplePipeline:
         request.reply(True, message)
 
     def expire_calibrations(self, now_s=None, message=None):
-        """Answer the calibration and level requests past their deadline (all with ``message``)."""
+        """Answer the requests past their deadline (all with ``message``).
+
+        A request's deadline moves to ``now_s`` plus
+        :data:`CALIBRATION_MARGIN_S` whenever samples were accepted since
+        it was last set: only a stream that stopped (or is all refused)
+        makes a request expire.
+        """
         now_s = time.monotonic() if now_s is None else now_s
-        for request in [r for r in self._levels if message or r.deadline_s < now_s]:
-            self._levels.remove(request)
-            request.reply(False, message or f'no result within '
-                          f'{request.window_s + CALIBRATION_MARGIN_S:.1f} s: are IMU samples '
-                          'arriving?')
-        for requests in (self._calibration_inbox, self._calibrations_running):
-            for request in [r for r in requests if message or r.deadline_s < now_s]:
+        cal_s = self.filter.settings.calibration_time
+        for requests in (self._levels, self._calibration_inbox, self._calibrations_running):
+            for request in list(requests):
+                if message is None and request.accepted != self.accepted:
+                    request.accepted = self.accepted
+                    request.deadline_s = max(request.deadline_s, now_s + CALIBRATION_MARGIN_S)
+                if message is None and request.deadline_s >= now_s:
+                    continue
                 requests.remove(request)
-                waited_s = self.filter.settings.calibration_time + CALIBRATION_MARGIN_S
-                request.reply(False, message or f'no result within {waited_s:.1f} s: are IMU '
-                              'samples arriving?')
+                window_s = getattr(request, 'window_s', cal_s)
+                request.reply(False, message or (
+                    f'no result within {window_s + CALIBRATION_MARGIN_S:.1f} s and no sample '
+                    f'accepted in the last {CALIBRATION_MARGIN_S:.1f} s: are IMU samples '
+                    'arriving?'))
 
     def _begin_calibrations(self):
         requests, self._calibration_inbox = self._calibration_inbox, []

@@ -155,7 +155,8 @@ def test_level_refuses_a_moving_robot_and_expires_without_samples():
     rig.flow.request_level(lambda ok, message: answers.append((ok, message)),
                            learnt.append, window_s=1.0, now_s=0.0)
     rig.flow.expire_calibrations(now_s=10.0)
-    assert answers[1] == (False, 'no result within 3.0 s: are IMU samples arriving?')
+    assert answers[1] == (False, 'no result within 3.0 s and no sample accepted in the last '
+                          '2.0 s: are IMU samples arriving?')
 
 
 def test_linear_acceleration_is_the_motion_without_gravity():

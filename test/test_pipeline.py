@@ -180,11 +180,32 @@ def test_a_calibration_request_is_answered_at_the_end_of_its_window_or_expires()
     rig.flow.expire_calibrations(now_s=1.0)
     assert len(answers) == 1  # not overdue yet
     rig.flow.expire_calibrations(now_s=3.0)
-    assert answers[1] == (False, 'no result within 2.5 s: are IMU samples arriving?')
+    assert answers[1] == (False, 'no result within 2.5 s and no sample accepted in the last '
+                          '2.0 s: are IMU samples arriving?')
 
     off = Rig()
     off.flow.request_calibration(lambda ok, message: answers.append((ok, message)))
     assert answers[2][0] is False and 'calibration_time is 0' in answers[2][1]
+
+
+def test_a_calibration_waits_while_samples_come_slower_than_their_stamps():
+    # A starved process: the 0.5 s window's samples take 6 s of wall time.
+    rig = Rig(settings=FilterSettings(calibration_time=0.5))
+    answers = []
+    rig.flow.request_calibration(lambda ok, message: answers.append((ok, message)), now_s=0.0)
+    for k in range(101):
+        rig.send(NOW_NS + k * 5_000_000)
+        rig.flow.expire_calibrations(now_s=k * 0.06)
+    assert len(answers) == 1 and answers[0][0], answers
+
+    rig.flow.request_calibration(lambda ok, message: answers.append((ok, message)), now_s=10.0)
+    rig.send(NOW_NS + 101 * 5_000_000)
+    rig.flow.expire_calibrations(now_s=12.4)  # past the 2.5 s, but a sample came
+    assert len(answers) == 1
+    rig.flow.expire_calibrations(now_s=14.3)
+    assert len(answers) == 1
+    rig.flow.expire_calibrations(now_s=14.5)  # 2.1 s without a sample
+    assert len(answers) == 2 and not answers[1][0] and 'no sample accepted' in answers[1][1]
 
 
 def test_the_report_is_ok_for_a_clean_stream():
