@@ -33,9 +33,10 @@ The done-when of the node issue: at 1 kHz no loss and CPU <= 0.7x relay.
 ``python benchmarks/bench_node.py callback`` times, in this process, the
 node's own work per message: its raw ``imu/data_raw`` callback on
 serialised samples (decoding, input checks, the filter step, encoding and
-writing ``imu/data`` with no reader), the filter step alone, and, as the
-peer, rclpy's deserialisation and serialisation of the same ``Imu``: the
-conversion the raw path leaves out.
+writing ``imu/data`` with no reader), the filter step alone, each with the
+Python and (numba installed) the compiled step, and, as the peer, rclpy's
+deserialisation and serialisation of the same ``Imu``: the conversion the
+raw path leaves out.
 """
 
 import argparse
@@ -81,22 +82,24 @@ def time_callback(count=20000, repeats=5):
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import Imu
     sys.path.insert(0, str(harness.REPO_ROOT))
+    from imu_dcm_fusion import fusion
     from imu_dcm_fusion.node import ImuDcmFusionNode
     from bench_batch import best_time_s
 
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     context = rclpy.Context()
+    # A benchmark keeps no gyro offset; the compiled step is taken below, not on a thread.
     rclpy.init(context=context, domain_id=harness.domain_id_for(os.getpid()),
                args=['bench', '--ros-args', '-p', 'source:=topic', '-p', 'calibration_time:=0.1',
-                     '-p', "state_file:=''"])  # a benchmark keeps no gyro offset
+                     '-p', "state_file:=''", '-p', 'compiled_step:=false'])
     node = ImuDcmFusionNode(context=context, argv=[])
     node._readers['imu/data'] = 1  # as if read: the output is encoded and written
     t0_ns = time.time_ns() - 3600 * 10 ** 9
     gyro, accel = (0.001, -0.002, 0.003), (0.1, -0.2, 9.8)
     messages = [harness.imu_message(t0_ns + k * 1_000_000, gyro, accel)
-                for k in range(count * (repeats + 1))]
+                for k in range(count * (2 * repeats + 1))]
     data = [serialize_message(m) for m in messages]
-    batches = iter([data[k * count:(k + 1) * count] for k in range(repeats + 1)])
+    batches = iter([data[k * count:(k + 1) * count] for k in range(2 * repeats + 1)])
     for d in next(batches):  # calibration and warm-up
         node.pipeline.take_cdr(d)
 
@@ -113,17 +116,26 @@ def time_callback(count=20000, repeats=5):
             deserialize_message(d, Imu)
             serialize_message(m)
 
+    def timed(f):
+        return 1e6 * best_time_s(f, (), repeats) / count
+
     try:
-        figures = {name: 1e6 * best_time_s(f, (), repeats) / count for name, f in (
-            ('node callback (raw)', callback), ('filter step alone', filter_step),
+        figures = {name: timed(f) for name, f in (
+            ('node callback (raw), Python step', callback),
+            ('filter step alone, Python', filter_step),
             ('rclpy deserialize + serialize', rclpy_conversions))}
+        step = fusion.compiled_step()
+        if step is not None:
+            node.pipeline.filter.use_compiled_step(step)
+            figures['node callback (raw), compiled step'] = timed(callback)
+            figures['filter step alone, compiled'] = timed(filter_step)
     finally:
         node.destroy_node()
         context.try_shutdown()
     for name, us in figures.items():
-        print(f'{name:<32} {us:7.2f} us per message')
-    ratio = figures['rclpy deserialize + serialize'] / figures['node callback (raw)']
-    print(f'rclpy conversions / node callback = {ratio:.2f}')
+        print(f'{name:<36} {us:7.2f} us per message')
+    ratio = figures['rclpy deserialize + serialize'] / figures['node callback (raw), Python step']
+    print(f'rclpy conversions / node callback (Python step) = {ratio:.2f}')
     return 0
 
 

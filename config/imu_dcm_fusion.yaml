@@ -72,6 +72,9 @@
     poll_period_s: 0.005
     # Period of /diagnostics (s).  Read-only.
     diagnostics_period_s: 1.0
+    # Run the filter step compiled by numba where it is installed (compiled on a thread at
+    # start while the Python step runs; the same results).  Read-only.
+    compiled_step: true
     # Filter (FilterSettings, imu_dcm_fusion/fusion.py), all live; keep in step with its
     # defaults (test_node.py checks).
     # Proportional gain of the PI correction (Eq. 15), 1/s. Range 0 to 10000.

@@ -376,8 +376,27 @@ class DcmFilter:
         self._settings = FilterSettings() if settings is None else settings
         if not isinstance(self._settings, FilterSettings):
             raise TypeError('settings must be a FilterSettings')
+        # The Python step works on lists (fast float indexing), the compiled
+        # one on arrays: the state and parameters are held in the form the
+        # step in use takes.
+        self._step = None
         self._params = self._settings.to_params()
         self.reset()
+
+    @property
+    def compiled(self):
+        """Tell whether :meth:`update` runs the numba-compiled step."""
+        return self._step is not None
+
+    def use_compiled_step(self, step):
+        """Run :meth:`update` through ``step``, the result of :func:`compiled_step`.
+
+        The state carries over: the estimate goes on from where it is, and
+        the compiled step gives the Python step's results.
+        """
+        self._step = step
+        self._state = np.array(self._state)
+        self._params = np.array(self._params)
 
     @property
     def settings(self):
@@ -395,12 +414,12 @@ class DcmFilter:
         if not isinstance(settings, FilterSettings):
             raise TypeError('settings must be a FilterSettings')
         self._settings = settings
-        self._params = settings.to_params()
+        self._params = self._held(settings.to_params())
         kernel.settings_changed(self._state)
 
     def reset(self):
         """Forget the orientation, offset and integral; calibrate again from the next sample."""
-        self._state = kernel.initial_state()
+        self._state = self._held(kernel.initial_state())
         kernel.forget_offset(self._state, self._params)
         if self._settings.calibration_time > 0.0:
             kernel.start_calibration(self._state)
@@ -477,20 +496,29 @@ class DcmFilter:
         """
         gx, gy, gz = gyro_rad_s
         ax, ay, az = accel_m_s2
-        outcome = kernel.update(self._state, self._params, float(gx), float(gy), float(gz),
-                                float(ax), float(ay), float(az), float(dt_s))
+        outcome = (self._step or kernel.update)(
+            self._state, self._params, float(gx), float(gy), float(gz),
+            float(ax), float(ay), float(az), float(dt_s))
         return self._estimate(REASONS[outcome])
 
-    def _estimate(self, rejected):
-        s = self._state
-        return Estimate(tuple(s[kernel.S_QW:kernel.S_QZ + 1]), kernel.euler(s),
-                        self._status(rejected))
+    def _held(self, values):
+        """Return a list of state or parameters in the form the step in use takes."""
+        return values if self._step is None else np.array(values)
 
-    def _status(self, rejected):
+    def _plain(self):
+        """Return the state as a list of floats, for reading."""
         s = self._state
+        return s if self._step is None else s.tolist()
+
+    def _estimate(self, rejected):
+        s = self._plain()
+        return Estimate(tuple(s[kernel.S_QW:kernel.S_QZ + 1]), kernel.euler(s),
+                        self._status(rejected, s))
+
+    def _status(self, rejected, s):
         return FilterStatus(
             initialized=bool(s[kernel.S_INITIALIZED]),
-            calibration=self._calibration(),
+            calibration=self._calibration(s),
             gyro_offset_rad_s=tuple(s[kernel.S_OFF:kernel.S_OFF + 3]),
             integral=tuple(s[kernel.S_INT:kernel.S_INT + 3]),
             rejected=rejected,
@@ -498,8 +526,7 @@ class DcmFilter:
             gyro_offset_sigma_rad_s=kernel.offset_sigma(s),
         )
 
-    def _calibration(self):
-        s = self._state
+    def _calibration(self, s):
         if s[kernel.S_CALIBRATING]:
             return Calibration.RUNNING if s[kernel.S_CAL_COUNT] > 0 else Calibration.PENDING
         result = s[kernel.S_CAL_RESULT]
@@ -512,12 +539,12 @@ class DcmFilter:
     @property
     def status(self):
         """Return the current :class:`FilterStatus`."""
-        return self._status('')
+        return self._status('', self._plain())
 
     @property
     def quaternion_wxyz(self):
         """Return the current orientation, body->ENU, ``(w, x, y, z)``."""
-        return tuple(self._state[kernel.S_QW:kernel.S_QZ + 1])
+        return tuple(self._plain()[kernel.S_QW:kernel.S_QZ + 1])
 
     def update_batch(self, gyro_rad_s, accel_m_s2, dt_s, compiled=None, outcomes=None):
         """Advance the filter over arrays of samples, exactly as :meth:`update` per sample would.
@@ -550,16 +577,18 @@ class DcmFilter:
         dt = np.ascontiguousarray(dt_s, dtype=float)
         out = np.empty((len(dt), 4))
         codes = np.empty(len(dt), dtype=np.int64) if outcomes is None else outcomes
-        run = _compiled_run() if compiled is None or compiled else None
+        run = _compiled('run') if compiled is None or compiled else None
         if compiled and run is None:
             raise RuntimeError('numba is not installed: no compiled batch path')
         if run is None:
-            kernel.run(self._state, self._params, gyro.tolist(), accel.tolist(), dt.tolist(),
-                       out, codes)
+            state = self._plain()
+            kernel.run(state, np.asarray(self._params).tolist(), gyro.tolist(), accel.tolist(),
+                       dt.tolist(), out, codes)
+            self._state = self._held(state)
         else:
             state = np.array(self._state)
-            run(state, np.array(self._params), gyro, accel, dt, out, codes)
-            self._state = state.tolist()
+            run(state, np.asarray(self._params, dtype=float), gyro, accel, dt, out, codes)
+            self._state = state if self._step is not None else state.tolist()
         return out
 
 
@@ -574,20 +603,38 @@ def _float_triple(name, values):
     return triple
 
 
-def _compiled_run():
-    """Return the numba-compiled :func:`kernel.run`, or None without numba."""
-    global _COMPILED_RUN
-    if _COMPILED_RUN is None:
+def _compiled(name):
+    """Return the kernel's function ``name`` compiled by numba, or None without numba.
+
+    numba compiles it at its first call (or loads it from its on-disk cache).
+    """
+    if name not in _COMPILED:
         try:
             import numba
         except ImportError:
-            _COMPILED_RUN = False
+            _COMPILED[name] = None
         else:
             # error_model='numpy' drops the zero-division checks: the kernel
             # never divides by zero, which the settings property tests check
             # (the Python path would raise), so results stay bit-identical.
-            _COMPILED_RUN = numba.njit(cache=True, error_model='numpy')(kernel.run)
-    return _COMPILED_RUN or None
+            _COMPILED[name] = numba.njit(cache=True, error_model='numpy')(
+                getattr(kernel, name))
+    return _COMPILED[name]
 
 
-_COMPILED_RUN = None
+_COMPILED = {}
+
+
+def compiled_step():
+    """Return :func:`kernel.update` compiled by numba and ready to run, or None without numba.
+
+    For :meth:`DcmFilter.use_compiled_step`.  The first call in a process
+    compiles it (seconds) or loads it from numba's on-disk cache; it
+    touches no filter, so a program may call it on a thread of its own
+    while a filter runs the Python step.
+    """
+    step = _compiled('update')
+    if step is not None:
+        state = np.array(kernel.initial_state())
+        step(state, np.array(FilterSettings().to_params()), 0.0, 0.0, 0.0, 0.0, 0.0, 9.8, 0.01)
+    return step

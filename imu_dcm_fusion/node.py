@@ -113,6 +113,7 @@ waits and no second node is needed.
 import functools
 import math
 import sys
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -131,6 +132,7 @@ from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import Imu, Temperature
 from std_srvs.srv import Trigger
 
+from imu_dcm_fusion import fusion
 from imu_dcm_fusion import mounting
 from imu_dcm_fusion import node_support as support
 from imu_dcm_fusion import offset_store
@@ -142,7 +144,6 @@ from imu_dcm_fusion import stamps
 # The exit codes are the node's interface to scripts (see the module's docstring).
 from imu_dcm_fusion.sources import (  # noqa: F401
     EXIT_BAD_PARAMETERS, EXIT_INTERNAL, EXIT_NO_DEVICE, EXIT_OK, EXIT_WRONG_DEVICE, StartupError)
-from imu_dcm_fusion.fusion import DcmFilter, FilterSettings
 from imu_dcm_fusion.node_support import ParamSpec
 
 SOURCES = ('sim', 'mpu6050', 'topic')
@@ -216,6 +217,11 @@ NODE_SPECS = (
               value_range=(0.001, 0.05)),
     ParamSpec('diagnostics_period_s', 1.0, 'Period of /diagnostics.', read_only=True,
               value_range=(0.1, 60.0)),
+    ParamSpec('compiled_step', True, 'Run the filter step compiled by numba, where numba is '
+              'installed: compiled on a thread at start (seconds the first time, then loaded '
+              'from numba\'s cache) while the Python step runs; the same results for a '
+              'fraction of the CPU.  false: the Python step only, without importing numba.',
+              read_only=True),
     ParamSpec('sim.motion', 'swing', 'Source sim: the emulated motion (swing: +-90 deg about '
               'x, y, z after 5 s at rest; poses: 5 s still in each of the six faces up, '
               'four corners, the faces again, 2 s turns between: for calibrate --live).',
@@ -311,6 +317,34 @@ class DeferredService:
         self._service.destroy()
 
 
+class StepCompiler:
+    """Compile the filter step (:func:`~imu_dcm_fusion.fusion.compiled_step`) on a daemon thread.
+
+    Attributes
+    ----------
+    done : threading.Event
+        Set once ``step`` (None without numba) or ``error`` is known.
+    seconds : float
+        How long it took.
+
+    """
+
+    def __init__(self):
+        self.step = self.error = None
+        self.seconds = 0.0
+        self.done = threading.Event()
+        threading.Thread(target=self._compile, name='compile filter step', daemon=True).start()
+
+    def _compile(self):
+        start_s = time.monotonic()
+        try:
+            self.step = fusion.compiled_step()
+        except Exception as error:  # numba and llvmlite fail in many ways; Python stays
+            self.error = error
+        self.seconds = time.monotonic() - start_s
+        self.done.set()
+
+
 class ImuDcmFusionNode(Node):
     """Run :class:`~imu_dcm_fusion.fusion.DcmFilter` on IMU samples and publish the result.
 
@@ -338,7 +372,7 @@ class ImuDcmFusionNode(Node):
         values = self._declare(NODE_SPECS + tuple(self._filter_specs())
                                + tuple(self._device_specs()))
         try:
-            settings = sources.settings_from_values(FilterSettings, values)
+            settings = sources.settings_from_values(fusion.FilterSettings, values)
         except ValueError as error:
             raise StartupError(f'bad filter parameter: {error}', EXIT_BAD_PARAMETERS) from None
         try:
@@ -362,7 +396,7 @@ class ImuDcmFusionNode(Node):
             readers=self._readers)
         for topic in ('body/imu/data', 'imu/linear_acceleration'):
             self._readers.setdefault(topic, 0)
-        dcm_filter = DcmFilter(settings)
+        dcm_filter = fusion.DcmFilter(settings)
         fqn = self.get_fully_qualified_name()
         self._offset_keeper = offset_store.OffsetKeeper(
             offset_store.resolve_path(values['state_file'], fqn), fqn, dcm_filter, model,
@@ -403,7 +437,9 @@ class ImuDcmFusionNode(Node):
         self._calibrate_service = DeferredService(self, Trigger, '~/calibrate',
                                                   self._on_calibrate)
         self._level_service = DeferredService(self, Trigger, '~/level', self._on_level)
-        self.create_timer(SERVICE_POLL_S, self._serve_calibrations)
+        self._step_compiler = StepCompiler() if values['compiled_step'] else None
+        self._filter_step = 'compiling' if self._step_compiler else 'python'
+        self.create_timer(SERVICE_POLL_S, self._on_tick)
         self.create_timer(values['diagnostics_period_s'], self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -432,7 +468,7 @@ class ImuDcmFusionNode(Node):
 
     @staticmethod
     def _filter_specs():
-        return support.dataclass_specs(FilterSettings)
+        return support.dataclass_specs(fusion.FilterSettings)
 
     @staticmethod
     def _device_specs():
@@ -572,11 +608,29 @@ class ImuDcmFusionNode(Node):
         self.pipeline.request_calibration(
             lambda success, message: reply(Trigger.Response(success=success, message=message)))
 
-    def _serve_calibrations(self):
-        """Take ~/calibrate calls; answer those whose window never got its samples."""
+    def _on_tick(self):
+        """Take ~/calibrate and ~/level calls, answer the overdue; take a compiled step."""
         self._calibrate_service.take()
         self._level_service.take()
         self.pipeline.expire_calibrations()
+        compiler = self._step_compiler
+        if compiler is not None and compiler.done.is_set():
+            self._step_compiler = None
+            self._take_compiled_step(compiler)
+
+    def _take_compiled_step(self, compiler):
+        # Here, in a callback of the node's group, no sample is being filtered.
+        if compiler.error is not None:
+            self._filter_step = 'python (compiling failed)'
+            self.get_logger().warn(f'the filter step could not be compiled ({compiler.error}): '
+                                   'the Python step goes on')
+        elif compiler.step is None:
+            self._filter_step = 'python (numba not installed)'
+        else:
+            self.pipeline.filter.use_compiled_step(compiler.step)
+            self._filter_step = 'compiled (numba)'
+            self.get_logger().info(f'filter step compiled by numba in {compiler.seconds:.1f} s: '
+                                   'running it from this sample on')
 
     def _on_level(self, request, reply):
         self.pipeline.request_level(
@@ -606,7 +660,7 @@ class ImuDcmFusionNode(Node):
         device_info = self._device.diagnostics() if self._device is not None else {}
         level, message, values = self.pipeline.report(
             elapsed_s, thread_share, device_info, topic_source=self._source == 'topic')
-        values = {'source': self._source, **values}
+        values = {'source': self._source, 'filter step': self._filter_step, **values}
         if self._ignored_parameters:
             values['ignored parameters'] = self._ignored_parameters
         hardware_id = (self._device.where if self._device is not None

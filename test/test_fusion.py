@@ -435,3 +435,42 @@ def test_comp_is_second_order_and_imp_third_order_per_step(step_rad):
     # Q_comp's error is of second order: a fixed multiple of |sigma|^2.
     assert 0.2 < errors['comp'] / step_rad ** 2 < 0.3
     assert errors['comp'] > 20.0 * errors['imp']
+
+
+def test_the_compiled_step_carries_on_the_python_steps_estimate_through_every_method():
+    pytest.importorskip('numba')
+    motion = simulator.SwingMotion(amplitude_rad=math.radians(40.0), repetitions=2, rest_s=2.0)
+    errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians((1.5, -0.7, 2.0))))
+    rec = simulator.simulate(motion, RATE_HZ, 12.0, errors, seed=3)
+    python, compiled = DcmFilter(), DcmFilter()
+    assert not compiled.compiled
+
+    def both(k0, k1):
+        for k in range(k0, k1):
+            sample = (rec.gyro_rad_s[k], rec.accel_m_s2[k], rec.dt_s[k])
+            assert compiled.update(*sample) == python.update(*sample), k
+
+    both(0, 500)  # the Python step calibrates, rests and starts to swing
+    compiled.use_compiled_step(fusion.compiled_step())
+    assert compiled.compiled
+    both(500, 900)
+    for f in (python, compiled):
+        f.set_settings(f.settings.replace(kp=0.8, ki=0.02))
+        f.set_gyro_offset((0.01, -0.02, 0.03), 0.01)
+    both(900, 1200)
+    for f in (python, compiled):
+        f.start_calibration()
+    both(1200, 1500)
+    for compiled_batch in (False, True):
+        parts = [f.update_batch(rec.gyro_rad_s[1500:1900], rec.accel_m_s2[1500:1900],
+                                rec.dt_s[1500:1900], compiled=compiled_batch)
+                 for f in (python, compiled)]
+        np.testing.assert_array_equal(parts[1], parts[0])
+    both(1900, 2000)
+    for f in (python, compiled):
+        f.reset()
+    both(2000, len(rec.dt_s))
+    assert compiled.status == python.status
+    assert compiled.quaternion_wxyz == python.quaternion_wxyz
+    # Plain floats out, as from the Python step.
+    assert all(type(v) is float for v in compiled.quaternion_wxyz + compiled.status.integral)

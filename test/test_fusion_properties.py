@@ -19,7 +19,7 @@ import math
 from hypothesis import given, settings, strategies as st
 import numpy as np
 
-from imu_dcm_fusion.fusion import DcmFilter, Estimator, FilterSettings
+from imu_dcm_fusion.fusion import compiled_step, DcmFilter, Estimator, FilterSettings
 
 finite_rate = st.floats(-40.0, 40.0, allow_nan=False)             # beyond +-2000 deg/s
 finite_accel = st.floats(-200.0, 200.0, allow_nan=False)          # beyond +-16 g
@@ -153,8 +153,12 @@ def test_legal_settings_changed_mid_stream_never_raise_or_emit_nan_on_either_pat
     per_sample = DcmFilter(segments[0][0])
     python_batch = DcmFilter(segments[0][0])
     compiled_batch = DcmFilter(segments[0][0])
-    filters = (python_batch, compiled_batch)
-    for settings_, calibrate, samples in segments:
+    # The compiled per-sample step, taken on after the first segment.
+    compiled_later = DcmFilter(segments[0][0])
+    filters = (python_batch, compiled_batch, compiled_later)
+    for index, (settings_, calibrate, samples) in enumerate(segments):
+        if index == 1:
+            compiled_later.use_compiled_step(compiled_step())
         for f in (per_sample,) + filters:
             f.set_settings(settings_)
             if calibrate:
@@ -164,6 +168,7 @@ def test_legal_settings_changed_mid_stream_never_raise_or_emit_nan_on_either_pat
             estimate = per_sample.update(gyro, accel, dt)
             check_estimate(estimate)
             expected.append(estimate.quaternion_wxyz)
+            assert compiled_later.update(gyro, accel, dt) == estimate
         gyro, accel, dt = _arrays(samples)
         python_codes = np.empty(len(dt), dtype=np.int64)
         compiled_codes = np.empty(len(dt), dtype=np.int64)

@@ -182,3 +182,49 @@ def test_the_node_shares_a_multithreaded_executor_with_another_node(domain_id):
         other.destroy_node()
         context.try_shutdown()
     assert not spinner.is_alive()
+
+
+@pytest.mark.parametrize('compiled', [True, False])
+def test_the_node_takes_the_compiled_filter_step_when_it_is_ready(domain_id, compiled):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import Imu
+    from imu_dcm_fusion.node import ImuDcmFusionNode
+    if compiled:
+        pytest.importorskip('numba')
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id, args=['embedded'] + SIM_ARGS + [
+        '-p', f'compiled_step:={str(compiled).lower()}'])
+    node = ImuDcmFusionNode(context=context, argv=[])
+    other = rclpy.create_node('watcher', context=context)
+    received, steps = [], []
+    other.create_subscription(Imu, 'imu/data', received.append, 1000)
+
+    def on_diagnostics(msg):
+        values = {kv.key: kv.value for status in msg.status for kv in status.values}
+        if 'filter step' in values:
+            steps.append((values['filter step'], len(received)))
+    other.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(other)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        # Compiling takes seconds (a cold numba cache) to minutes (a busy machine).
+        expected = 'compiled (numba)' if compiled else 'python'
+        harness.wait_for(lambda: steps and steps[-1][0] == expected, 300.0,
+                         f'/diagnostics to say "filter step: {expected}"')
+        assert node.pipeline.filter.compiled is compiled
+        switched_at = steps[-1][1]
+        harness.wait_for(lambda: len(received) >= switched_at + 200, 30.0,
+                         'imu/data after the switch')
+        check_stream(received[switched_at:])
+        assert np.all(np.diff([harness.stamp_ns(m) for m in received]) > 0)
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        spinner.join(timeout=5.0)
+        node.destroy_node()
+        other.destroy_node()
+        context.try_shutdown()
