@@ -145,9 +145,15 @@ def cpu_seconds(pid):
     return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS_HZ
 
 
-def measure(process, rate_hz, seconds, domain_id):
-    """Feed ``process`` at ``rate_hz`` for ``seconds`` after a warm-up; return the figures."""
+def measure(process, rate_hz, seconds, domain_id, settled=None):
+    """Feed ``process`` at ``rate_hz`` for ``seconds`` after a warm-up; return the figures.
+
+    ``settled(values)``, if given, is asked of each ``/diagnostics`` entry's
+    values before feeding starts: the node's compiled step must be in use
+    (its compiling would count in the window otherwise).
+    """
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.experimental import EventsExecutor
     from rclpy.qos import QoSProfile
     from sensor_msgs.msg import Imu
@@ -162,10 +168,22 @@ def measure(process, rate_hz, seconds, domain_id):
 
     pub = node.create_publisher(Imu, 'imu/data_raw', QoSProfile(depth=1000))
     sub = node.create_subscription(Imu, 'imu/data', on_output, QoSProfile(depth=100000))
+    ready = []
+
+    def on_diagnostics(msg):
+        ready.extend(settled({kv.key: kv.value for kv in status.values})
+                     for status in msg.status)
+    if settled is not None:
+        node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
     executor = EventsExecutor(context=context)
     executor.add_node(node)
     harness.wait_for(lambda: pub.get_subscription_count() and sub.get_publisher_count(),
                      30.0, 'the process under test to connect')
+    settle_by_s = time.monotonic() + 300.0  # a cold numba cache on a busy machine
+    while settled is not None and not any(ready):
+        if time.monotonic() > settle_by_s:
+            raise TimeoutError('the node under test did not settle within 300 s')
+        executor.spin_once(timeout_sec=0.1)
     window = {}
     done = threading.Event()
 
@@ -242,14 +260,18 @@ def main(argv=None):
             'imu_dcm_fusion node': [str(harness.executable(install)), '--ros-args',
                                     '--params-file', params, '-p', 'source:=topic'],
         }
+        settled_by = {'relay (default executor)': None,
+                      'imu_dcm_fusion node': lambda values: values.get(
+                          'filter step', 'compiling') != 'compiling'}
         print(f'{"rate Hz":>8} {"process":<26} {"CPU %":>6} {"lost":>10} '
               f'{"p50 ms":>7} {"p99 ms":>7}')
         results = {}
         for rate_hz in args.rates:
             for name, command in commands.items():
+                settled = settled_by[name]
                 process = harness.NodeProcess(command, env, Path(tmp) / 'process.log')
                 try:
-                    r = measure(process, rate_hz, args.seconds, domain_id)
+                    r = measure(process, rate_hz, args.seconds, domain_id, settled)
                     code = process.interrupt()
                 finally:
                     process.stop()
