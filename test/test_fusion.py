@@ -474,3 +474,16 @@ def test_the_compiled_step_carries_on_the_python_steps_estimate_through_every_me
     assert compiled.quaternion_wxyz == python.quaternion_wxyz
     # Plain floats out, as from the Python step.
     assert all(type(v) is float for v in compiled.quaternion_wxyz + compiled.status.integral)
+
+
+def test_without_numba_there_is_no_compiled_step_and_the_python_one_runs(monkeypatch):
+    import sys
+    monkeypatch.setitem(sys.modules, 'numba', None)  # import numba raises ImportError
+    monkeypatch.setattr(fusion, '_COMPILED', {})
+    assert fusion.compiled_step() is None
+    f = DcmFilter()
+    assert not f.compiled
+    assert f.update((0.0, 0.0, 0.0), (0.0, 0.0, 9.81), 0.005).status.initialized
+    with pytest.raises(RuntimeError, match='numba is not installed'):
+        f.update_batch(np.zeros((2, 3)), np.tile([0.0, 0.0, 9.81], (2, 1)), np.full(2, 0.005),
+                       compiled=True)
