@@ -200,6 +200,10 @@
       # datasheet allows +-20 deg/s), so the calibration has something to remove; its estimate
       # is "gyro offset (rad/s)" on /diagnostics.  [0.0, 0.0, 0.0] for an ideal gyro.  Read-only.
       gyro_offset_deg_s: [2.5, -1.8, 1.2]
+      # How the emulated board is mounted on the emulated body, which does sim.motion: roll,
+      # pitch, yaw (deg), as mounting.*; the truth that body_frame_id with mounting.* (or
+      # ~/level) must find.  Read-only.
+      mounting_rpy_deg: [0.0, 0.0, 0.0]
       # Fault injection: chance that an I2C transfer fails (EIO/EREMOTEIO), 0-1.  Live.
       fault_error_probability: 0.0
       # Fault injection: true takes the emulated chip off the bus, false plugs it back in

@@ -245,6 +245,10 @@ NODE_SPECS = (
     ParamSpec('sim.gyro_offset_deg_s', [2.5, -1.8, 1.2], 'Source sim: the emulated gyro\'s '
               'zero-rate offset about x, y, z, deg/s (a typical MPU-6050; the datasheet '
               'allows +-20), which the calibration estimates.', read_only=True),
+    ParamSpec('sim.mounting_rpy_deg', [0.0, 0.0, 0.0], 'Source sim: how the emulated board '
+              'is mounted on the emulated body, which does sim.motion: roll, pitch, yaw, deg, '
+              'as mounting.* (the truth for body_frame_id, mounting.* and ~/level to find).',
+              read_only=True),
     ParamSpec('sim.fault_disconnected', False, 'Source sim: true takes the emulated device '
               'off the bus (every transfer fails); false puts it back at power-on reset, '
               'as a re-plugged chip.'),

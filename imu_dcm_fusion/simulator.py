@@ -303,6 +303,39 @@ class PoseMotion:
         return np.zeros((len(np.asarray(t_s)), 3))
 
 
+@dataclasses.dataclass(frozen=True)
+class MountedMotion:
+    """A sensor mounted rotated on a moving body: what the sensor goes through.
+
+    The sensor's orientation is ``q_ws = q_wb ⊗ q_bs``; it sits at the
+    body's reference point (no lever arm), so it shares the body's linear
+    acceleration.
+
+    Attributes
+    ----------
+    body : object
+        The body's motion (any motion of this module).
+    q_bs_wxyz : tuple
+        Rotation from the body frame to the sensor frame, ``(w, x, y, z)``.
+
+    """
+
+    body: object
+    q_bs_wxyz: tuple
+
+    def orientation(self, t_s):
+        """Return the sensor's orientation at ``t_s``."""
+        return quaternion.multiply(self.body.orientation(t_s), self.q_bs_wxyz)
+
+    def linear_acceleration(self, t_s):
+        """Return the body's linear acceleration, world frame."""
+        return self.body.linear_acceleration(t_s)
+
+    def moving(self, t_s):
+        """Return where the body moves."""
+        return self.body.moving(t_s)
+
+
 def ideal_imu(motion, t_s, dt_s, gravity_m_s2=STANDARD_GRAVITY_M_S2):
     """Noise-free gyro and accelerometer readings of a motion.
 

@@ -257,13 +257,21 @@ def _emulate(settings, values, origin):
     """Return the real-time emulated MPU-6050 of source sim."""
     import numpy as np
 
-    from imu_dcm_fusion import emulator, simulator
+    from imu_dcm_fusion import emulator, mounting, simulator
     offset_deg_s = list(values['sim.gyro_offset_deg_s'])
     if len(offset_deg_s) != 3 or not stamps.all_finite(offset_deg_s):
         raise StartupError(f'bad parameter sim.gyro_offset_deg_s'
                            f'{origin("sim.gyro_offset_deg_s")}: need 3 finite '
                            f'values (x, y, z), got {offset_deg_s}', EXIT_BAD_PARAMETERS)
     motion = emulated_motion(values['sim.motion'])
+    mounted_rpy_deg = list(values['sim.mounting_rpy_deg'])
+    if len(mounted_rpy_deg) != 3 or not stamps.all_finite(mounted_rpy_deg):
+        raise StartupError(f'bad parameter sim.mounting_rpy_deg'
+                           f'{origin("sim.mounting_rpy_deg")}: need 3 finite values (roll, '
+                           f'pitch, yaw in deg), got {mounted_rpy_deg}', EXIT_BAD_PARAMETERS)
+    if any(mounted_rpy_deg):
+        motion = simulator.MountedMotion(motion,
+                                         mounting.Mounting(*map(float, mounted_rpy_deg)).q_bs)
     accel_errors = {}
     if values['sim.board_seed'] >= 0:
         board = simulator.datasheet_board(np.random.default_rng(values['sim.board_seed']))

@@ -114,3 +114,42 @@ def test_the_die_temperature_goes_out_once_a_second_with_the_last_sample_stamp()
     # which each poll's offset between the two clocks differs.
     assert np.all((gaps_s >= 1.0 - 1e-3) & (gaps_s <= 1.5)), gaps_s
     assert 'MPU-6500 (WHO_AM_I 0x70, profile mpu6500' in ' '.join(log.lines)
+
+
+def test_a_board_mounted_upside_down_and_turned_gives_the_body_level_through_the_mounting():
+    from imu_dcm_fusion import mounting
+    mounted_rpy_deg = (180.0, 0.0, 90.0)
+    rpy = {}
+    log = harness.ListLog()
+    for body_frame_id in ('', 'base_link'):
+        rpy[body_frame_id] = []
+        flow = SamplePipeline(
+            DcmFilter(FilterSettings()),
+            Outputs(lambda data: None, rpy[body_frame_id].append, body_imu=lambda data: None),
+            log, time.time_ns, frame_id='imu_link', body_frame_id=body_frame_id,
+            mounting=mounting.Mounting(*mounted_rpy_deg))
+        device = source(flow, log, sim__motion='static',
+                        sim__mounting_rpy_deg=list(mounted_rpy_deg))
+        try:
+            deadline = time.monotonic() + 20.0
+            while len(rpy[body_frame_id]) < 300 and time.monotonic() < deadline:
+                device.poll()
+                time.sleep(0.01)
+        finally:
+            device.close()
+    codec = cdr.StampedFloat64Codec(cdr.VECTOR3_STAMPED_FLOAT64_COUNT, 'imu_link')
+    body_codec = cdr.StampedFloat64Codec(cdr.VECTOR3_STAMPED_FLOAT64_COUNT, 'base_link')
+    sensor = np.degrees([codec.decode(d)[3] for d in rpy[''][-100:]])
+    body = np.degrees([body_codec.decode(d)[3] for d in rpy['base_link'][-100:]])
+    # The sensor is upside down (roll +-180); the body, through the mounting, level.
+    assert np.all(np.abs(np.abs(sensor[:, 0]) - 180.0) < 1.0)
+    assert np.all(np.abs(sensor[:, 1]) < 1.0)
+    assert np.max(np.abs(body[:, :2])) < 0.5
+
+
+def test_a_bad_emulated_mounting_is_refused_with_its_parameter():
+    log = harness.ListLog()
+    flow = SamplePipeline(DcmFilter(FilterSettings()), Outputs(print, print), log, time.time_ns)
+    with pytest.raises(sources.StartupError, match='sim.mounting_rpy_deg') as error:
+        source(flow, log, sim__mounting_rpy_deg=[1.0, float('nan'), 0.0])
+    assert error.value.exit_code == sources.EXIT_BAD_PARAMETERS
