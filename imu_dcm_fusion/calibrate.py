@@ -117,6 +117,12 @@ class CalibrationSettings:
     max_turn_s : float
         A longer time between two rests is no turn to learn the gyro scale
         from (the offset's error would add up).
+    max_turn_step_periods : float
+        A turn with a step between two samples longer than this many of the
+        recording's median sample periods lost samples (a FIFO overflow,
+        messages dropped by a busy subscriber): integrated across the gap,
+        its rotation is not the board's, so it is not used for the gyro
+        scale and the accelerometer's alignment.
 
     """
 
@@ -138,6 +144,7 @@ class CalibrationSettings:
     max_gyro_scale_std: float = 0.002
     max_alignment_std_rad: float = math.radians(0.1)
     max_turn_s: float = 30.0
+    max_turn_step_periods: float = 1.5
 
     def __post_init__(self):
         """Check every number."""
@@ -628,17 +635,28 @@ def turns(rec, rests, settings=CalibrationSettings()):
         Of ``rec``, in time order (as :func:`find_rest` gives them).
     settings : CalibrationSettings
 
+    Returns
+    -------
+    found : list of Turn
+    with_lost_samples : int
+        Turns left out for a step longer than ``max_turn_step_periods``.
+
     """
     time_s = np.asarray(rec.time_s, dtype=float)
     dt_s = np.diff(time_s, prepend=time_s[0])
+    longest_step_s = settings.max_turn_step_periods * (
+        float(np.median(dt_s[1:])) if len(dt_s) > 1 else math.inf)
     temperature = getattr(rec, 'temperature_c', None)
-    found = []
+    found, with_lost_samples = [], 0
     for before, after in zip(rests, rests[1:]):
         if time_s[after.start] - time_s[before.stop - 1] > settings.max_turn_s:
             continue
         # Sample k holds the rate over (t[k-1], t[k]]: from the last sample of
         # one rest to the first of the next.
         span = slice(before.stop, after.start + 1)
+        if np.max(dt_s[span]) > longest_step_s:
+            with_lost_samples += 1
+            continue
         noise = math.hypot(before.accel_sigma_m_s2, after.accel_sigma_m_s2,
                            settings.pose_noise_floor_m_s2)
         found.append(Turn(
@@ -646,7 +664,7 @@ def turns(rec, rests, settings=CalibrationSettings()):
             temperature_c=None if temperature is None else temperature[span],
             accel_before_m_s2=before.accel_m_s2, accel_after_m_s2=after.accel_m_s2,
             sigma_rad=noise / settings.gravity_m_s2))
-    return found
+    return found, with_lost_samples
 
 
 def _ordered_product(q):
@@ -896,7 +914,15 @@ def calibrate(recordings, settings=CalibrationSettings()):
         gyro_offset_rad_s=gyro.offset_rad_s,
         gyro_temperature_slope_rad_s_per_c=gyro.slope_rad_s_per_c,
         gyro_reference_temperature_c=gyro.reference_c)
-    turn_list = [turn for rec, found in per_recording for turn in turns(rec, found, settings)]
+    turn_list, with_lost_samples = [], 0
+    for rec, found in per_recording:
+        kept, lost = turns(rec, found, settings)
+        turn_list += kept
+        with_lost_samples += lost
+    if with_lost_samples:
+        warnings.append(f'{with_lost_samples} turns between rests lost samples (a step over '
+                        f'{settings.max_turn_step_periods:g} sample periods): not used for the '
+                        'gyro scale and the alignment; record again if they were many')
     cross_axis = fit.kind == DIAGONAL
     turn_fit = fit_turns(turn_list, model, cross_axis) if len(turn_list) >= 2 else None
     if cross_axis and turn_fit is not None and np.all(np.isfinite(turn_fit.cross_axis_std)):

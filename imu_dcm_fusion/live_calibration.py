@@ -92,7 +92,7 @@ def collect(guide, topic, timeout_s, show, node_name='imu_dcm_fusion_calibrate')
     try:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import qos_profile_sensor_data
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import Imu
     except ImportError as error:
         raise ValueError(f'calibrate --live needs rclpy and sensor_msgs (source ROS 2 '
@@ -109,8 +109,12 @@ def collect(guide, topic, timeout_s, show, node_name='imu_dcm_fusion_calibrate')
     rclpy.init(context=context)
     try:
         node = rclpy.create_node(node_name, context=context)
-        # BEST_EFFORT takes either publisher reliability.
-        node.create_subscription(Imu, topic, take, qos_profile_sensor_data)
+        # BEST_EFFORT takes either publisher reliability; 1000 deep (5 s at
+        # 200 Hz), so that a busy machine delays samples rather than drops them:
+        # a turn that lost samples teaches the fit nothing.
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                         reliability=ReliabilityPolicy.BEST_EFFORT)
+        node.create_subscription(Imu, topic, take, qos)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         deadline_s = time.monotonic() + timeout_s

@@ -366,3 +366,24 @@ def test_replay_and_report_apply_the_params_file(tmp_path, capsys):
         scores.append(json.loads(text)['files'][0]['estimators']['pi']['rmse_deg'][
             'inclination'])
     assert scores[1] < 0.2 < 1.0 < scores[0]
+
+
+def test_turns_that_lost_samples_are_left_out_of_the_gyro_scale_and_alignment():
+    """A FIFO overflow, or a busy subscriber: 0.4 s of samples lost in the middle of two turns."""
+    errors = board(6, gyro_bias_bound_rad_s=math.radians(10.0), symmetric=False)
+    rec = simulate(FACES_AND_CORNERS, errors, seed=6)
+    starts = np.flatnonzero(np.diff(rec.moving.astype(int)) == 1)
+    stops = np.flatnonzero(np.diff(rec.moving.astype(int)) == -1)
+    keep = np.ones(len(rec.time_s), dtype=bool)
+    for start, stop in zip(starts[:2], stops[:2]):
+        keep[(start + stop) // 2 - 40:(start + stop) // 2 + 40] = False
+    damaged = recording.Recording(time_s=rec.time_s[keep], gyro_rad_s=rec.gyro_rad_s[keep],
+                                  accel_m_s2=rec.accel_m_s2[keep], moving=rec.moving[keep])
+    result = calibrate.calibrate([damaged])
+    assert any('2 turns between rests lost samples' in text for text in result.warnings)
+    assert np.max(np.abs(result.model.gyro_scale - errors.gyro_scale)) < 0.002
+    assert np.max(np.abs(result.model.accel_matrix - errors.accel_matrix)) < 0.001
+    # What the rule keeps out: the same turns integrated across their gaps.
+    careless = calibrate.calibrate([damaged], calibrate.CalibrationSettings(
+        max_turn_step_periods=1e9))
+    assert np.max(np.abs(careless.model.gyro_scale - errors.gyro_scale)) > 0.002
