@@ -45,6 +45,7 @@ Usage::
     f.set_settings(f.settings.replace(kp=0.8))
     estimate = f.update(gyro_rad_s, accel_m_s2, dt_s)
     estimate.quaternion_wxyz, estimate.euler_rad, estimate.status
+    f.use_compiled_step(compiled_step())   # numba installed: the same results, less CPU
 """
 
 import dataclasses
