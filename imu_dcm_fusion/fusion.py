@@ -394,7 +394,15 @@ class DcmFilter:
 
         The state carries over: the estimate goes on from where it is, and
         the compiled step gives the Python step's results.
+
+        Raises
+        ------
+        ValueError
+            If ``step`` is None (numba is not installed).
+
         """
+        if step is None:
+            raise ValueError('no compiled step (numba is not installed): the Python step runs')
         self._step = step
         self._state = np.array(self._state)
         self._params = np.array(self._params)

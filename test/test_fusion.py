@@ -484,6 +484,9 @@ def test_without_numba_there_is_no_compiled_step_and_the_python_one_runs(monkeyp
     f = DcmFilter()
     assert not f.compiled
     assert f.update((0.0, 0.0, 0.0), (0.0, 0.0, 9.81), 0.005).status.initialized
+    with pytest.raises(ValueError, match='numba is not installed'):
+        f.use_compiled_step(fusion.compiled_step())
+    assert not f.compiled
     with pytest.raises(RuntimeError, match='numba is not installed'):
         f.update_batch(np.zeros((2, 3)), np.tile([0.0, 0.0, 9.81], (2, 1)), np.full(2, 0.005),
                        compiled=True)
