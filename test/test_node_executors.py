@@ -32,7 +32,10 @@ import node_harness as harness
 
 rclpy = pytest.importorskip('rclpy')
 
-SIM_ARGS = ['--ros-args', '-p', 'sim.motion:=static', '-p', 'diagnostics_period_s:=0.2']
+SIM_BASE_ARGS = ['--ros-args', '-p', 'sim.motion:=static', '-p', 'diagnostics_period_s:=0.2']
+# The nodes of this process run the Python step, but for the test of the compiled one: a node
+# that ends while getting the compiled step leaves that work to the next test.
+SIM_ARGS = SIM_BASE_ARGS + ['-p', 'compiled_step:=false']
 
 
 @pytest.fixture(autouse=True)
@@ -194,7 +197,7 @@ def test_the_node_takes_the_compiled_filter_step_when_it_is_ready(domain_id, com
         pytest.importorskip('numba')
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id, args=['embedded'] + SIM_ARGS + [
+    rclpy.init(context=context, domain_id=domain_id, args=['embedded'] + SIM_BASE_ARGS + [
         '-p', f'compiled_step:={str(compiled).lower()}'])
     node = ImuDcmFusionNode(context=context, argv=[])
     other = rclpy.create_node('watcher', context=context)
