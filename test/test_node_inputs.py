@@ -86,7 +86,8 @@ def test_any_frame_id_is_taken_and_published_with_the_input(start_node, peer, fr
     check_level_outputs(out)
     assert {m.header.frame_id for m in out} == {frame_id}
     assert {m.header.frame_id for m in peer.rpy} == {frame_id}
-    status, values = peer.wait_diagnostics(lambda s, v: 'input frame_id' in v, 10.0,
+    # A report from before the first input names none (''): wait for one that names it.
+    status, values = peer.wait_diagnostics(lambda s, v: v.get('input frame_id'), 10.0,
                                            'diagnostics naming the input frame_id')
     assert values['input frame_id'] == repr(frame_id)
     assert 'rejected: wrong frame_id' not in values
