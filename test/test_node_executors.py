@@ -57,6 +57,15 @@ def check_stream(messages):
     assert max(inclination_deg(m) for m in messages[-100:]) < 1.0
 
 
+def stop_spinning(executor, spinner, context, *nodes):
+    """Shut the executor and its thread down, destroy the nodes, shut the context down."""
+    executor.shutdown(timeout_sec=2.0)
+    spinner.join(timeout=5.0)
+    for node in nodes:
+        node.destroy_node()
+    context.try_shutdown()
+
+
 def call_calibrate(node, client, timeout_s=20.0):
     from std_srvs.srv import Trigger
     assert client.wait_for_service(timeout_sec=timeout_s), client.srv_name
@@ -179,11 +188,7 @@ def test_the_node_shares_a_multithreaded_executor_with_another_node(domain_id):
         harness.wait_for(lambda: len(received) >= 200, 20.0, 'imu/data in the shared executor')
         check_stream(received)
     finally:
-        executor.shutdown(timeout_sec=2.0)
-        spinner.join(timeout=5.0)
-        node.destroy_node()
-        other.destroy_node()
-        context.try_shutdown()
+        stop_spinning(executor, spinner, context, node, other)
     assert not spinner.is_alive()
 
 
@@ -226,8 +231,4 @@ def test_the_node_takes_the_compiled_filter_step_when_it_is_ready(domain_id, com
         check_stream(received[switched_at:])
         assert np.all(np.diff([harness.stamp_ns(m) for m in received]) > 0)
     finally:
-        executor.shutdown(timeout_sec=2.0)
-        spinner.join(timeout=5.0)
-        node.destroy_node()
-        other.destroy_node()
-        context.try_shutdown()
+        stop_spinning(executor, spinner, context, node, other)
