@@ -39,7 +39,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'imu_dcm_fusion_node = imu_dcm_fusion.node:main',
+            'imu_dcm_fusion_node = imu_dcm_fusion.ros.node:main',
         ],
     },
 )

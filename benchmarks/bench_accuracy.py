@@ -84,7 +84,8 @@ from pathlib import Path
 
 import numpy as np
 
-from imu_dcm_fusion import fusion, metrics, quaternion, recording, simulator
+from imu_dcm_fusion.core import fusion, metrics, quaternion, recording, simulator
+from imu_dcm_fusion.offline import recording_csv
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 G = simulator.STANDARD_GRAVITY_M_S2
@@ -448,7 +449,7 @@ def main():
     wall_start = time.perf_counter()
 
     paths = broad_paths(args.quick)
-    broad = [recording.read_csv(p) for p in paths]
+    broad = [recording_csv.read_csv(p) for p in paths]
     broad_names = [p.name.split('.')[0] for p in paths]
     DATA.update(zip(broad_names, broad))
     DATA.update(simulated_trials())

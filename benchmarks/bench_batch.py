@@ -38,7 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-from imu_dcm_fusion import bag, fusion, simulator
+from imu_dcm_fusion.core import fusion, simulator
+from imu_dcm_fusion.offline import bag
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 

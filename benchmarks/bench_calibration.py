@@ -43,7 +43,9 @@ import sys
 
 import numpy as np
 
-from imu_dcm_fusion import calibrate, fusion, metrics, report, sensor_model, simulator
+from imu_dcm_fusion.calibration import calibrate
+from imu_dcm_fusion.core import fusion, metrics, sensor_model, simulator
+from imu_dcm_fusion.offline import report
 
 RATE_HZ = 200.0
 TRIAL = simulator.PoseMotion.from_up(simulator.TILTED, simulator.TILTED_YAWS_RAD,

@@ -33,7 +33,7 @@ import argparse
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from imu_dcm_fusion.fusion import DcmFilter, FilterSettings
+from imu_dcm_fusion.core.fusion import DcmFilter, FilterSettings
 
 
 def step_errors_rad(path, step_rad, trials, seed=0):

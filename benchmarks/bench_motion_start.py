@@ -63,7 +63,8 @@ from pathlib import Path
 import numpy as np
 
 from bench_accuracy import broad_paths
-from imu_dcm_fusion import fusion, metrics, recording, tuning
+from imu_dcm_fusion.core import fusion, metrics, recording
+from imu_dcm_fusion.offline import recording_csv, tuning
 
 DEV_OFFSET_DEG_S = (0.5, -0.3, 4.0)
 VARIANTS = {
@@ -245,7 +246,7 @@ def main():
                         help="cross-validate the estimator's settings instead")
     args = parser.parse_args()
     start = time.perf_counter()
-    DATA.update(datasets([recording.read_csv(p) for p in broad_paths(quick=False)]))
+    DATA.update(datasets([recording_csv.read_csv(p) for p in broad_paths(quick=False)]))
     if args.cv:
         cross_validate()
     else:

@@ -82,8 +82,8 @@ def time_callback(count=20000, repeats=5):
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import Imu
     sys.path.insert(0, str(harness.REPO_ROOT))
-    from imu_dcm_fusion import fusion
-    from imu_dcm_fusion.node import ImuDcmFusionNode
+    from imu_dcm_fusion.core import fusion
+    from imu_dcm_fusion.ros.node import ImuDcmFusionNode
     from bench_batch import best_time_s
 
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

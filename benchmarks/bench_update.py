@@ -31,7 +31,7 @@ import time
 import numpy as np
 
 from bench_batch import best_time_s, load
-from imu_dcm_fusion import fusion, simulator
+from imu_dcm_fusion.core import fusion, simulator
 
 
 def ours(gyro, accel, dt_s):

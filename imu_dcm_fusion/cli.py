@@ -19,8 +19,8 @@ sub-parser built by ``add_<name>(subparsers)``.  Every command takes
 ``--json``: its result as one JSON document on stdout instead of the text
 (warnings and errors stay on stderr, a progress bar is not drawn); files it
 writes are named by their own options.  Inputs are recording CSVs
-or rosbag2 bags (see :mod:`imu_dcm_fusion.bag`); the filter options are
-made from the fields of :class:`~imu_dcm_fusion.fusion.FilterSettings` (help
+or rosbag2 bags (see :mod:`imu_dcm_fusion.offline.bag`); the filter options are
+made from the fields of :class:`~imu_dcm_fusion.core.fusion.FilterSettings` (help
 from each field's ``description`` metadata), so a new field is a new option
 without touching this file.
 """
@@ -35,8 +35,9 @@ import sys
 
 import numpy as np
 
-from imu_dcm_fusion import bag, calibrate, fusion, input_checks, metrics, recording, report
-from imu_dcm_fusion import params_file, sensor_model, simulator, tuning
+from imu_dcm_fusion.calibration import calibrate, calibration_settings
+from imu_dcm_fusion.core import fusion, input_checks, metrics, sensor_model, simulator
+from imu_dcm_fusion.offline import bag, params_file, recording_csv, report, tuning
 
 
 def add_filter_options(parser, skip=(), extra_estimators=()):
@@ -283,7 +284,7 @@ def run_simulate(args):
         errors = simulator.datasheet_board(np.random.default_rng(args.board_seed),
                                            gyro_bias_rad_s=gyro_bias)
     rec = simulator.simulate(motion, args.rate, duration, errors, seed=args.seed)
-    recording.write_csv(rec, args.out)
+    recording_csv.write_csv(rec, args.out)
     return finish(args, {'out': args.out, 'samples': len(rec), 'duration_s': duration,
                          'rate_hz': args.rate},
                   f'wrote {args.out}: {len(rec)} samples, {duration:.1f} s at {args.rate:g} Hz')
@@ -425,7 +426,7 @@ def add_plot(subparsers):
 
 def run_plot(args):
     """Save the figure; return 0."""
-    from imu_dcm_fusion import plotting
+    from imu_dcm_fusion.offline import plotting
 
     settings = settings_from_args(args)
     (rec,) = read_inputs(args, [args.input])
@@ -515,8 +516,9 @@ def add_calibrate(subparsers):
                            'more fit the cross-axis terms; default %(default)s)')
     live.add_argument('--timeout', type=float, default=300.0, metavar='S',
                       help='give up (exit 2, no file) after S seconds (default %(default)s)')
-    parser.add_argument('--gravity', type=float, default=calibrate.STANDARD_GRAVITY_M_S2,
-                        metavar='M_S2', help='local gravity, m/s^2 (default %(default)s)')
+    parser.add_argument('--gravity', type=float,
+                        default=calibration_settings.STANDARD_GRAVITY_M_S2, metavar='M_S2',
+                        help='local gravity, m/s^2 (default %(default)s)')
     parser.add_argument('--accel-range-g', type=float, default=2.0, metavar='G',
                         help="the accelerometer's full scale in the recordings, g: rest samples "
                              'there are saturated (default %(default)s)')
@@ -530,18 +532,18 @@ def run_calibrate(args):
 
     Raises
     ------
-    calibrate.CalibrationError
+    calibration_settings.CalibrationError
         Before anything is written, when the recordings cannot give a
         calibration (:func:`main` turns it into exit code 2).
 
     """
-    settings = calibrate.CalibrationSettings(
+    settings = calibration_settings.CalibrationSettings(
         gravity_m_s2=args.gravity,
-        accel_full_scale_m_s2=args.accel_range_g * calibrate.STANDARD_GRAVITY_M_S2)
+        accel_full_scale_m_s2=args.accel_range_g * calibration_settings.STANDARD_GRAVITY_M_S2)
     if args.live == bool(args.files):
         raise ValueError('calibrate takes recordings or --live, one of the two')
     if args.live:
-        from imu_dcm_fusion import live_calibration
+        from imu_dcm_fusion.ros import live_calibration
         topic = 'imu/data_raw' if args.topic == bag.DEFAULT_TOPIC else args.topic
         result = live_calibration.run(settings, args.poses, topic, args.timeout)
     else:
@@ -553,7 +555,7 @@ def run_calibrate(args):
     os.replace(partial, args.out)
     payload = {'out': args.out, 'params': sensor_model.to_params(result.model),
                'poses': [{'pose': pose.label(), 'samples': pose.samples,
-                          'residual_mg': pose.residual_m_s2 / calibrate.MG_M_S2,
+                          'residual_mg': pose.residual_m_s2 / calibration_settings.MG_M_S2,
                           'residual_deg': pose.residual_deg} for pose in result.poses],
                'coverage_deg': result.coverage_deg, 'warnings': list(result.warnings)}
     return finish(args, payload,
@@ -580,6 +582,6 @@ def main(argv=None):
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
-    except (recording.RecordingError, ValueError, OSError) as error:
+    except (recording_csv.RecordingError, ValueError, OSError) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2

@@ -55,8 +55,8 @@ def broad_files():
 @pytest.fixture(scope='session')
 def broad_recordings(broad_files):
     """Return the BROAD trials, read once per test session."""
-    from imu_dcm_fusion import recording
-    return [recording.read_csv(path) for path in broad_files]
+    from imu_dcm_fusion.offline import recording_csv
+    return [recording_csv.read_csv(path) for path in broad_files]
 
 
 # -- fixtures of the tests that run the installed node (test_node*.py) -------------

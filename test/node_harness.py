@@ -428,7 +428,7 @@ class ListLog:
 def fuzz_handler(count, seed=0):
     """Feed ``count`` random messages to the node's sample pipeline, in this process.
 
-    :meth:`~imu_dcm_fusion.pipeline.SamplePipeline.take_cdr` is the very
+    :meth:`~imu_dcm_fusion.ros.pipeline.SamplePipeline.take_cdr` is the very
     callback the node's raw ``imu/data_raw`` subscription runs, given
     rclpy's serialisation of :func:`random_imu_message`, damaged by
     :func:`corrupt_cdr` now and then; only the node's shell and DDS are
@@ -451,8 +451,8 @@ def fuzz_handler(count, seed=0):
     """
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import Imu
-    from imu_dcm_fusion.fusion import DcmFilter, FilterSettings
-    from imu_dcm_fusion.pipeline import Outputs, SamplePipeline
+    from imu_dcm_fusion.core.fusion import DcmFilter, FilterSettings
+    from imu_dcm_fusion.ros.pipeline import Outputs, SamplePipeline
 
     checked = [0]
 

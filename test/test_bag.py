@@ -17,7 +17,9 @@
 import numpy as np
 import pytest
 
-from imu_dcm_fusion import bag, cli, fusion, quaternion, recording, report, simulator
+from imu_dcm_fusion import cli
+from imu_dcm_fusion.core import fusion, quaternion, recording, simulator
+from imu_dcm_fusion.offline import bag, recording_csv, report
 
 pytest.importorskip('rosbags')
 
@@ -66,12 +68,12 @@ def assert_same_samples(a, b):
 
 @pytest.mark.parametrize('storage', bag.STORAGES)
 def test_csv_to_bag_to_csv_keeps_every_sample(tmp_path, swings, storage):
-    recording.write_csv(swings, tmp_path / 'in.csv')
-    from_csv = recording.read_csv(tmp_path / 'in.csv')
+    recording_csv.write_csv(swings, tmp_path / 'in.csv')
+    from_csv = recording_csv.read_csv(tmp_path / 'in.csv')
     bag.write_bag(tmp_path / 'bag', from_csv, storage=storage)
     from_bag = bag.read_recording(tmp_path / 'bag')
-    recording.write_csv(from_bag, tmp_path / 'out.csv.gz')
-    back = recording.read_csv(tmp_path / 'out.csv.gz')
+    recording_csv.write_csv(from_bag, tmp_path / 'out.csv.gz')
+    back = recording_csv.read_csv(tmp_path / 'out.csv.gz')
     assert_same_samples(back, from_csv)
     assert_same_samples(from_bag, from_csv)
     # A window cuts the bag's own stamps too.
@@ -85,7 +87,7 @@ def test_csv_to_bag_to_csv_keeps_every_sample(tmp_path, swings, storage):
 
 
 def test_bag_written_by_rosbags_replays_like_the_csv(tmp_path, swings):
-    recording.write_csv(swings, tmp_path / 'in.csv')
+    recording_csv.write_csv(swings, tmp_path / 'in.csv')
     write_imu_bag(tmp_path / 'bag', swings, '/sensors/imu')
     assert cli.main(['replay', str(tmp_path / 'in.csv'), str(tmp_path / 'csv_out.csv')]) == 0
     assert cli.main(['replay', str(tmp_path / 'bag'), str(tmp_path / 'bag_out.csv'),
@@ -188,7 +190,7 @@ def test_missing_bag_and_existing_output_are_errors(tmp_path, swings):
 
 
 def test_broad_trial_through_a_bag_replays_like_the_csv(tmp_path, broad_files):
-    rec = recording.read_csv(broad_files[0])
+    rec = recording_csv.read_csv(broad_files[0])
     bag.write_bag(tmp_path / 'bag', rec)
     from_bag = bag.read_recording(tmp_path / 'bag')
     assert_same_samples(from_bag, rec)
@@ -217,12 +219,12 @@ def write_temperature_topic(path, stamps_ns, values_c):
 def test_temperature_round_trips_through_csv_and_bag(tmp_path, swings, storage):
     warm = report.window(swings, 3.0)
     warm.temperature_c = 30.0 + 0.37 * warm.time_s + np.sin(warm.time_s) / 7.0
-    recording.write_csv(warm, tmp_path / 'in.csv')
-    bag.write_bag(tmp_path / 'bag', recording.read_csv(tmp_path / 'in.csv'), storage=storage)
+    recording_csv.write_csv(warm, tmp_path / 'in.csv')
+    bag.write_bag(tmp_path / 'bag', recording_csv.read_csv(tmp_path / 'in.csv'), storage=storage)
     from_bag = bag.read_recording(tmp_path / 'bag')
     np.testing.assert_array_equal(from_bag.temperature_c, warm.temperature_c)
-    recording.write_csv(from_bag, tmp_path / 'out.csv')
-    np.testing.assert_array_equal(recording.read_csv(tmp_path / 'out.csv').temperature_c,
+    recording_csv.write_csv(from_bag, tmp_path / 'out.csv')
+    np.testing.assert_array_equal(recording_csv.read_csv(tmp_path / 'out.csv').temperature_c,
                                   warm.temperature_c)
     # A window cuts the temperatures with the samples.
     assert len(report.window(from_bag, 1.0).temperature_c) == np.sum(from_bag.time_s <= 1.0)

@@ -22,8 +22,8 @@ import sys
 import numpy as np
 import pytest
 
-from imu_dcm_fusion import metrics, quaternion, simulator
-from imu_dcm_fusion.fusion import Calibration, DcmFilter, FilterSettings
+from imu_dcm_fusion.core import metrics, quaternion, simulator
+from imu_dcm_fusion.core.fusion import Calibration, DcmFilter, FilterSettings
 
 RATE_HZ = 200.0
 BENCH = Path(__file__).resolve().parent.parent / 'benchmarks' / 'bench_motion_start.py'

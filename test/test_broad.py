@@ -16,7 +16,7 @@
 
 import numpy as np
 
-from imu_dcm_fusion import fusion, metrics
+from imu_dcm_fusion.core import fusion, metrics
 
 
 def mean_inclination_rmse_deg(recordings, settings):

@@ -22,8 +22,10 @@ import numpy as np
 import pytest
 import yaml
 
-from imu_dcm_fusion import calibrate, cli, fusion, metrics, quaternion, recording, report
-from imu_dcm_fusion import sensor_model, simulator
+from imu_dcm_fusion import cli
+from imu_dcm_fusion.calibration import calibrate, calibration_settings, rest_segments
+from imu_dcm_fusion.core import fusion, metrics, quaternion, recording, sensor_model, simulator
+from imu_dcm_fusion.offline import recording_csv, report
 
 G = simulator.STANDARD_GRAVITY_M_S2
 MG = G / 1000.0
@@ -56,7 +58,7 @@ def test_six_faces_recover_bias_within_5_mg_and_scale_within_0_3_percent(seed):
     errors = board(seed)
     result = calibrate.calibrate([simulate(FACES, errors, seed)])
     assert len(result.poses) == 6
-    assert result.accel.kind == calibrate.DIAGONAL
+    assert result.accel.kind == calibration_settings.DIAGONAL
     assert any('gravity gives bias and scale only' in text for text in result.warnings)
     assert any('cross-axis terms are fitted to the turns' in text for text in result.warnings)
     bias_error = result.model.accel_bias_m_s2 - errors.accel_bias_m_s2
@@ -72,7 +74,7 @@ def test_faces_and_corners_recover_cross_axis_alignment_and_gyro(seed, symmetric
     """A general K too: its symmetric part from gravity, its rotation from the turns."""
     errors = board(seed, gyro_bias_bound_rad_s=math.radians(10.0), symmetric=symmetric)
     result = calibrate.calibrate([simulate(FACES_AND_CORNERS, errors, seed)])
-    assert result.accel.kind == calibrate.FULL
+    assert result.accel.kind == calibration_settings.FULL
     rotation = np.asarray(errors.accel_matrix) - np.asarray(errors.accel_matrix).T
     assert (np.max(np.abs(rotation)) > 0.005) != symmetric
     assert np.max(np.abs(result.model.accel_bias_m_s2 - errors.accel_bias_m_s2)) < 2 * MG
@@ -103,7 +105,7 @@ def test_general_board_scores_within_0_1_deg_of_an_ideal_board(poses):
 
 def test_rests_lie_where_the_truth_is_still():
     rec = simulate(FACES_AND_CORNERS, board(6))
-    rests, dropped = calibrate.find_rest(rec)
+    rests, dropped = rest_segments.find_rest(rec)
     assert len(rests) == len(FACES_AND_CORNERS.poses_wxyz) and not dropped
     for rest in rests:
         assert not np.any(rec.moving[rest.start:rest.stop])
@@ -204,9 +206,9 @@ def test_calibrated_trial_scores_within_0_1_deg_of_an_ideal_board(seed, tmp_path
     errors = board(seed)
     ideal = simulator.SensorErrors(gyro_bias_rad_s=errors.gyro_bias_rad_s)
     paths = {name: str(tmp_path / f'{name}.csv') for name in ('cal', 'trial', 'ideal')}
-    recording.write_csv(simulate(FACES_AND_CORNERS, errors, seed), paths['cal'])
-    recording.write_csv(simulate(TILTED, errors, seed + 100), paths['trial'])
-    recording.write_csv(simulate(TILTED, ideal, seed + 100), paths['ideal'])
+    recording_csv.write_csv(simulate(FACES_AND_CORNERS, errors, seed), paths['cal'])
+    recording_csv.write_csv(simulate(TILTED, errors, seed + 100), paths['trial'])
+    recording_csv.write_csv(simulate(TILTED, ideal, seed + 100), paths['ideal'])
     out = tmp_path / 'calib.yaml'
     code, text, _ = main(['calibrate', paths['cal'], '--out', str(out)], capsys)
     assert code == 0 and 'wrote' in text
@@ -224,7 +226,7 @@ def test_calibrated_trial_scores_within_0_1_deg_of_an_ideal_board(seed, tmp_path
 def test_params_file_is_a_ros_parameter_file(tmp_path, capsys):
     errors = board(14)
     path = str(tmp_path / 'cal.csv')
-    recording.write_csv(simulate(FACES_AND_CORNERS, errors), path)
+    recording_csv.write_csv(simulate(FACES_AND_CORNERS, errors), path)
     out = tmp_path / 'calib.yaml'
     assert main(['calibrate', path, '--out', str(out)], capsys)[0] == 0
     tree = yaml.safe_load(out.read_text())
@@ -240,7 +242,7 @@ def test_params_file_is_a_ros_parameter_file(tmp_path, capsys):
 def test_params_file_settings_apply_and_options_win(tmp_path, capsys):
     rec = simulate(TILTED, simulator.SensorErrors())
     path = str(tmp_path / 'trial.csv')
-    recording.write_csv(rec, path)
+    recording_csv.write_csv(rec, path)
     params = tmp_path / 'p.yaml'
     params.write_text('/**:\n  ros__parameters:\n    estimator: gyro\n    kp: 2.0\n'
                       '    no_such_setting: 1\n')
@@ -294,7 +296,7 @@ def test_bad_input_is_exit_code_2_with_advice_and_no_file(case, message, tmp_pat
         rec = simulate(FACES_AND_CORNERS, errors)
         rec = dataclasses.replace(rec, accel_m_s2=rec.accel_m_s2 * 0.6)
     path = str(tmp_path / 'in.csv')
-    recording.write_csv(rec, path)
+    recording_csv.write_csv(rec, path)
     out = tmp_path / 'calib.yaml'
     code, _, err = main(['calibrate', path, '--out', str(out)], capsys)
     assert code == 2
@@ -307,15 +309,15 @@ def test_poses_on_one_side_only_are_refused():
     ups = [(math.sin(a) * math.cos(b), math.sin(a) * math.sin(b), math.cos(a))
            for a in (0.2, 0.5) for b in np.linspace(0, 2 * math.pi, 5)[:-1]] + [(0, 0, 1)]
     rec = simulate(simulator.PoseMotion.from_up(ups), board(16))
-    with pytest.raises(calibrate.CalibrationError, match='do not cover the axes'):
+    with pytest.raises(calibration_settings.CalibrationError, match='do not cover the axes'):
         calibrate.calibrate([rec])
 
 
 def test_settings_are_validated():
     with pytest.raises(ValueError, match='min_poses must be an integer of at least 6'):
-        calibrate.CalibrationSettings(min_poses=5)
+        calibration_settings.CalibrationSettings(min_poses=5)
     with pytest.raises(ValueError, match='gravity_m_s2 must be a positive number'):
-        calibrate.CalibrationSettings(gravity_m_s2=-9.8)
+        calibration_settings.CalibrationSettings(gravity_m_s2=-9.8)
 
 
 def test_learnt_temperature_model_holds_yaw_through_a_warm_up_in_motion():
@@ -351,12 +353,12 @@ def test_replay_and_report_apply_the_params_file(tmp_path, capsys):
         'calibration': {name[len('calibration.'):]: value
                         for name, value in sensor_model.to_params(model).items()}}}}))
     path, out = str(tmp_path / 'trial.csv'), str(tmp_path / 'out.csv')
-    recording.write_csv(rec, path)
+    recording_csv.write_csv(rec, path)
     code, _, _ = main(['replay', path, out, '--params-file', str(params)], capsys)
     assert code == 0
     # replay writes qw..qz where a recording keeps its truth.
-    replayed = recording.read_csv(out).truth_wxyz
-    expected = report.estimate(sensor_model.apply(recording.read_csv(path), model),
+    replayed = recording_csv.read_csv(out).truth_wxyz
+    expected = report.estimate(sensor_model.apply(recording_csv.read_csv(path), model),
                                fusion.FilterSettings())
     assert np.max(np.abs(replayed - expected)) < 1e-12
     scores = []
@@ -384,6 +386,6 @@ def test_turns_that_lost_samples_are_left_out_of_the_gyro_scale_and_alignment():
     assert np.max(np.abs(result.model.gyro_scale - errors.gyro_scale)) < 0.002
     assert np.max(np.abs(result.model.accel_matrix - errors.accel_matrix)) < 0.001
     # What the rule keeps out: the same turns integrated across their gaps.
-    careless = calibrate.calibrate([damaged], calibrate.CalibrationSettings(
+    careless = calibrate.calibrate([damaged], calibration_settings.CalibrationSettings(
         max_turn_step_periods=1e9))
     assert np.max(np.abs(careless.model.gyro_scale - errors.gyro_scale)) > 0.002

@@ -18,7 +18,7 @@ import random
 
 import pytest
 
-from imu_dcm_fusion import cdr
+from imu_dcm_fusion.ros import cdr
 
 rclpy_serialization = pytest.importorskip('rclpy.serialization')
 sensor_msgs = pytest.importorskip('sensor_msgs.msg')

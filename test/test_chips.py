@@ -19,10 +19,11 @@ import math
 import numpy as np
 import pytest
 
-from imu_dcm_fusion import registers
-from imu_dcm_fusion.emulator import Mpu6050Emulator
-from imu_dcm_fusion.mpu6050 import Mpu6050, Mpu6050Settings
-from imu_dcm_fusion.simulator import SwingMotion
+from imu_dcm_fusion.core.simulator import SwingMotion
+from imu_dcm_fusion.device import registers
+from imu_dcm_fusion.device.emulator import Mpu6050Emulator
+from imu_dcm_fusion.device.mpu6050 import Mpu6050
+from imu_dcm_fusion.device.mpu6050_settings import Mpu6050Settings
 
 G = 9.80665
 GYRO_LSB = {250: 131.0, 500: 65.5, 1000: 32.8, 2000: 16.4}

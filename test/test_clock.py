@@ -19,7 +19,7 @@ import math
 import numpy as np
 import pytest
 
-from imu_dcm_fusion.clock import ServoSettings, StampClock
+from imu_dcm_fusion.device.clock import ServoSettings, StampClock
 
 
 def run(clock, true_period_s, duration_s, seed=0, poll_s=(0.001, 0.012), t0_s=0.0,

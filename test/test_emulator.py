@@ -21,9 +21,9 @@ import time
 import numpy as np
 import pytest
 
-from imu_dcm_fusion import quaternion
-from imu_dcm_fusion.emulator import Mpu6050Emulator
-from imu_dcm_fusion.simulator import StaticMotion, SwingMotion, ideal_imu
+from imu_dcm_fusion.core import quaternion
+from imu_dcm_fusion.core.simulator import ideal_imu, StaticMotion, SwingMotion
+from imu_dcm_fusion.device.emulator import Mpu6050Emulator
 
 A = 0x68
 G = 9.80665

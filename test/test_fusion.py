@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from imu_dcm_fusion import fusion, metrics, quaternion, simulator
-from imu_dcm_fusion.fusion import Calibration, DcmFilter, FilterSettings
+from imu_dcm_fusion.core import fusion, metrics, quaternion, simulator
+from imu_dcm_fusion.core.fusion import Calibration, DcmFilter, FilterSettings
 
 RATE_HZ = 200.0
 STATIC_S = 300.0
@@ -408,7 +408,7 @@ def test_an_aborted_calibration_keeps_the_integral_as_well_as_the_offset():
 
 
 def test_outcome_codes_are_distinct_and_each_has_a_reason():
-    from imu_dcm_fusion import kernel
+    from imu_dcm_fusion.core import kernel
     choices = {'GYRO', 'ACCEL', 'FULL', 'PI', 'IMP', 'COMP'}
     outcomes = {name: value for name, value in vars(kernel).items()
                 if name.isupper() and isinstance(value, int) and name not in choices

@@ -19,7 +19,8 @@ import math
 import numpy as np
 import pytest
 
-from imu_dcm_fusion import fusion, offset_store, quaternion, sensor_model
+from imu_dcm_fusion.calibration import offset_store
+from imu_dcm_fusion.core import fusion, quaternion, sensor_model
 
 G = 9.80665
 
@@ -118,7 +119,7 @@ def test_paths_and_growing_uncertainty():
 def test_the_keeper_stores_the_raw_offset_at_its_temperature_and_seeds_it_back(tmp_path):
     """A start window at 35 C stores o(35) + the filter's share; a restart seeds that share."""
     import time
-    from imu_dcm_fusion.pipeline import Outputs, SamplePipeline
+    from imu_dcm_fusion.ros.pipeline import Outputs, SamplePipeline
     import node_harness as harness
     model = sensor_model.SensorModel(gyro_offset_rad_s=(0.01, -0.02, 0.005),
                                      gyro_temperature_slope_rad_s_per_c=(0.001, 0.0, -0.002))

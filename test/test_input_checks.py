@@ -25,9 +25,10 @@ import math
 import numpy as np
 import pytest
 
-from imu_dcm_fusion import cli, recording
-from imu_dcm_fusion.input_checks import MissingInputEstimate, recording_unit_doubts
-from imu_dcm_fusion.input_checks import unit_doubts_per_second, UnitsCheck
+from imu_dcm_fusion import cli
+from imu_dcm_fusion.core.input_checks import (
+    MissingInputEstimate, recording_unit_doubts, unit_doubts_per_second, UnitsCheck)
+from imu_dcm_fusion.offline import recording_csv
 
 
 def feed(stamps_s):
@@ -117,8 +118,8 @@ def test_units_check_reports_nothing_without_samples():
 def test_the_offline_tools_warn_of_a_recording_in_deg_s_and_g(tmp_path, broad_recordings, capsys):
     rec = broad_recordings[0]
     assert recording_unit_doubts(rec) == []
-    recording.write_csv(in_units(rec, *DEG_S_AND_G), tmp_path / 'deg_s_g.csv')
-    recording.write_csv(rec, tmp_path / 'si.csv')
+    recording_csv.write_csv(in_units(rec, *DEG_S_AND_G), tmp_path / 'deg_s_g.csv')
+    recording_csv.write_csv(rec, tmp_path / 'si.csv')
     assert cli.main(['evaluate', str(tmp_path / 'si.csv'), str(tmp_path / 'deg_s_g.csv')]) == 0
     warnings = [line for line in capsys.readouterr().err.splitlines()
                 if line.startswith('warning:')]

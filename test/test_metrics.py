@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from imu_dcm_fusion import metrics, quaternion, recording
+from imu_dcm_fusion.core import metrics, quaternion, recording
 
 N = 2000
 

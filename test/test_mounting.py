@@ -14,7 +14,7 @@
 
 """A sensor mounted rotated on the robot: the body's orientation, ``~/level``, gravity removed.
 
-The truth is simulated (:mod:`imu_dcm_fusion.simulator`, MPU-6050 noise):
+The truth is simulated (:mod:`imu_dcm_fusion.core.simulator`, MPU-6050 noise):
 the body moves, the sensor sits on it through a known rotation, and the
 sample pipeline with that mounting must give back the body's motion.
 Rotations are checked against scipy's.
@@ -26,9 +26,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from imu_dcm_fusion import cdr, mounting, quaternion, simulator
-from imu_dcm_fusion.fusion import FilterSettings
-from imu_dcm_fusion.pipeline import ACCEL_WITH_COVARIANCE_FLOAT64_COUNT
+from imu_dcm_fusion.core import mounting, quaternion, simulator
+from imu_dcm_fusion.core.fusion import FilterSettings
+from imu_dcm_fusion.ros import cdr
+from imu_dcm_fusion.ros.pipeline import ACCEL_WITH_COVARIANCE_FLOAT64_COUNT
 from test_pipeline import NS, NOW_NS, Rig
 
 RATE_HZ = 200

@@ -21,11 +21,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings as hypothesis_settings, strategies as st
 
-from imu_dcm_fusion.emulator import Mpu6050Emulator
-from imu_dcm_fusion.mpu6050 import (Backoff, ChipSettingsError, DeviceIdError, Mpu6050,
-                                    Mpu6050Error, Mpu6050Settings)
-from imu_dcm_fusion.simulator import (MPU6050_GYRO_NOISE_DENSITY_RAD_S, StaticMotion,
-                                      SwingMotion)
+from imu_dcm_fusion.core.simulator import (
+    MPU6050_GYRO_NOISE_DENSITY_RAD_S, StaticMotion, SwingMotion)
+from imu_dcm_fusion.device.emulator import Mpu6050Emulator
+from imu_dcm_fusion.device.i2c_faults import (
+    Backoff, ChipSettingsError, DeviceIdError, Mpu6050Error)
+from imu_dcm_fusion.device.mpu6050 import Mpu6050
+from imu_dcm_fusion.device.mpu6050_settings import Mpu6050Settings
 
 G = 9.80665
 # RM-MPU-6000A rev. 4.2, written out independently of the driver's tables.
@@ -328,7 +330,7 @@ def test_fifo_frames_scale_negative_values_and_saturate():
             half = 0.5 * math.radians(400.0) * np.asarray(t_s)
             flip = np.array([0.0, 1.0, 0.0, 0.0])  # 180 deg about x
             spin = np.stack([np.cos(half), 0 * half, 0 * half, np.sin(half)], axis=1)
-            from imu_dcm_fusion import quaternion
+            from imu_dcm_fusion.core import quaternion
             return quaternion.multiply(spin, flip)
 
         def linear_acceleration(self, t_s):

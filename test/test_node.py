@@ -23,6 +23,8 @@ import pytest
 
 from conftest import REPO_ROOT, require_data
 import node_harness as harness
+from imu_dcm_fusion.offline import recording_csv
+from imu_dcm_fusion.ros import node_params
 
 rclpy = pytest.importorskip('rclpy')
 
@@ -38,8 +40,8 @@ def inclination_deg(q_wxyz):
 
 
 def test_recording_through_the_node_matches_the_offline_filter(start_node, peer):
-    from imu_dcm_fusion import fusion, metrics, recording
-    rec = recording.read_csv(require_data(TRIAL))
+    from imu_dcm_fusion.core import fusion, metrics, recording
+    rec = recording_csv.read_csv(require_data(TRIAL))
     keep = rec.time_s < rec.time_s[0] + TRIAL_SECONDS
     t_ns = np.round((rec.time_s[keep] - rec.time_s[0]) * 1e9).astype(np.int64) + 10 ** 9
     gyro, accel = rec.gyro_rad_s[keep], rec.accel_m_s2[keep]
@@ -291,7 +293,7 @@ def test_sim_gyro_offset_is_calibrated_and_the_tilt_stays_level(start_node, peer
 
 
 def test_missing_device_exits_with_one_clear_error(start_node):
-    from imu_dcm_fusion.node import EXIT_NO_DEVICE
+    from imu_dcm_fusion.ros.node import EXIT_NO_DEVICE
     node = start_node('source:=mpu6050', 'mpu6050.bus:=97')
     assert node.wait(timeout_s=20.0) == EXIT_NO_DEVICE
     log = node.log()
@@ -300,7 +302,7 @@ def test_missing_device_exits_with_one_clear_error(start_node):
 
 
 def test_bad_parameter_at_start_exits_with_one_clear_error(start_node):
-    from imu_dcm_fusion.node import EXIT_BAD_PARAMETERS
+    from imu_dcm_fusion.ros.node import EXIT_BAD_PARAMETERS
     node = start_node('source:=topic', 'kp:=-2.0')
     assert node.wait(timeout_s=20.0) == EXIT_BAD_PARAMETERS
     assert 'bad parameter kp (from -p kp:=-2.0)' in node.log(), node.log()
@@ -316,8 +318,8 @@ def test_config_and_launch_files():
             flat.update({f'{key}.{k}': v for k, v in value.items()})
         else:
             flat[key] = value
-    from imu_dcm_fusion import node as node_module
-    specs = (node_module.NODE_SPECS + tuple(node_module.ImuDcmFusionNode._filter_specs())
+    from imu_dcm_fusion.ros import node as node_module
+    specs = (node_params.NODE_SPECS + tuple(node_module.ImuDcmFusionNode._filter_specs())
              + tuple(node_module.ImuDcmFusionNode._device_specs()))
     assert set(flat) == {s.name for s in specs}
     for spec in specs:

@@ -66,7 +66,7 @@ def test_calibration_file_removes_the_accelerometer_bias(start_node, peer, tmp_p
 
 
 def test_bad_calibration_file_exits_with_one_clear_error(start_node, tmp_path):
-    from imu_dcm_fusion.node import EXIT_BAD_PARAMETERS
+    from imu_dcm_fusion.ros.node import EXIT_BAD_PARAMETERS
     calib = tmp_path / 'calib.yaml'
     calib.write_text('/**:\n  ros__parameters:\n    calibration:\n'
                      '      gyro_scale: [1.0, 9.0, 1.0]\n')

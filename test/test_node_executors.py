@@ -116,7 +116,7 @@ def test_remapped_name_and_namespace_give_one_node_and_its_services(install, dom
 
 
 def test_the_node_streams_and_calibrates_under_rclpy_spin(domain_id):
-    from imu_dcm_fusion.node import ImuDcmFusionNode
+    from imu_dcm_fusion.ros.node import ImuDcmFusionNode
     peer = harness.Peer(domain_id)
     rclpy.init(args=['embedded'] + SIM_ARGS, domain_id=domain_id)
     node = ImuDcmFusionNode(argv=[])
@@ -146,7 +146,7 @@ def test_the_node_streams_and_calibrates_under_rclpy_spin(domain_id):
 
 def test_main_loop_stops_cleanly_when_shutdown_races_a_publishing_callback(domain_id):
     """Ctrl-C shuts the context down; a timer already running then publishes into it."""
-    from imu_dcm_fusion import node as node_module
+    from imu_dcm_fusion.ros import node as node_module
     context = rclpy.Context()
     rclpy.init(context=context, args=['embedded'] + SIM_ARGS, domain_id=domain_id)
     node = node_module.ImuDcmFusionNode(context=context, argv=[])
@@ -167,7 +167,7 @@ def test_the_node_shares_a_multithreaded_executor_with_another_node(domain_id):
     from rclpy.executors import MultiThreadedExecutor
     from sensor_msgs.msg import Imu
     from std_srvs.srv import Trigger
-    from imu_dcm_fusion.node import ImuDcmFusionNode
+    from imu_dcm_fusion.ros.node import ImuDcmFusionNode
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     context = rclpy.Context()
     rclpy.init(context=context, args=['embedded'] + SIM_ARGS,
@@ -197,7 +197,7 @@ def test_the_node_takes_the_compiled_filter_step_when_it_is_ready(domain_id, com
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import Imu
-    from imu_dcm_fusion.node import ImuDcmFusionNode
+    from imu_dcm_fusion.ros.node import ImuDcmFusionNode
     if compiled:
         pytest.importorskip('numba')
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

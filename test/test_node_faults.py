@@ -219,7 +219,7 @@ def test_an_accelerometer_in_other_units_is_reported(start_node, peer, scale, un
 
 
 def test_a_gyro_in_deg_s_is_reported(start_node, peer):
-    from imu_dcm_fusion.simulator import simulate, SwingMotion
+    from imu_dcm_fusion.core.simulator import simulate, SwingMotion
     node = start_node('source:=topic', 'calibration_time:=0.0', 'diagnostics_period_s:=0.2')
     peer.wait_connected()
     peer.prime(1 * MS)
@@ -249,7 +249,7 @@ def test_an_accelerometer_in_m_s2_raises_no_doubt(start_node, peer):
 
 def test_rejected_parameter_sets_leave_the_filter_untouched(start_node, peer):
     from rclpy.parameter import Parameter
-    from imu_dcm_fusion import fusion
+    from imu_dcm_fusion.core import fusion
     node = start_node('source:=topic', 'calibration_time:=0.0')
     peer.wait_connected()
     peer.prime(1 * MS)
@@ -299,7 +299,7 @@ def test_rejected_parameter_sets_leave_the_filter_untouched(start_node, peer):
 ])
 def test_a_broken_params_file_fails_fast_naming_file_and_key(
         start_node, tmp_path, content, named):
-    from imu_dcm_fusion.node import EXIT_BAD_PARAMETERS
+    from imu_dcm_fusion.ros.node import EXIT_BAD_PARAMETERS
     path = tmp_path / 'broken.yaml'
     path.write_text(content)
     node = start_node('source:=topic', params_files=[path])
@@ -325,14 +325,14 @@ def test_unknown_names_in_a_section_for_all_nodes_are_reported_not_fatal(
     assert len(warnings) == 1 and str(path) in warnings[0], node.log()
     assert node.interrupt() == 0
     # The same name on the command line is meant for this node alone: fatal.
-    from imu_dcm_fusion.node import EXIT_BAD_PARAMETERS
+    from imu_dcm_fusion.ros.node import EXIT_BAD_PARAMETERS
     node = start_node('source:=topic', 'kpp:=1.0', params_files=[path])
     assert node.wait(timeout_s=20.0) == EXIT_BAD_PARAMETERS
     assert "unknown parameter 'kpp' (from -p kpp:=1.0)" in node.log(), node.log()
 
 
 def test_wrong_who_am_i_exits_with_its_own_code_and_one_message(start_node):
-    from imu_dcm_fusion.node import EXIT_WRONG_DEVICE
+    from imu_dcm_fusion.ros.node import EXIT_WRONG_DEVICE
     node = start_node('sim.who_am_i:=85')
     assert node.wait(timeout_s=20.0) == EXIT_WRONG_DEVICE
     log = node.log()

@@ -27,7 +27,7 @@ import time
 
 import pytest
 
-from imu_dcm_fusion import stamps
+from imu_dcm_fusion.ros import stamps
 import node_harness as harness
 
 rclpy = pytest.importorskip('rclpy')

@@ -23,7 +23,10 @@ import pytest
 import yaml
 
 import node_harness as harness
-from imu_dcm_fusion import calibrate, cli, recording, simulator
+from imu_dcm_fusion import cli
+from imu_dcm_fusion.calibration import calibration_settings
+from imu_dcm_fusion.core import simulator
+from imu_dcm_fusion.offline import recording_csv
 
 pytest.importorskip('rclpy')
 
@@ -52,7 +55,8 @@ def test_live_flow_calibrates_the_emulated_board(start_node, install, domain_id,
     assert 'turn the board' in done.stderr and '100 %' in done.stderr
     assert 'wrote' in done.stdout
     params = yaml.safe_load(out.read_text())['/**']['ros__parameters']['calibration']
-    error_mg = (np.array(params['accel_bias_m_s2']) - truth.accel_bias_m_s2) / calibrate.MG_M_S2
+    error_mg = ((np.array(params['accel_bias_m_s2']) - truth.accel_bias_m_s2)
+                / calibration_settings.MG_M_S2)
     assert np.all(np.abs(error_mg) < 5.0), error_mg
 
     # A held tilted trial of the same board, scored raw, calibrated and on an ideal board.
@@ -65,8 +69,8 @@ def test_live_flow_calibrates_the_emulated_board(start_node, install, domain_id,
     paths = {}
     for name, errors in (('trial', board), ('ideal', ideal)):
         paths[name] = str(tmp_path / f'{name}.csv')
-        recording.write_csv(simulator.simulate(motion, 200.0, motion.duration_s, errors,
-                                               seed=5), paths[name])
+        recording_csv.write_csv(simulator.simulate(motion, 200.0, motion.duration_s, errors,
+                                                   seed=5), paths[name])
     scores = {}
     for name, path, extra in (('raw', paths['trial'], []),
                               ('calibrated', paths['trial'], ['--params-file', str(out)]),

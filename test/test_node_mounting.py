@@ -26,7 +26,7 @@ import time
 
 import pytest
 
-from imu_dcm_fusion import mounting
+from imu_dcm_fusion.core import mounting
 import node_harness as harness
 
 rclpy = pytest.importorskip('rclpy')

@@ -16,14 +16,14 @@
 
 rcl is the oracle: a plain rclpy node is created with the command line and
 the overrides rcl hands it are compared with what
-:mod:`imu_dcm_fusion.node_support` says reaches that node.
+:mod:`imu_dcm_fusion.ros.node_support` says reaches that node.
 """
 
 import itertools
 
 import pytest
 
-from imu_dcm_fusion import node_support as support
+from imu_dcm_fusion.ros import node_support as support
 
 rclpy = pytest.importorskip('rclpy')
 

@@ -26,7 +26,9 @@ import numpy as np
 import pytest
 import yaml
 
-from imu_dcm_fusion import cli, fusion, metrics, recording, report, simulator, tuning
+from imu_dcm_fusion import cli
+from imu_dcm_fusion.core import fusion, metrics, simulator
+from imu_dcm_fusion.offline import recording_csv, report, tuning
 
 BIAS_DEG_S = np.array([0.03, -0.05, 0.02])
 STATIC_S = 300.0
@@ -111,7 +113,7 @@ def test_report_reproduces_the_shape_of_table_1(static_trial):
 
 
 def test_report_window_and_json_from_the_cli(tmp_path, static_trial, capsys):
-    recording.write_csv(static_trial, tmp_path / 'static.csv')
+    recording_csv.write_csv(static_trial, tmp_path / 'static.csv')
     assert cli.main(['report', str(tmp_path / 'static.csv'), '--window', '30', '--json']) == 0
     captured = capsys.readouterr()
     payload = json.loads(captured.out)
@@ -177,7 +179,7 @@ def test_tune_cli_writes_a_params_file_the_node_can_load(tmp_path, swing_trials,
     paths = []
     for rec in swing_trials[:2]:
         paths.append(str(tmp_path / f'{rec.name.replace(" ", "_")}.csv'))
-        recording.write_csv(rec, paths[-1])
+        recording_csv.write_csv(rec, paths[-1])
     out = tmp_path / 'best.yaml'
     assert cli.main(['tune', *paths, '--out', str(out), '--grid', '6', '--param', 'kp=0.01:10',
                      '--calibration-time', '0', '--json']) == 0
@@ -255,7 +257,7 @@ def assert_nontrivial_figure(path):
 
 
 def test_plot_writes_a_nontrivial_png(tmp_path, swing_trials, capsys):
-    recording.write_csv(swing_trials[0], tmp_path / 'swings.csv')
+    recording_csv.write_csv(swing_trials[0], tmp_path / 'swings.csv')
     out = tmp_path / 'euler.png'
     assert cli.main(['plot', str(tmp_path / 'swings.csv'), '--out', str(out)]) == 0
     assert_nontrivial_figure(out)
@@ -263,7 +265,7 @@ def test_plot_writes_a_nontrivial_png(tmp_path, swing_trials, capsys):
 
 def test_replay_csv_and_cli_errors(tmp_path, swing_trials, capsys):
     rec = swing_trials[0]
-    recording.write_csv(rec, tmp_path / 'in.csv')
+    recording_csv.write_csv(rec, tmp_path / 'in.csv')
     assert cli.main(['replay', str(tmp_path / 'in.csv'), str(tmp_path / 'out.csv.gz'),
                      '--estimator', 'gyro']) == 0
     table = np.loadtxt(tmp_path / 'out.csv.gz', delimiter=',', skiprows=1)
@@ -330,7 +332,7 @@ def test_every_command_prints_one_json_document_with_json(tmp_path, swing_trials
     """One convention: --json prints the result on stdout; files are named by other options."""
     rec = swing_trials[0]
     source = tmp_path / 'in.csv'
-    recording.write_csv(rec, source)
+    recording_csv.write_csv(rec, source)
     poses = tmp_path / 'poses.csv'
     assert cli.main(['simulate', str(poses), '--motion', 'poses', '--board-seed', '3']) == 0
     capsys.readouterr()
@@ -356,7 +358,7 @@ def test_every_command_prints_one_json_document_with_json(tmp_path, swing_trials
         assert cli.main(argv) == 0, name
         with pytest.raises(json.JSONDecodeError):
             json.loads(capsys.readouterr().out)
-    assert payloads['simulate']['samples'] == len(recording.read_csv(tmp_path / 'sim.csv'))
+    assert payloads['simulate']['samples'] == len(recording_csv.read_csv(tmp_path / 'sim.csv'))
     assert payloads['replay']['estimates'] == len(rec)
     assert payloads['plot']['estimators'] == ['pi']
     assert payloads['tune']['out'] == str(tmp_path / 'best.yaml')

@@ -14,7 +14,7 @@
 
 """The node's sample pipeline in-process, without ROS: input rules, counters, calibration.
 
-Inputs are CDR bytes made by :mod:`imu_dcm_fusion.cdr` (checked against
+Inputs are CDR bytes made by :mod:`imu_dcm_fusion.ros.cdr` (checked against
 rclpy's serialisation in ``test_cdr.py``); the clock is a number the test
 moves; the oracle is the integral of the rates over the true steps.
 """
@@ -24,10 +24,10 @@ import math
 import numpy as np
 import pytest
 
-from imu_dcm_fusion import cdr
-from imu_dcm_fusion.fusion import DcmFilter, FilterSettings
-from imu_dcm_fusion.pipeline import OK, Outputs, SamplePipeline, WARN, ZERO_STAMP
-from imu_dcm_fusion.stamps import PUBLISHER_CLOCK_RUN
+from imu_dcm_fusion.core.fusion import DcmFilter, FilterSettings
+from imu_dcm_fusion.ros import cdr
+from imu_dcm_fusion.ros.pipeline import OK, Outputs, SamplePipeline, WARN, ZERO_STAMP
+from imu_dcm_fusion.ros.stamps import PUBLISHER_CLOCK_RUN
 import node_harness as harness
 
 GRAVITY = 9.80665
@@ -219,7 +219,7 @@ def test_the_report_is_ok_for_a_clean_stream():
 
 
 def test_device_samples_take_the_gyro_temperature_model_and_topic_samples_t_ref():
-    from imu_dcm_fusion import sensor_model
+    from imu_dcm_fusion.core import sensor_model
     offset_ref, slope = (0.01, -0.02, 0.005), (0.001, 0.0, -0.002)
     model = sensor_model.SensorModel(gyro_offset_rad_s=offset_ref,
                                      gyro_temperature_slope_rad_s_per_c=slope,

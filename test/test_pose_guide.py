@@ -19,10 +19,13 @@ import io
 import numpy as np
 import pytest
 
-from imu_dcm_fusion import calibrate, cli, live_calibration, pose_guide, simulator
+from imu_dcm_fusion import cli
+from imu_dcm_fusion.calibration import calibration_settings, pose_guide
+from imu_dcm_fusion.core import simulator
+from imu_dcm_fusion.ros import live_calibration
 
 RATE_HZ = 100.0
-MG = calibrate.MG_M_S2
+MG = calibration_settings.MG_M_S2
 
 
 def board(seed):
@@ -71,7 +74,7 @@ def test_guide_walks_faces_and_corners_and_the_fit_recovers_the_bias(seed):
     assert len(bars) == 10
     assert all(bar == sorted(bar) and bar[-1] == 1.0 and len(bar) >= 5 for bar in bars)
     result = guide.calibrate()
-    assert result.accel.kind == calibrate.FULL
+    assert result.accel.kind == calibration_settings.FULL
     error_mg = (result.model.accel_bias_m_s2 - np.asarray(errors.accel_bias_m_s2)) / MG
     assert np.all(np.abs(error_mg) < 5.0), error_mg
 
@@ -125,7 +128,7 @@ def test_too_few_distinct_poses_is_the_offline_error():
     guide = pose_guide.PoseGuide(poses=6)
     events = feed(guide, rec)
     assert kinds(events) == ['next', 'taken'] and not guide.done
-    with pytest.raises(calibrate.CalibrationError):
+    with pytest.raises(calibration_settings.CalibrationError):
         guide.calibrate()
 
 

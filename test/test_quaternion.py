@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from imu_dcm_fusion import kernel, quaternion
+from imu_dcm_fusion.core import kernel, quaternion
 
 N = 5000
 

@@ -19,8 +19,9 @@ import gzip
 import numpy as np
 import pytest
 
-from imu_dcm_fusion import recording, simulator
-from imu_dcm_fusion.recording import RecordingError
+from imu_dcm_fusion.core import recording, simulator
+from imu_dcm_fusion.offline import recording_csv
+from imu_dcm_fusion.offline.recording_csv import RecordingError
 
 HEADER = 'time,gx,gy,gz,ax,ay,az,qw,qx,qy,qz,moving\n'
 
@@ -30,8 +31,8 @@ def test_round_trip_keeps_every_value(tmp_path, name):
     rec = simulator.simulate(simulator.SwingMotion(repetitions=1), 100.0, 20.0, seed=2)
     rec.truth_wxyz[5] = np.nan
     path = tmp_path / name
-    recording.write_csv(rec, path)
-    back = recording.read_csv(path)
+    recording_csv.write_csv(rec, path)
+    back = recording_csv.read_csv(path)
     for field in ('time_s', 'gyro_rad_s', 'accel_m_s2', 'truth_wxyz', 'moving'):
         np.testing.assert_array_equal(getattr(back, field), getattr(rec, field))
     assert back.name == str(path)
@@ -43,8 +44,8 @@ def test_temperature_column_round_trips(tmp_path, name):
     rec = simulator.simulate(simulator.SwingMotion(repetitions=1), 100.0, 5.0, seed=4)
     rec.temperature_c = 25.0 + 10.0 * (1.0 - np.exp(-rec.time_s / 3.0)) + 1e-3 / 3.0
     path = tmp_path / name
-    recording.write_csv(rec, path)
-    back = recording.read_csv(path)
+    recording_csv.write_csv(rec, path)
+    back = recording_csv.read_csv(path)
     assert back.temperature_c.dtype == float and back.temperature_c.shape == (len(rec),)
     np.testing.assert_array_equal(back.temperature_c, rec.temperature_c)
 
@@ -53,14 +54,14 @@ def test_temperature_column_of_a_hand_written_file(tmp_path):
     path = tmp_path / 'warm.csv'
     path.write_text('temperature_c,time,gx,gy,gz,ax,ay,az\n'
                     '24.5,0.0,0,0,0,0,0,9.8\n24.75,0.01,0,0,0,0,0,9.8\n')
-    np.testing.assert_array_equal(recording.read_csv(path).temperature_c, [24.5, 24.75])
+    np.testing.assert_array_equal(recording_csv.read_csv(path).temperature_c, [24.5, 24.75])
 
 
 def test_optional_columns_may_be_absent_and_in_any_order(tmp_path):
     path = tmp_path / 'min.csv'
     path.write_text('az,ay,ax,gz,gy,gx,time,extra\n'
                     '9.8,0,0,0.1,0,0,0.0,x\n9.8,0,0,0.2,0,0,0.01,y\n')
-    rec = recording.read_csv(path)
+    rec = recording_csv.read_csv(path)
     assert rec.truth_wxyz is None and rec.moving is None
     np.testing.assert_array_equal(rec.gyro_rad_s[:, 2], [0.1, 0.2])
     np.testing.assert_array_equal(rec.accel_m_s2[:, 2], [9.8, 9.8])
@@ -68,7 +69,7 @@ def test_optional_columns_may_be_absent_and_in_any_order(tmp_path):
 
 
 def test_reads_a_real_broad_trial(broad_files):
-    rec = recording.read_csv(broad_files[0])
+    rec = recording_csv.read_csv(broad_files[0])
     assert len(rec) > 10000
     dt = np.diff(rec.time_s)
     np.testing.assert_allclose(dt, 1.0 / 285.714, rtol=1e-3)
@@ -94,7 +95,7 @@ def test_unreadable_input_names_the_file_and_line(tmp_path, body, line, words):
     path = tmp_path / 'bad.csv'
     path.write_text(body)
     with pytest.raises(RecordingError) as error:
-        recording.read_csv(path)
+        recording_csv.read_csv(path)
     assert f'{path}:{line}:' in str(error.value)
     assert words in str(error.value)
 
@@ -103,12 +104,12 @@ def test_broken_gzip_is_a_clear_error(tmp_path):
     path = tmp_path / 'bad.csv.gz'
     path.write_bytes(gzip.compress((HEADER + '0,0,0,0,0,0,9.8,1,0,0,0,0\n' * 50).encode())[:60])
     with pytest.raises(RecordingError, match=str(path)):
-        recording.read_csv(path)
+        recording_csv.read_csv(path)
 
 
 def test_missing_file_is_a_clear_error(tmp_path):
     with pytest.raises(RecordingError, match='cannot read'):
-        recording.read_csv(tmp_path / 'nope.csv')
+        recording_csv.read_csv(tmp_path / 'nope.csv')
 
 
 def test_shapes_are_checked():

@@ -16,7 +16,7 @@
 
 import pytest
 
-from imu_dcm_fusion import registers
+from imu_dcm_fusion.device import registers
 
 # RM-MPU-6000A rev. 4.2 register 26: DLPF_CFG -> (accel Hz, ms, gyro Hz, ms).
 MPU6050_DLPF = {0: (260, 0.0, 256, 0.98), 1: (184, 2.0, 188, 1.9), 2: (94, 3.0, 98, 2.8),

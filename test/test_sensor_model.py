@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from imu_dcm_fusion import sensor_model, simulator
+from imu_dcm_fusion.core import sensor_model, simulator
 
 G = simulator.STANDARD_GRAVITY_M_S2
 

@@ -21,9 +21,9 @@ import pytest
 import yaml
 
 from conftest import REPO_ROOT
-from imu_dcm_fusion import cdr, sources
-from imu_dcm_fusion.fusion import DcmFilter, FilterSettings
-from imu_dcm_fusion.pipeline import Outputs, SamplePipeline
+from imu_dcm_fusion.core.fusion import DcmFilter, FilterSettings
+from imu_dcm_fusion.ros import cdr, sources
+from imu_dcm_fusion.ros.pipeline import Outputs, SamplePipeline
 import node_harness as harness
 
 
@@ -117,7 +117,7 @@ def test_the_die_temperature_goes_out_once_a_second_with_the_last_sample_stamp()
 
 
 def test_a_board_mounted_upside_down_and_turned_gives_the_body_level_through_the_mounting():
-    from imu_dcm_fusion import mounting
+    from imu_dcm_fusion.core import mounting
     mounted_rpy_deg = (180.0, 0.0, 90.0)
     rpy = {}
     log = harness.ListLog()

@@ -1,0 +1,866 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The per-sample filter step, in scalar arithmetic over flat state and parameter vectors.
+
+This is the one implementation of the filter's update.  It is written so
+that the same source runs as plain Python (``state`` and ``params`` as
+lists, for the node and for machines without numba) and compiled by numba
+(``state`` and ``params`` as float64 arrays, for the batch path over
+recordings).  Hence no Python objects, no NumPy calls on small vectors, and
+named indices instead of attributes.  :mod:`imu_dcm_fusion.core.fusion` wraps it
+in a class with validated settings; nothing else should call it directly.
+
+Conventions are those of :mod:`imu_dcm_fusion.core.quaternion`.
+"""
+
+import math
+
+try:
+    # Lets numba compile these functions when a jitted caller uses them,
+    # while they stay plain Python functions for everyone else.
+    from numba.extending import register_jitable as _jitable
+except ImportError:  # numba is optional
+    def _jitable(function):
+        return function
+
+# Estimator variants of the paper (Table 1, Fig. 2).
+GYRO = 0    # integrate the offset-corrected gyro only (Eq. 10)
+ACCEL = 1   # tilt from the accelerometer alone, yaw held at 0 (Eqs. 11-12)
+FULL = 2    # gyro plus the whole cross-product error per sample (Eq. 14)
+PI = 3      # gyro plus the PI-controlled error (Eqs. 14-15)
+
+# DCM paths (Fig. 1).
+IMP = 0     # Q_imp: first-order quaternion product q + q ⊗ [0, sigma]/2 (Eq. 8)
+COMP = 1    # Q_comp: the increment's components as z-y-x Euler angles (Eq. 4), second order
+
+# Calibration outcome codes.
+CAL_NONE = 0
+CAL_DONE = 1
+CAL_ABORTED_MOVING = 2
+
+# Parameter vector.
+P_KP = 0                  # proportional gain, 1/s
+P_KI = 1                  # integral gain, 1/s^2
+P_CAL_TIME = 2            # gyro-offset calibration window, s
+P_ESTIMATOR = 3           # GYRO, ACCEL, FULL or PI
+P_DCM_PATH = 4            # IMP or COMP
+P_CAL_GYRO_TOL = 5        # max deviation from the window's mean gyro, rad/s
+P_CAL_ACCEL_TOL = 6       # max deviation from the window's mean accel, m/s^2
+P_MIN_ACCEL = 7           # accel norms below this give no gravity direction, m/s^2
+P_ACCEL_TAU = 8           # earth-frame accel low-pass time constant, s (0: raw accel, Eq. 11)
+P_INT_LIMIT = 9           # bound on the integral's rate correction ki * int(e), rad/s per axis
+P_REST = 10               # 1: detect rest and re-estimate the gyro offset there
+P_REST_GYRO_TOL = 11      # max |gyro - its low-pass| at rest, rad/s
+P_REST_ACCEL_TOL = 12     # max |accel - its low-pass| at rest, m/s^2
+P_REST_MIN_TIME = 13      # steady this long before it counts as rest, s
+P_REST_TAU = 14           # time constant of the rest detector's low-passes, s
+P_REST_OFFSET_TOL = 15    # rest: the gate on the offset's vertical part, beyond 3 sigma, rad/s
+P_GYRO_NOISE = 16         # gyro white-noise density, rad/s/sqrt(Hz)
+P_OFFSET_WALK = 17        # random walk of the gyro offset, rad/s/sqrt(s)
+P_OFFSET_SIGMA_MAX = 18   # cap on the offset's standard deviation, rad/s
+P_ACCEL_SATURATION = 19   # an accel axis at or above this is clipped, m/s^2 (0: unknown)
+P_MAX_GYRO = 20           # gyro readings above this are implausible, rad/s
+P_MAX_ACCEL = 21          # accel readings above this are implausible, m/s^2
+P_MAX_DT = 22             # longer gaps are not integrated, s
+P_MOTION = 23             # 1: learn the gyro offset in motion from the tilt loop
+P_TILT_NOISE = 24         # motion: std of the loop's tilt error not explained by the offset, rad
+P_REST_NOISE = 25         # rest: how well a rest of 1 s measures the offset, rad/s*sqrt(s)
+P_REST_TILT_TOL = 26      # rest: max turn of the gravity direction within a rest, rad
+P_OFFSET_MAX = 27         # bound on each axis of the offset, rad/s
+P_REST_HORIZONTAL_TOL = 28  # rest: the gate on the offset's horizontal part, beyond 3 sigma, rad/s
+P_INITIAL_TILT_SIGMA = 29   # motion: std of the first sample's tilt error, rad
+N_PARAMS = 30
+
+# State vector.
+S_QW, S_QX, S_QY, S_QZ = 0, 1, 2, 3          # orientation, body->ENU
+S_OFF = 4                                    # 4..6 gyro offset, rad/s (Eq. 10)
+S_INT = 7                                    # 7..9 integral of the error, s (Eq. 15)
+S_INITIALIZED = 10                           # 1 once the first accel sample set roll/pitch
+S_CALIBRATING = 11                           # 1 while the calibration window runs
+S_CAL_ELAPSED = 12                           # time into the window, s
+S_CAL_COUNT = 13                             # samples in the window
+S_CAL_GYRO = 14                              # 14..16 running mean of the gyro, rad/s
+S_CAL_ACCEL = 17                             # 17..19 running mean of the accel, m/s^2
+S_CAL_RESULT = 20                            # CAL_NONE, CAL_DONE, CAL_ABORTED_MOVING
+S_OFF_BEFORE = 21                            # 21..23 offset kept if the window aborts
+S_ACCEL_EARTH = 24                           # 24..26 low-passed accel in the earth frame, m/s^2
+S_REST_GYRO = 27                             # 27..29 rest detector's gyro low-pass, rad/s
+S_REST_ACCEL = 30                            # 30..32 rest detector's accel low-pass, m/s^2
+S_REST_TIME = 33                             # how long the signals have been steady, s
+S_AT_REST = 34                               # 1 while at rest
+S_CORR = 35                                  # 35..37 correction waiting for the next step, rad/s
+S_DECAY_DT = 38                              # dt the two low-pass gains below are for, s
+S_DECAY_ACCEL = 39                           # 1 - exp(-dt / accel tau)
+S_DECAY_REST = 40                            # 1 - exp(-dt / rest tau)
+# The offset's estimator (see _offset_in_motion): its covariance, over the
+# offset and the first sample's tilt error; the tilt loop's shadow (its
+# response to each offset axis, 2x3 row by row, to the estimate itself and
+# to a tilt error); the rest detector's gravity direction.
+S_OFF_COV = 41                               # 41..65 covariance 5x5 row by row, (rad/s)^2, rad^2
+S_SHADOW_X = 66                              # 66..71 loop's filtered tilt per unit offset, s
+S_SHADOW_PHI = 72                            # 72..77 loop's tilt per unit offset, s
+S_SHADOW_MX = 78                             # 78..79 filtered tilt from the estimate, rad
+S_SHADOW_MPHI = 80                           # 80..81 tilt from the estimate, rad
+S_SHADOW_FREE = 82                           # 82..83 loop's free response (phi, x) to a tilt
+S_TILT0 = 84                                 # 84..85 first tilt error estimate, rad
+S_REST_UP = 86                               # 86..88 gravity direction at the rest's start
+S_REST_MEAN = 89                             # 89..91 mean gyro since the rest began, rad/s
+S_REST_DUE = 92                              # time at rest since the last rest update, s
+S_MOTION_DUE = 93                            # time since the last update in motion, s
+S_INT_BEFORE = 94                            # 94..96 integral kept if the window aborts
+N_STATE = 97
+
+# The estimator's vector: offset x, y, z (rad/s), first tilt error x, y (rad).
+_N_EST = 5
+
+# Outcome of a sample, for the caller's diagnostics: each a distinct code.
+USED = 0                  # gyro and accelerometer both used
+NO_GRAVITY = 1            # accel norm too small (free fall?): gyro only
+ACCEL_SATURATED = 2       # an accel axis at full scale: gyro only
+NON_FINITE = 3            # NaN or infinity somewhere
+GYRO_OUT_OF_RANGE = 4     # above P_MAX_GYRO
+ACCEL_OUT_OF_RANGE = 5    # above P_MAX_ACCEL
+NON_POSITIVE_DT = 6       # repeated or backward time
+GAP = 7                   # dt above P_MAX_DT
+# The outcomes after which the gyro part was still integrated; after the
+# others the sample left the state alone.
+GYRO_ONLY_OUTCOMES = (NO_GRAVITY, ACCEL_SATURATED)
+
+# Below this |norm^2 - 1| a third-order series normalises as well as sqrt
+# does: its relative error, 35/128 of the fourth power, stays under 3e-17.
+# A step of sigma raises norm^2 by |sigma|^2 / 4, so this covers steps
+# below 0.02 rad (5.7 rad/s at 285 Hz); faster turns take the square root.
+_SERIES_NORM2_TOL = 1e-4
+
+# A motion check against a mean of a single sample would only see noise.
+_CAL_MIN_SAMPLES = 4
+
+# The offset's Kalman updates run at most this often, each with the
+# information of the time since the previous one (their variances scale as
+# 1 / time).  What they read is smooth on that scale (the rest detector's
+# 0.5 s low-pass; a tilt loop with a time constant of seconds), so 50 Hz
+# loses nothing and keeps the per-sample cost of a fast sensor low.  The
+# slack makes a rate whose period divides it fire on the same sample
+# whatever the last bit of its dt (stamps in ns or in s).
+_OFFSET_UPDATE_PERIOD_S = 0.02
+_OFFSET_UPDATE_DUE_S = _OFFSET_UPDATE_PERIOD_S - 1e-9
+
+
+def initial_state():
+    """Return a fresh state list: identity orientation, zero offset, not initialised."""
+    state = [0.0] * N_STATE
+    state[S_QW] = 1.0
+    return state
+
+
+@_jitable
+def start_calibration(state):
+    """Open a new gyro-offset window; the current offset and integral are kept if it aborts."""
+    state[S_CALIBRATING] = 1.0
+    state[S_CAL_ELAPSED] = 0.0
+    state[S_CAL_COUNT] = 0.0
+    state[S_CAL_RESULT] = CAL_NONE
+    for i in range(3):
+        state[S_CAL_GYRO + i] = 0.0
+        state[S_CAL_ACCEL + i] = 0.0
+        state[S_OFF_BEFORE + i] = state[S_OFF + i]
+        state[S_INT_BEFORE + i] = state[S_INT + i]
+        # A pending correction was made for the offset the window replaces.
+        state[S_CORR + i] = 0.0
+
+
+@_jitable
+def _calibrate(state, params, gx, gy, gz, ax, ay, az, dt_s):
+    """Add one sample to the offset window: running mean (Eq. 10), aborting on motion."""
+    n = state[S_CAL_COUNT]
+    if n >= _CAL_MIN_SAMPLES:
+        dg = math.sqrt((gx - state[S_CAL_GYRO]) ** 2 + (gy - state[S_CAL_GYRO + 1]) ** 2
+                       + (gz - state[S_CAL_GYRO + 2]) ** 2)
+        da = math.sqrt((ax - state[S_CAL_ACCEL]) ** 2 + (ay - state[S_CAL_ACCEL + 1]) ** 2
+                       + (az - state[S_CAL_ACCEL + 2]) ** 2)
+        if dg > params[P_CAL_GYRO_TOL] or da > params[P_CAL_ACCEL_TOL]:
+            for i in range(3):
+                state[S_OFF + i] = state[S_OFF_BEFORE + i]
+                state[S_INT + i] = state[S_INT_BEFORE + i]
+            state[S_CALIBRATING] = 0.0
+            state[S_CAL_RESULT] = CAL_ABORTED_MOVING
+            return
+    n += 1.0
+    state[S_CAL_COUNT] = n
+    g = (gx, gy, gz)
+    a = (ax, ay, az)
+    for i in range(3):
+        state[S_CAL_GYRO + i] += (g[i] - state[S_CAL_GYRO + i]) / n
+        state[S_CAL_ACCEL + i] += (a[i] - state[S_CAL_ACCEL + i]) / n
+        state[S_OFF + i] = state[S_CAL_GYRO + i]
+        state[S_INT + i] = 0.0
+    state[S_CAL_ELAPSED] += dt_s
+    if state[S_CAL_ELAPSED] >= params[P_CAL_TIME]:
+        state[S_CALIBRATING] = 0.0
+        state[S_CAL_RESULT] = CAL_DONE
+        # At rest the window's mean specific force is gravity with the noise
+        # averaged out: a better roll/pitch than the single first sample.
+        _set_tilt(state, state[S_CAL_ACCEL], state[S_CAL_ACCEL + 1], state[S_CAL_ACCEL + 2],
+                  euler(state)[2])
+
+
+@_jitable
+def _rotation(state):
+    """Body->world rotation matrix R of the state's orientation, row by row (9 floats)."""
+    w, x, y, z = state[S_QW], state[S_QX], state[S_QY], state[S_QZ]
+    ww, xx, yy, zz = w * w, x * x, y * y, z * z
+    return (ww + xx - yy - zz, 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
+            2.0 * (x * y + w * z), ww - xx + yy - zz, 2.0 * (y * z - w * x),
+            2.0 * (x * z - w * y), 2.0 * (y * z + w * x), ww - xx - yy + zz)
+
+
+@_jitable
+def _to_world(r, vx, vy, vz):
+    """Rotate a body vector into the earth frame, R v."""
+    return (r[0] * vx + r[1] * vy + r[2] * vz,
+            r[3] * vx + r[4] * vy + r[5] * vz,
+            r[6] * vx + r[7] * vy + r[8] * vz)
+
+
+@_jitable
+def _to_body(r, vx, vy, vz):
+    """Rotate an earth-frame vector into the body frame, R^T v = DCM v (Eq. 5)."""
+    return (r[0] * vx + r[3] * vy + r[6] * vz,
+            r[1] * vx + r[4] * vy + r[7] * vz,
+            r[2] * vx + r[5] * vy + r[8] * vz)
+
+
+@_jitable
+def _set_tilt(state, ax, ay, az, yaw):
+    """Set roll and pitch from an accelerometer vector, with the given yaw (Eq. 4)."""
+    roll = math.atan2(ay, az)
+    pitch = math.atan2(-ax, math.sqrt(ay * ay + az * az))
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    state[S_QW] = cy * cp * cr + sy * sp * sr
+    state[S_QX] = cy * cp * sr - sy * sp * cr
+    state[S_QY] = cy * sp * cr + sy * cp * sr
+    state[S_QZ] = sy * cp * cr - cy * sp * sr
+    # The earth-frame low-pass starts settled on this sample.
+    fx, fy, fz = _to_world(_rotation(state), ax, ay, az)
+    state[S_ACCEL_EARTH] = fx
+    state[S_ACCEL_EARTH + 1] = fy
+    state[S_ACCEL_EARTH + 2] = fz
+
+
+@_jitable
+def _detect_rest(state, params, gx, gy, gz, ax, ay, az, dt_s):
+    """Update the rest detector; return True at rest.
+
+    At rest the gyro and the accelerometer stay within tolerances of their
+    own low-passes for a minimum time, and the low-passed gravity direction
+    turns by less than ``P_REST_TILT_TOL`` since the rest began: a slow turn
+    about a horizontal axis is not a rest.  A slow turn about the vertical
+    looks like an offset in 6D; :func:`_offset_at_rest` gates that part.
+    """
+    k = state[S_DECAY_REST]
+    g = (gx, gy, gz)
+    a = (ax, ay, az)
+    dg2 = 0.0
+    da2 = 0.0
+    for i in range(3):
+        state[S_REST_GYRO + i] += k * (g[i] - state[S_REST_GYRO + i])
+        state[S_REST_ACCEL + i] += k * (a[i] - state[S_REST_ACCEL + i])
+        dg2 += (g[i] - state[S_REST_GYRO + i]) ** 2
+        da2 += (a[i] - state[S_REST_ACCEL + i]) ** 2
+    fx, fy, fz = state[S_REST_ACCEL], state[S_REST_ACCEL + 1], state[S_REST_ACCEL + 2]
+    norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+    steady = (dg2 <= params[P_REST_GYRO_TOL] ** 2 and da2 <= params[P_REST_ACCEL_TOL] ** 2
+              and norm >= params[P_MIN_ACCEL] and norm > 0.0)
+    if steady:
+        ux, uy, uz = fx / norm, fy / norm, fz / norm
+        if state[S_REST_TIME] == 0.0:
+            for i in range(3):
+                state[S_REST_UP + i] = (ux, uy, uz)[i]
+                state[S_REST_MEAN + i] = 0.0
+        # cos(angle) >= 1 - tol^2 / 2 bounds the angle by the tolerance to
+        # within tol^3 / 24, without an arccosine per sample.
+        cos_angle = ux * state[S_REST_UP] + uy * state[S_REST_UP + 1] + uz * state[S_REST_UP + 2]
+        steady = cos_angle >= 1.0 - 0.5 * params[P_REST_TILT_TOL] ** 2
+    if steady:
+        state[S_REST_TIME] += dt_s
+        weight = dt_s / state[S_REST_TIME]
+        for i in range(3):
+            state[S_REST_MEAN + i] += weight * (g[i] - state[S_REST_MEAN + i])
+    else:
+        state[S_REST_TIME] = 0.0
+    return state[S_REST_TIME] >= params[P_REST_MIN_TIME]
+
+
+@_jitable
+def forget_offset(state, params):
+    """Make the offset unknown: standard deviation ``P_OFFSET_SIGMA_MAX`` per axis."""
+    sigma = params[P_OFFSET_SIGMA_MAX]
+    set_offset_sigma(state, sigma, sigma, sigma)
+
+
+@_jitable
+def set_offset_sigma(state, sx, sy, sz):
+    """Set the offset's covariance to independent axes with these standard deviations, rad/s."""
+    c = S_OFF_COV
+    sigma = (sx, sy, sz)
+    for i in range(3):
+        for j in range(_N_EST):
+            state[c + _N_EST * i + j] = 0.0
+            state[c + _N_EST * j + i] = 0.0
+        state[c + _N_EST * i + i] = sigma[i] * sigma[i]
+
+
+@_jitable
+def _restart_shadow(state, tilt_sigma_rad):
+    """Start the loop's shadow afresh where the tilt was just set, with that tilt's error.
+
+    Setting the tilt also settles the earth-frame low-pass: the loop's
+    history of the offset starts again from zero, and what remains is the
+    free response to the new tilt's error, of standard deviation
+    ``tilt_sigma_rad`` (estimated along with the offset).
+    """
+    for j in range(S_SHADOW_X, S_SHADOW_MPHI + 2):
+        state[j] = 0.0
+    state[S_SHADOW_FREE] = 1.0
+    state[S_SHADOW_FREE + 1] = 0.0
+    c = S_OFF_COV
+    for i in range(3, _N_EST):
+        state[S_TILT0 + i - 3] = 0.0
+        for j in range(_N_EST):
+            state[c + _N_EST * i + j] = 0.0
+            state[c + _N_EST * j + i] = 0.0
+        state[c + _N_EST * i + i] = tilt_sigma_rad * tilt_sigma_rad
+
+
+@_jitable
+def offset_sigma(state):
+    """Return the standard deviations of the offset estimate per axis, rad/s."""
+    c = S_OFF_COV
+    return (math.sqrt(max(state[c], 0.0)), math.sqrt(max(state[c + _N_EST + 1], 0.0)),
+            math.sqrt(max(state[c + 2 * _N_EST + 2], 0.0)))
+
+
+@_jitable
+def _cov_row(state, i, h):
+    """Row i of P times h."""
+    row = S_OFF_COV + _N_EST * i
+    return (state[row] * h[0] + state[row + 1] * h[1] + state[row + 2] * h[2]
+            + state[row + 3] * h[3] + state[row + 4] * h[4])
+
+
+@_jitable
+def _cov_times(state, h):
+    """Product P h of the estimator's covariance with a 5-vector."""
+    return (_cov_row(state, 0, h), _cov_row(state, 1, h), _cov_row(state, 2, h),
+            _cov_row(state, 3, h), _cov_row(state, 4, h))
+
+
+@_jitable
+def _cov_subtract(state, k, a):
+    """P -= (k a^T + a k^T) / 2; summed over a Kalman update's terms, that is K H P."""
+    for i in range(_N_EST):
+        for j in range(i, _N_EST):
+            d = 0.5 * (k[i] * a[j] + a[i] * k[j])
+            state[S_OFF_COV + _N_EST * i + j] -= d
+            if j != i:
+                state[S_OFF_COV + _N_EST * j + i] -= d
+
+
+@_jitable
+def _correct_estimate(state, d):
+    """Add a 5-vector correction to the offset and the first tilt error."""
+    for i in range(3):
+        state[S_OFF + i] += d[i]
+    state[S_TILT0] += d[3]
+    state[S_TILT0 + 1] += d[4]
+
+
+@_jitable
+def _clip_offset(state, params):
+    """Keep each axis of the offset within the sensor's possible range."""
+    bound = params[P_OFFSET_MAX]
+    for i in range(3):
+        state[S_OFF + i] = min(max(state[S_OFF + i], -bound), bound)
+
+
+@_jitable
+def _offset_predict(state, params, dt_s):
+    """Let the offset's variance grow by its random walk, up to ``P_OFFSET_SIGMA_MAX``."""
+    walk = params[P_OFFSET_WALK] ** 2 * dt_s
+    cap = params[P_OFFSET_SIGMA_MAX] ** 2
+    for i in range(3):
+        j = S_OFF_COV + (_N_EST + 1) * i
+        if state[j] < cap:
+            state[j] = min(state[j] + walk, cap)
+
+
+@_jitable
+def _rest_variance(params, duration_s):
+    """Variance of the offset measured by a rest of this length, (rad/s)^2.
+
+    The gyro's white noise (density N, so N^2 / 2 per second of mean) plus
+    what a real rest adds (tremor, vibration, the detector's own lag).
+    """
+    return (0.5 * params[P_GYRO_NOISE] ** 2 + params[P_REST_NOISE] ** 2) / duration_s
+
+
+@_jitable
+def _offset_calibrated(state, params):
+    """After a full calibration window: its mean is the offset, known to a rest's variance.
+
+    The window also set the tilt from its mean accelerometer, at rest: a
+    tilt whose error the estimator takes as nil.
+    """
+    sigma = math.sqrt(_rest_variance(params, state[S_CAL_ELAPSED]))
+    set_offset_sigma(state, sigma, sigma, sigma)
+    _restart_shadow(state, 0.0)
+
+
+@_jitable
+def _scalar_update(state, hx, hy, hz, z, variance):
+    """Kalman update by one measurement of the offset, z = h . offset + noise."""
+    a = _cov_times(state, (hx, hy, hz, 0.0, 0.0))
+    gain = 1.0 / (hx * a[0] + hy * a[1] + hz * a[2] + variance)
+    innovation = z - (hx * state[S_OFF] + hy * state[S_OFF + 1] + hz * state[S_OFF + 2])
+    k = (a[0] * gain, a[1] * gain, a[2] * gain, a[3] * gain, a[4] * gain)
+    _correct_estimate(state, (k[0] * innovation, k[1] * innovation, k[2] * innovation,
+                              k[3] * innovation, k[4] * innovation))
+    _cov_subtract(state, k, a)
+
+
+@_jitable
+def _offset_at_rest(state, params, dt_s):
+    """Measure the offset at rest by the low-passed gyro, per direction in the body frame.
+
+    Each direction's reading is used only while it agrees with the estimate
+    within 3 sigma plus a tolerance: an uncertain offset (a start without
+    calibration) is learnt at any distance, a known one follows a drift,
+    and neither is dragged along by the start of a slow turn, which the
+    rest detector sees only once gravity has turned by its tolerance.
+    About the vertical, a turn and an offset read the same in 6D, and the
+    tolerance ``P_REST_OFFSET_TOL`` is all there is.  About a horizontal
+    axis, gravity tells them apart: a rest of T seconds in which it turned
+    by less than ``P_REST_TILT_TOL`` leaves a turn of at most that angle
+    over T, so a mean gyro over the rest further than twice tol / T from
+    the estimate is an offset, however far (the factor covers the lag of
+    the detector's low-pass).  The integral term is folded into the offset
+    first, since both are a rate.
+    """
+    ki = params[P_KI]
+    for i in range(3):
+        state[S_OFF + i] -= ki * state[S_INT + i]
+        state[S_INT + i] = 0.0
+    fx, fy, fz = state[S_REST_ACCEL], state[S_REST_ACCEL + 1], state[S_REST_ACCEL + 2]
+    norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+    if norm == 0.0:
+        return  # only with rest_min_time_s = 0, which calls anything a rest
+    ux, uy, uz = fx / norm, fy / norm, fz / norm
+    # h1 = u x (the body axis least along u), h2 = u x h1: both horizontal.
+    if abs(ux) <= abs(uy) and abs(ux) <= abs(uz):
+        h1x, h1y, h1z = 0.0, uz, -uy
+    elif abs(uy) <= abs(uz):
+        h1x, h1y, h1z = -uz, 0.0, ux
+    else:
+        h1x, h1y, h1z = uy, -ux, 0.0
+    inverse = 1.0 / math.sqrt(h1x * h1x + h1y * h1y + h1z * h1z)
+    h1x, h1y, h1z = h1x * inverse, h1y * inverse, h1z * inverse
+    h2x, h2y, h2z = uy * h1z - uz * h1y, uz * h1x - ux * h1z, ux * h1y - uy * h1x
+    # A per-sample variance of V / dt gives a rest of T seconds the variance V / T.
+    variance = _rest_variance(params, dt_s)
+    rest_s = state[S_REST_TIME]
+    proof = 2.0 * params[P_REST_TILT_TOL] / rest_s if rest_s > 0.0 else math.inf
+    _gated_rest_update(state, h1x, h1y, h1z, variance, params[P_REST_HORIZONTAL_TOL], proof)
+    _gated_rest_update(state, h2x, h2y, h2z, variance, params[P_REST_HORIZONTAL_TOL], proof)
+    _gated_rest_update(state, ux, uy, uz, variance, params[P_REST_OFFSET_TOL], math.inf)
+    _clip_offset(state, params)
+
+
+@_jitable
+def _gated_rest_update(state, hx, hy, hz, variance, tolerance, proof):
+    """Update along h at rest if the reading is near the estimate or the mean proves it far."""
+    reading = hx * state[S_REST_GYRO] + hy * state[S_REST_GYRO + 1] + hz * state[S_REST_GYRO + 2]
+    estimate = hx * state[S_OFF] + hy * state[S_OFF + 1] + hz * state[S_OFF + 2]
+    a = _cov_times(state, (hx, hy, hz, 0.0, 0.0))
+    sigma3 = 3.0 * math.sqrt(max(hx * a[0] + hy * a[1] + hz * a[2], 0.0))
+    mean = hx * state[S_REST_MEAN] + hy * state[S_REST_MEAN + 1] + hz * state[S_REST_MEAN + 2]
+    if abs(reading - estimate) <= sigma3 + tolerance or abs(mean - estimate) > sigma3 + proof:
+        _scalar_update(state, hx, hy, hz, reading, variance)
+
+
+@_jitable
+def _shadow_filter(state, k):
+    """Run the shadow's half of the earth-frame low-pass step, x += k (phi - x)."""
+    for j in range(6):
+        state[S_SHADOW_X + j] += k * (state[S_SHADOW_PHI + j] - state[S_SHADOW_X + j])
+    for j in range(2):
+        state[S_SHADOW_MX + j] += k * (state[S_SHADOW_MPHI + j] - state[S_SHADOW_MX + j])
+    state[S_SHADOW_FREE + 1] += k * (state[S_SHADOW_FREE] - state[S_SHADOW_FREE + 1])
+
+
+@_jitable
+def _shadow_integrate(state, r, kp, bx, by, bz, dt_s):
+    """Run the shadow's half of the gyro step, phi += dt (R_xy input - kp x).
+
+    ``bx, by, bz`` is the offset the gyro step has just subtracted.
+    """
+    for row in range(2):
+        for col in range(3):
+            j = 3 * row + col
+            state[S_SHADOW_PHI + j] += dt_s * (r[3 * row + col] - kp * state[S_SHADOW_X + j])
+        driven = r[3 * row] * bx + r[3 * row + 1] * by + r[3 * row + 2] * bz
+        state[S_SHADOW_MPHI + row] += dt_s * (driven - kp * state[S_SHADOW_MX + row])
+    state[S_SHADOW_FREE] -= dt_s * kp * state[S_SHADOW_FREE + 1]
+
+
+@_jitable
+def _offset_in_motion(state, params, dt_s):
+    """Kalman update of the offset by the tilt loop's error, in any motion.
+
+    Linearised, the estimate's small earth-frame tilt error phi (2 axes)
+    obeys ``phi' = R_xy (b - b_hat) - kp x`` with ``tau x' = phi - x`` the
+    earth-frame low-pass whose direction gives the error (Eqs. 13-15 with
+    ``v`` low-passed): x is ``b - b_hat`` seen through the loop
+    ``1 / (tau s^2 + s + kp)``, applied to the time-varying rows R_xy of the
+    rotation.  The loop is linear in b, so the shadow runs the same loop on
+    each column of R_xy (the regressor H, 2x3) and on ``R_xy b_hat`` (m):
+    then ``x + m = H b`` up to noise, a measurement of the offset that holds
+    at every rotation rate.  At rest H sees the two axes perpendicular to
+    gravity; a rotating sensor shows all three over time.  Linear
+    acceleration a enters x only through its low-pass a_xy / g, which the
+    measurement noise covers; the per-sample variance ``sigma^2 tau / dt``
+    counts one independent error per time constant.
+    """
+    e = S_ACCEL_EARTH
+    norm = math.sqrt(state[e] ** 2 + state[e + 1] ** 2 + state[e + 2] ** 2)
+    if norm == 0.0:
+        return
+    # The measurement's rows: the offset's regressor H, then the first
+    # tilt error's free response g (the same for both axes).
+    g = state[S_SHADOW_FREE + 1]
+    h = S_SHADOW_X
+    row0 = (state[h], state[h + 1], state[h + 2], g, 0.0)
+    row1 = (state[h + 3], state[h + 4], state[h + 5], 0.0, g)
+    bx, by, bz = state[S_OFF], state[S_OFF + 1], state[S_OFF + 2]
+    r0 = (-state[e + 1] / norm + state[S_SHADOW_MX]
+          - (row0[0] * bx + row0[1] * by + row0[2] * bz + g * state[S_TILT0]))
+    r1 = (state[e] / norm + state[S_SHADOW_MX + 1]
+          - (row1[0] * bx + row1[1] * by + row1[2] * bz + g * state[S_TILT0 + 1]))
+    a0 = _cov_times(state, row0)
+    a1 = _cov_times(state, row1)
+    w = params[P_TILT_NOISE] ** 2 * params[P_ACCEL_TAU] / dt_s
+    s00 = (row0[0] * a0[0] + row0[1] * a0[1] + row0[2] * a0[2] + g * a0[3]) + w
+    s01 = row0[0] * a1[0] + row0[1] * a1[1] + row0[2] * a1[2] + g * a1[3]
+    s11 = (row1[0] * a1[0] + row1[1] * a1[1] + row1[2] * a1[2] + g * a1[4]) + w
+    inverse_det = 1.0 / (s00 * s11 - s01 * s01)
+    # K = A S^-1 with A = P H^T; the estimate moves by K r, P by K A^T.
+    c0, c1, c2 = s11 * inverse_det, -s01 * inverse_det, s00 * inverse_det
+    k0 = (c0 * a0[0] + c1 * a1[0], c0 * a0[1] + c1 * a1[1], c0 * a0[2] + c1 * a1[2],
+          c0 * a0[3] + c1 * a1[3], c0 * a0[4] + c1 * a1[4])
+    k1 = (c2 * a1[0] + c1 * a0[0], c2 * a1[1] + c1 * a0[1], c2 * a1[2] + c1 * a0[2],
+          c2 * a1[3] + c1 * a0[3], c2 * a1[4] + c1 * a0[4])
+    _correct_estimate(state, (k0[0] * r0 + k1[0] * r1, k0[1] * r0 + k1[1] * r1,
+                              k0[2] * r0 + k1[2] * r1, k0[3] * r0 + k1[3] * r1,
+                              k0[4] * r0 + k1[4] * r1))
+    _cov_subtract(state, k0, a0)
+    _cov_subtract(state, k1, a1)
+    _clip_offset(state, params)
+
+
+@_jitable
+def _integrate(state, sx, sy, sz, path):
+    """Advance the orientation by the body-frame rotation increment sigma (Eqs. 8-9 or 4).
+
+    Neither path is the exact rotation by the vector sigma.  ``IMP``'s
+    angle is ``2 atan(|sigma| / 2)``, off by ``|sigma|^3 / 12``; ``COMP``
+    takes the components as z-y-x Euler angles, whose cross terms
+    (``sigma_x sigma_y / 2`` ...) are an error of second order: per step
+    up to 2.9e-5 rad at ``|sigma|`` = 0.01 rad and 7.2e-4 rad at 0.05 rad,
+    against 8.3e-8 and 1.0e-5 for ``IMP`` (benchmarks/bench_dcm_step.py).
+    """
+    w, x, y, z = state[S_QW], state[S_QX], state[S_QY], state[S_QZ]
+    if path == COMP:
+        cr, sr = math.cos(0.5 * sx), math.sin(0.5 * sx)
+        cp, sp = math.cos(0.5 * sy), math.sin(0.5 * sy)
+        cy, sy_ = math.cos(0.5 * sz), math.sin(0.5 * sz)
+        dw = cy * cp * cr + sy_ * sp * sr
+        dx = cy * cp * sr - sy_ * sp * cr
+        dy = cy * sp * cr + sy_ * cp * sr
+        dz = sy_ * cp * cr - cy * sp * sr
+    else:
+        # Q_red = [1, sigma/2] (Eq. 7); the paper's printed expansion of
+        # Eq. 8 has the sign of the alpha*q3 term in the y row flipped.
+        dw, dx, dy, dz = 1.0, 0.5 * sx, 0.5 * sy, 0.5 * sz
+    nw = w * dw - x * dx - y * dy - z * dz
+    nx = w * dx + x * dw + y * dz - z * dy
+    ny = w * dy - x * dz + y * dw + z * dx
+    nz = w * dz + x * dy - y * dx + z * dw
+    excess = nw * nw + nx * nx + ny * ny + nz * nz - 1.0
+    if abs(excess) < _SERIES_NORM2_TOL:
+        # Eq. 9 near unit norm: the series of 1/sqrt(1 + excess) to third
+        # order keeps a square root and a division off the sample-to-sample
+        # dependency chain, which bounds the batch throughput.
+        inverse = 1.0 + excess * (-0.5 + excess * (0.375 - 0.3125 * excess))
+    else:
+        inverse = 1.0 / math.sqrt(1.0 + excess)
+    state[S_QW] = nw * inverse
+    state[S_QX] = nx * inverse
+    state[S_QY] = ny * inverse
+    state[S_QZ] = nz * inverse
+
+
+@_jitable
+def _accel_outcome(params, ax, ay, az):
+    """Classify the accelerometer sample: USED, NO_GRAVITY or ACCEL_SATURATED."""
+    saturation = params[P_ACCEL_SATURATION]
+    if saturation > 0.0 and max(abs(ax), abs(ay), abs(az)) >= saturation:
+        return ACCEL_SATURATED
+    norm2 = ax * ax + ay * ay + az * az
+    # A zero norm has no direction even where the minimum is 0 (or the
+    # squares underflow): the error would divide by it (Eq. 11).
+    if norm2 < params[P_MIN_ACCEL] ** 2 or norm2 == 0.0:
+        return NO_GRAVITY
+    return USED
+
+
+@_jitable
+def _error(state, params, r, ax, ay, az, low_pass):
+    """Error e = v x v_hat between measured and predicted gravity, body frame (Eqs. 11-13).
+
+    ``v_hat`` is column 3 of the DCM, the world z axis predicted in the body
+    frame (Eqs. 5, 12).  With ``low_pass`` the measured direction ``v`` is
+    the accelerometer rotated into the earth frame with the current
+    estimate, low-passed there with time constant ``tau`` and rotated back:
+    the tilt loop becomes second order, so that linear acceleration reaches
+    the estimate through ``kp / (tau s^2 + s + kp)`` instead of
+    ``kp / (s + kp)``, and filtering in the earth frame keeps the body's own
+    rotation from smearing the gravity direction.  As a rotation preserves
+    cross products, the error is then ``R^T (f x z) / |f|`` for the
+    earth-frame low-pass ``f``: no rotation back of ``f`` is needed.
+    """
+    if low_pass:
+        wx, wy, wz = _to_world(r, ax, ay, az)
+        k = state[S_DECAY_ACCEL]
+        fx = state[S_ACCEL_EARTH] + k * (wx - state[S_ACCEL_EARTH])
+        fy = state[S_ACCEL_EARTH + 1] + k * (wy - state[S_ACCEL_EARTH + 1])
+        fz = state[S_ACCEL_EARTH + 2] + k * (wz - state[S_ACCEL_EARTH + 2])
+        state[S_ACCEL_EARTH] = fx
+        state[S_ACCEL_EARTH + 1] = fy
+        state[S_ACCEL_EARTH + 2] = fz
+        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+        if norm == 0.0:
+            # Only a low-pass fed with opposite directions gets here: no direction.
+            return 0.0, 0.0, 0.0
+        inverse = 1.0 / norm
+        return _to_body(r, fy * inverse, -fx * inverse, 0.0)
+    inverse = 1.0 / math.sqrt(ax * ax + ay * ay + az * az)
+    vx, vy, vz = ax * inverse, ay * inverse, az * inverse
+    hx, hy, hz = r[6], r[7], r[8]
+    return vy * hz - vz * hy, vz * hx - vx * hz, vx * hy - vy * hx
+
+
+@_jitable
+def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
+    """Advance the filter by one sample.
+
+    The caller guarantees finite inputs and ``dt_s > 0``.
+
+    Parameters
+    ----------
+    state : list or numpy.ndarray
+        Filter state (``S_*`` indices), updated in place.
+    params : list or numpy.ndarray
+        Settings (``P_*`` indices).
+    gx, gy, gz : float
+        Angular rate, rad/s, body frame.
+    ax, ay, az : float
+        Specific force, m/s^2, body frame.
+    dt_s : float
+        Time since the previous sample, s.
+
+    Returns
+    -------
+    int
+        ``USED``, or why the accelerometer was left out (``NO_GRAVITY``,
+        ``ACCEL_SATURATED``).
+
+    """
+    outcome = _accel_outcome(params, ax, ay, az)
+    has_gravity = outcome == USED
+    if state[S_INITIALIZED] == 0.0:
+        # The first usable accelerometer sample sets roll and pitch; until
+        # then there is nothing to integrate from.
+        if has_gravity:
+            _set_tilt(state, ax, ay, az, 0.0)
+            _restart_shadow(state, params[P_INITIAL_TILT_SIGMA])
+            for i in range(3):
+                state[S_REST_GYRO + i] = (gx, gy, gz)[i]
+                state[S_REST_ACCEL + i] = (ax, ay, az)[i]
+            state[S_INITIALIZED] = 1.0
+        return outcome
+
+    if dt_s != state[S_DECAY_DT]:
+        # The exponentials cost more than the rest of a step; dt rarely changes.
+        state[S_DECAY_DT] = dt_s
+        state[S_DECAY_ACCEL] = (1.0 - math.exp(-dt_s / params[P_ACCEL_TAU])
+                                if params[P_ACCEL_TAU] > 0.0 else 1.0)
+        state[S_DECAY_REST] = 1.0 - math.exp(-dt_s / params[P_REST_TAU])
+    calibrating = state[S_CALIBRATING] != 0.0
+    if calibrating:
+        _calibrate(state, params, gx, gy, gz, ax, ay, az, dt_s)
+        if state[S_CAL_RESULT] == CAL_DONE:
+            _offset_calibrated(state, params)
+
+    estimator = params[P_ESTIMATOR]
+    if estimator == ACCEL:
+        if has_gravity:
+            _set_tilt(state, ax, ay, az, 0.0)
+        return outcome
+
+    at_rest = False
+    if params[P_REST] != 0.0:
+        at_rest = _detect_rest(state, params, gx, gy, gz, ax, ay, az, dt_s) and not calibrating
+    if not calibrating:
+        _offset_predict(state, params, dt_s)
+        if at_rest:
+            state[S_REST_DUE] += dt_s
+            if state[S_REST_DUE] >= _OFFSET_UPDATE_DUE_S:
+                _offset_at_rest(state, params, state[S_REST_DUE])
+                state[S_REST_DUE] = 0.0
+        else:
+            state[S_REST_DUE] = 0.0
+    state[S_AT_REST] = 1.0 if at_rest else 0.0
+
+    # sigma_gyro = (omega - omega_off) dt (Eq. 10), as a rate for now.
+    bx, by, bz = state[S_OFF], state[S_OFF + 1], state[S_OFF + 2]
+    wx = gx - bx
+    wy = gy - by
+    wz = gz - bz
+    ex = ey = ez = 0.0
+    low_pass = estimator == PI and params[P_ACCEL_TAU] > 0.0
+    in_motion = low_pass and params[P_MOTION] != 0.0
+    r = _rotation(state)
+    if has_gravity and estimator != GYRO:
+        # The paper's full correction uses the raw accelerometer (Eq. 11).
+        ex, ey, ez = _error(state, params, r, ax, ay, az, low_pass)
+        if in_motion:
+            _shadow_filter(state, state[S_DECAY_ACCEL])
+            if not calibrating:
+                state[S_MOTION_DUE] += dt_s
+                if state[S_MOTION_DUE] >= _OFFSET_UPDATE_DUE_S:
+                    _offset_in_motion(state, params, state[S_MOTION_DUE])
+                    state[S_MOTION_DUE] = 0.0
+
+    if estimator == FULL:
+        # Eq. 14 adds the whole error as an angle each sample: as an angle,
+        # since the rate e / dt overflows at the tiniest dt.
+        _integrate(state, wx * dt_s + ex, wy * dt_s + ey, wz * dt_s + ez, params[P_DCM_PATH])
+    else:
+        ki = params[P_KI]
+        if ki > 0.0 and has_gravity and not calibrating and not at_rest:
+            # Anti-windup: ki * integral stays within the limit per axis.
+            bound = params[P_INT_LIMIT] / ki
+            e = (ex, ey, ez)
+            for i in range(3):
+                value = state[S_INT + i] + e[i] * dt_s
+                state[S_INT + i] = min(max(value, -bound), bound)
+        kp = params[P_KP]
+        cx = kp * ex + ki * state[S_INT]
+        cy = kp * ey + ki * state[S_INT + 1]
+        cz = kp * ez + ki * state[S_INT + 2]
+        if estimator == PI and params[P_ACCEL_TAU] > 0.0:
+            # Pipelined: the correction from this sample acts from the next
+            # one on.  Then only the gyro integration links one orientation
+            # to the next, and the error's long chain (rotation, low-pass,
+            # normalisation) overlaps the following step: 1.2x the batch
+            # throughput.  One sample of delay in a loop whose time constant
+            # is seconds is all but invisible (BROAD: 0.6687 -> 0.6695 deg);
+            # the paper's filter (no low-pass) keeps Eq. 14 as written.
+            cx, state[S_CORR] = state[S_CORR], cx
+            cy, state[S_CORR + 1] = state[S_CORR + 1], cy
+            cz, state[S_CORR + 2] = state[S_CORR + 2], cz
+        if in_motion:
+            # The rate the step removes: the offset less the integral's share.
+            _shadow_integrate(state, r, kp, bx - ki * state[S_INT], by - ki * state[S_INT + 1],
+                              bz - ki * state[S_INT + 2], dt_s)
+        _integrate(state, (wx + cx) * dt_s, (wy + cy) * dt_s, (wz + cz) * dt_s,
+                   params[P_DCM_PATH])
+    return outcome
+
+
+@_jitable
+def euler(state):
+    """Roll, pitch, yaw of the state's orientation from its DCM (Eq. 16), rad.
+
+    Scalar twin of :func:`imu_dcm_fusion.core.quaternion.to_euler` for the
+    per-sample path; the same sign convention (pitch = -asin(DCM13)).
+    """
+    w, x, y, z = state[S_QW], state[S_QX], state[S_QY], state[S_QZ]
+    d13 = 2.0 * (x * z - w * y)
+    roll = math.atan2(2.0 * (y * z + w * x), w * w - x * x - y * y + z * z)
+    pitch = -math.asin(max(-1.0, min(1.0, d13)))
+    yaw = math.atan2(2.0 * (x * y + w * z), w * w + x * x - y * y - z * z)
+    return roll, pitch, yaw
+
+
+@_jitable
+def check_input(state, params, gx, gy, gz, ax, ay, az, dt_s):
+    """Return ``USED`` if a sample may reach :func:`step`, else why it may not."""
+    for v in (gx, gy, gz, ax, ay, az, dt_s):
+        if not math.isfinite(v):
+            return NON_FINITE
+    if max(abs(gx), abs(gy), abs(gz)) > params[P_MAX_GYRO]:
+        return GYRO_OUT_OF_RANGE
+    if max(abs(ax), abs(ay), abs(az)) > params[P_MAX_ACCEL]:
+        return ACCEL_OUT_OF_RANGE
+    if state[S_INITIALIZED] != 0.0:
+        # Before the first sample there is no previous time to be behind.
+        if dt_s <= 0.0:
+            return NON_POSITIVE_DT
+        if dt_s > params[P_MAX_DT]:
+            return GAP
+    return USED
+
+
+@_jitable
+def update(state, params, gx, gy, gz, ax, ay, az, dt_s):
+    """Check a sample and, if it may be used, :func:`step` with it; return the outcome code."""
+    outcome = check_input(state, params, gx, gy, gz, ax, ay, az, dt_s)
+    if outcome != USED:
+        return outcome
+    return step(state, params, gx, gy, gz, ax, ay, az, dt_s)
+
+
+def settings_changed(state):
+    """Drop what the state derived from the parameters: low-pass gains, pending correction."""
+    state[S_DECAY_DT] = 0.0
+    for i in range(3):
+        state[S_CORR + i] = 0.0
+
+
+def run(state, params, gyro_rad_s, accel_m_s2, dt_s, out_wxyz, out_outcome):
+    """Run :func:`update` over sequences of samples.
+
+    ``gyro_rad_s`` and ``accel_m_s2`` hold N triples, ``dt_s`` N intervals
+    (lists or arrays); the orientation after each sample goes to row k of
+    the (N, 4) array ``out_wxyz`` and its outcome code to ``out_outcome``.
+    """
+    for k in range(len(dt_s)):
+        g = gyro_rad_s[k]
+        a = accel_m_s2[k]
+        out_outcome[k] = update(state, params, g[0], g[1], g[2], a[0], a[1], a[2], dt_s[k])
+        for i in range(4):
+            out_wxyz[k, i] = state[i]

@@ -1,0 +1,19 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The offline tools that ``python3 -m imu_dcm_fusion`` runs on recordings.
+
+Recordings as CSV and rosbag2 files, parameter files, evaluation reports, plots and tuning.
+Never imports :mod:`imu_dcm_fusion.ros`.
+"""

@@ -1,0 +1,68 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""A service answered later: its requests are taken on a timer and replied to when ready."""
+
+import functools
+
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.qos import qos_profile_services_default
+from rclpy.service import Service
+
+
+class DeferredService:
+    """A service whose requests the node takes on a timer and answers when it has the answer.
+
+    Executors never see it: :meth:`take`, called from one of the node's
+    timers (so under any executor), hands each request to
+    ``on_request`` with a ``reply(response)`` to call later.  A request that
+    waits for something (a calibration window) thus blocks no thread,
+    needs no second node, and works where coroutine callbacks do not (the
+    ``EventsExecutor``).  It builds on the same rcl service handle as
+    :meth:`rclpy.node.Node.create_service`; the name is expanded and
+    remapped by rcl as for any service of the node.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    srv_type : type
+    name : str
+    on_request : callable
+        ``on_request(request, reply)``.
+
+    """
+
+    def __init__(self, node, srv_type, name, on_request):
+        self._srv_type = srv_type
+        with node.handle:
+            impl = _rclpy.Service(node.handle, srv_type, name,
+                                  qos_profile_services_default.get_c_qos_profile())
+        self._service = Service(impl, srv_type, name, None, node.default_callback_group,
+                                qos_profile_services_default)
+        self._on_request = on_request
+
+    def take(self):
+        """Hand every waiting request to ``on_request``."""
+        while True:
+            with self._service.handle:
+                taken = self._service.handle.service_take_request(self._srv_type.Request)
+            if taken is None or taken[1] is None:
+                return
+            request, header = taken
+            self._on_request(request, functools.partial(self._service.send_response,
+                                                        header=header))
+
+    def destroy(self):
+        """Release the service."""
+        self._service.destroy()

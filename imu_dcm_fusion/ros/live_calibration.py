@@ -1,0 +1,155 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""``calibrate --live``: the guided calibration on the ``imu/data_raw`` of a running node.
+
+A thin rclpy subscriber: each ``sensor_msgs/Imu`` goes, with its header
+stamp as time, into a :class:`imu_dcm_fusion.calibration.pose_guide.PoseGuide`, whose
+events are shown on stderr (:class:`Prompter`).  Needs rclpy (a sourced
+ROS 2); the rest of the package does not.
+"""
+
+import math
+import sys
+import time
+
+from imu_dcm_fusion.calibration import pose_guide
+
+
+class NoSamplesError(ValueError):
+    """Nothing arrived on the topic, or not enough to finish before the timeout."""
+
+
+class Prompter:
+    """Show a guide's events: lines for prompts, a bar for the hold.
+
+    On a terminal the bar redraws in place; elsewhere (a log, a pipe) each
+    progress step is a line of its own.
+    """
+
+    WIDTH = 30
+
+    def __init__(self, stream=None):
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = self.stream.isatty()
+        self._bar_open = False
+
+    def __call__(self, event):
+        """Show one :class:`pose_guide.Event`."""
+        if event.kind == 'progress':
+            filled = int(round(event.fraction * self.WIDTH))
+            bar = f'{event.text} [{"#" * filled}{"." * (self.WIDTH - filled)}] ' \
+                  f'{100 * event.fraction:3.0f} %'
+            if self.tty:
+                self.stream.write('\r' + bar)
+                self._bar_open = True
+            else:
+                self.stream.write(bar + '\n')
+        else:
+            if self._bar_open:
+                self.stream.write('\n')
+                self._bar_open = False
+            self.stream.write(event.text + '\n')
+        self.stream.flush()
+
+
+def stamp_s(msg):
+    """Return a message's header stamp in seconds."""
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def collect(guide, topic, timeout_s, show, node_name='imu_dcm_fusion_calibrate'):
+    """Subscribe to ``topic`` and feed ``guide`` until it is done; return the messages taken.
+
+    Parameters
+    ----------
+    guide : pose_guide.PoseGuide
+    topic : str
+    timeout_s : float
+        Give up after this long (wall time) without the guide done.
+    show : callable
+        Called with each event.
+
+    Raises
+    ------
+    NoSamplesError
+        No message at all, or too few poses, within ``timeout_s``.
+    ValueError
+        rclpy is not there (ROS 2 not sourced).
+
+    """
+    try:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import Imu
+    except ImportError as error:
+        raise ValueError(f'calibrate --live needs rclpy and sensor_msgs (source ROS 2 '
+                         f'first): {error}') from None
+    received = [0]
+
+    def take(msg):
+        received[0] += 1
+        v, a = msg.angular_velocity, msg.linear_acceleration
+        for event in guide.add(stamp_s(msg), (v.x, v.y, v.z), (a.x, a.y, a.z)):
+            show(event)
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node(node_name, context=context)
+        # BEST_EFFORT takes either publisher reliability; 1000 deep (5 s at
+        # 200 Hz), so that a busy machine delays samples rather than drops them:
+        # a turn that lost samples teaches the fit nothing.
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                         reliability=ReliabilityPolicy.BEST_EFFORT)
+        node.create_subscription(Imu, topic, take, qos)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline_s = time.monotonic() + timeout_s
+        while not guide.done and time.monotonic() < deadline_s:
+            executor.spin_once(timeout_sec=0.1)
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+    if received[0] == 0:
+        raise NoSamplesError(
+            f'no message on {topic} in {timeout_s:g} s: is the node running (a device source, '
+            'publish_raw true) in this ROS_DOMAIN_ID?')
+    if not guide.done:
+        raise NoSamplesError(
+            f'timed out after {timeout_s:g} s with {len(guide.taken)} of {guide.poses} poses '
+            f'taken ({received[0]} messages): give a longer --timeout or hold each pose '
+            f'still for {guide.hold_s:g} s')
+    return received[0]
+
+
+def run(settings, poses, topic, timeout_s, hold_s=None, show=None):
+    """Guide the user through the poses on ``topic``; return the calibration.
+
+    Raises
+    ------
+    NoSamplesError, calibrate.CalibrationError, ValueError
+        Before anything is written.
+
+    """
+    if not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s) and timeout_s > 0):
+        raise ValueError(f'--timeout must be a positive number of seconds, got {timeout_s!r}')
+    guide = pose_guide.PoseGuide(settings, poses=poses, hold_s=hold_s)
+    collect(guide, topic, timeout_s, show or Prompter())
+    if guide.rejected:
+        print(f'warning: {guide.rejected} messages refused (stamp not increasing or values '
+              'not finite)', file=sys.stderr)
+    return guide.calibrate(f'live {topic}')

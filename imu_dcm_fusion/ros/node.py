@@ -1,0 +1,543 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The ``imu_dcm_fusion`` node: samples in, the filter's orientation out.
+
+Sources (parameter ``source``, read-only):
+
+``sim``
+    An emulated MPU-6050 (:mod:`imu_dcm_fusion.device.emulator`) in real time,
+    read through the very driver path of ``mpu6050``: the node works out of
+    the box without hardware.  The default.  Its gyro has a zero-rate
+    offset (``sim.gyro_offset_deg_s``) for the calibration to remove.
+    ``sim.fault_*`` parameters inject the faults of a long cable (bus
+    errors, a device that drops off the bus) and of a USB-I2C adapter
+    pulled out at run time.
+``mpu6050``
+    The chip over I2C (:mod:`imu_dcm_fusion.device.mpu6050`); ``mpu6050.*``
+    parameters configure it.  A bus whose adapter vanished is re-opened
+    by the driver's back-off.
+``topic``
+    ``sensor_msgs/Imu`` on ``imu/data_raw``; ``dt`` from the header stamps.
+
+Topics (relative, remappable): ``imu/data`` (``sensor_msgs/Imu``, sensor
+frame, REP 145), ``imu/rpy`` (``geometry_msgs/Vector3Stamped``, roll,
+pitch, yaw in rad, Eq. 16: the sensor's, or the body's when
+``body_frame_id`` is set), ``body/imu/data`` (with ``body_frame_id``: the
+body's orientation, rates and specific force through the ``mounting.*``
+rotation, :mod:`imu_dcm_fusion.core.mounting`), ``imu/linear_acceleration``
+(``publish_linear_acceleration``: ``geometry_msgs/AccelWithCovarianceStamped``,
+the specific force minus gravity in the sensor frame), ``imu/data_raw``
+(published by the device sources, REP 145), ``imu/temperature``
+(``sensor_msgs/Temperature``, the chip's die temperature about once a
+second, device sources), and ``/diagnostics``.
+Services (``std_srvs/Trigger``): ``~/calibrate``, ``~/reset`` and
+``~/level`` (learns the mounting's roll and pitch while the robot stands
+level and still, into the ``mounting.*`` parameters).
+
+QoS: the subscription asks for the weakest policies (BEST_EFFORT,
+VOLATILE, KEEP_LAST ``input_queue_depth``), so a RELIABLE and a
+BEST_EFFORT publisher, volatile or transient-local, both match: a QoS
+mismatch can never silence the input.  Publishers are RELIABLE, VOLATILE,
+KEEP_LAST 10 (REP 2003), which reliable and best-effort subscribers both
+match; a subscriber asking for more (TRANSIENT_LOCAL, say) is counted on
+``/diagnostics`` with the policy that failed.
+
+Input rules (each refused sample is counted by reason on ``/diagnostics``
+with a throttled warning, never integrated; ``inputs = accepted + rejected
+total`` always holds): bytes that are not a CDR ``sensor_msgs/Imu`` (the
+subscription is raw, see :mod:`imu_dcm_fusion.ros.cdr`); a ``frame_id`` other
+than ``expected_frame_id`` (when set: by default any frame_id is taken and
+the outputs carry the input's, unless ``frame_id`` is set); a stamp with
+``nanosec >= 1e9``; a stamp more than ``future_stamp_tolerance_s`` ahead of
+the node's clock plus the publisher clock's offset (topic mode; the offset
+of a publisher clock consistently ahead or behind is learnt from a short
+run of consistent stamps, :class:`~imu_dcm_fusion.ros.node_support.PublisherClock`,
+with one WARN naming it);
+NaN or Inf in a rate or acceleration; readings beyond the filter's
+``max_gyro_rad_s`` / ``max_accel_m_s2``; a duplicate or out-of-order stamp;
+a step above the filter's ``max_dt_s`` (a gap: the sample re-anchors the
+time base and integration resumes from it).  A jump back by more than
+``time_jump_back_s`` resets the filter (counted as a time reset).  Accepted
+with a caveat, and counted: an accelerometer without a gravity direction
+(free fall) or at full scale (the gyro alone is integrated until gravity
+returns); a gyro at full scale (device sources); a non-finite input
+covariance (published as unknown, all zeros); a zero stamp (a publisher
+that never sets them: the receive time is used, one WARN).  The input's ``orientation``
+and its covariance are not read.  Inputs that never arrived (DDS drops
+what a full queue cannot hold without a word) are estimated from the steps
+between stamps (:class:`~imu_dcm_fusion.core.input_checks.MissingInputEstimate`)
+and reported, and so are inputs that look like other units than REP 103's
+(:class:`~imu_dcm_fusion.core.input_checks.UnitsCheck`: an accelerometer in g or
+milli-g, a gyro in deg/s); they are used as they come, never rescaled by
+guess.
+
+Exit codes: 0 clean shutdown; 1 an unexpected error (Python's code for an
+uncaught exception, with its traceback); 2 bad parameters or command line
+(a broken ``--params-file``, an unknown name given to this node, a wrong
+type, a value out of range), named with where it came from (an unknown name
+in a ``/**`` section, which serves every node, is a warning); 3 no MPU-6050
+answering on the bus (unless ``wait_for_device``: then the node waits for
+it); 4 a device that answers with the wrong WHO_AM_I.
+
+Covariances (REP 145): orientation is diagonal with ``tilt_stddev_rad``
+squared on roll and pitch and ``pi^2 / 3`` on yaw, the variance of a
+heading uniform on the circle, since gravity says nothing about heading.
+In ``topic`` mode the rate and acceleration covariances are those of the
+input; the device sources fill them from ``gyro_stddev_rad_s`` and
+``accel_stddev_m_s2``.  Nothing is published before the first gravity
+direction sets roll and pitch.
+
+Executors: one node, every callback in its default (mutually exclusive)
+callback group, so it runs under any executor: ``rclpy.spin(node)``, a
+``MultiThreadedExecutor`` shared with other nodes, or :func:`main`'s own
+loop (the default of ``ros2 run``: an ``EventsExecutor`` driven by
+``spin_once``, the cheapest per message).  The device is read on a timer
+every ``poll_period_s``, all FIFO frames at once.  ``~/calibrate``, which
+answers when its window ends, is a :class:`DeferredService`: its requests
+are taken on a timer and answered from the filter step, so no thread
+waits and no second node is needed.
+"""
+
+import functools
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelWithCovarianceStamped, Vector3Stamped
+import rclpy
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile
+from rclpy.qos import ReliabilityPolicy
+from rcl_interfaces.msg import SetParametersResult
+from sensor_msgs.msg import Imu, Temperature
+from std_srvs.srv import Trigger
+
+from imu_dcm_fusion.calibration import offset_store
+from imu_dcm_fusion.core import fusion, mounting, sensor_model
+from imu_dcm_fusion.ros import node_support as support
+from imu_dcm_fusion.ros import pipeline, sources, stamps
+# The exit codes are the node's interface to scripts (see the module's docstring).
+from imu_dcm_fusion.ros.sources import (  # noqa: F401
+    EXIT_BAD_PARAMETERS, EXIT_INTERNAL, EXIT_NO_DEVICE, EXIT_OK, EXIT_WRONG_DEVICE, StartupError)
+from imu_dcm_fusion.ros.deferred_service import DeferredService
+from imu_dcm_fusion.ros.node_params import MOUNTING_PARAMETERS, NODE_SPECS, SOURCES
+from imu_dcm_fusion.ros.step_compiler import StepCompiler
+
+
+DEVICE_FRAME_ID = 'imu_link'
+# Idle wake-up of main()'s executor loop, so that shutdown is noticed.
+IDLE_SPIN_S = 0.1
+# How often ~/calibrate requests are taken and overdue ones answered, s.
+SERVICE_POLL_S = 0.1
+
+
+class ImuDcmFusionNode(Node):
+    """Run :class:`~imu_dcm_fusion.core.fusion.DcmFilter` on IMU samples and publish the result.
+
+    Parameters
+    ----------
+    node_name : str
+    argv : sequence of str or None
+        The command line, to say which ``--params-file`` or ``-p`` a bad
+        parameter came from.
+    **kwargs
+        Passed to :class:`rclpy.node.Node`.
+
+    Raises
+    ------
+    StartupError
+        On parameters that cannot start the node or a device that does not
+        answer; the message is meant for the user, ``exit_code`` for scripts.
+
+    """
+
+    def __init__(self, node_name='imu_dcm_fusion', argv=None, **kwargs):
+        super().__init__(node_name, **kwargs)
+        self._argv = argv
+        self._filter_fields = [s.name for s in self._filter_specs()]
+        values = self._declare(NODE_SPECS + tuple(self._filter_specs())
+                               + tuple(self._device_specs()))
+        try:
+            settings = sources.settings_from_values(fusion.FilterSettings, values)
+        except ValueError as error:
+            raise StartupError(f'bad filter parameter: {error}', EXIT_BAD_PARAMETERS) from None
+        try:
+            model = sensor_model.from_params(values)
+        except ValueError as error:
+            raise StartupError(f'bad {error}', EXIT_BAD_PARAMETERS) from None
+        self._source = values['source']
+        if self._source not in SOURCES:
+            raise StartupError(f'source must be one of {", ".join(SOURCES)}, got '
+                               f'{self._source!r}{self._origin("source")}', EXIT_BAD_PARAMETERS)
+        self._readers = {}
+        reliable = QoSProfile(depth=10)
+        self._outputs = pipeline.Outputs(
+            imu=self._publisher(Imu, 'imu/data', reliable),
+            rpy=self._publisher(Vector3Stamped, 'imu/rpy', reliable),
+            body_imu=(self._publisher(Imu, 'body/imu/data', reliable)
+                      if values['body_frame_id'] else None),
+            linear_acceleration=(
+                self._publisher(AccelWithCovarianceStamped, 'imu/linear_acceleration',
+                                reliable) if values['publish_linear_acceleration'] else None),
+            readers=self._readers)
+        for topic in ('body/imu/data', 'imu/linear_acceleration'):
+            self._readers.setdefault(topic, 0)
+        dcm_filter = fusion.DcmFilter(settings)
+        fqn = self.get_fully_qualified_name()
+        self._offset_keeper = offset_store.OffsetKeeper(
+            offset_store.resolve_path(values['state_file'], fqn), fqn, dcm_filter, model,
+            self.get_logger(), lambda key, message: self.pipeline.warn(key, message))
+        self._offset_keeper.load()
+        self.pipeline = pipeline.SamplePipeline(
+            dcm_filter, self._outputs, self.get_logger(),
+            lambda: self.get_clock().now().nanoseconds,
+            frame_id=values['frame_id'] or ('' if self._source == 'topic' else DEVICE_FRAME_ID),
+            expected_frame_id=values['expected_frame_id'],
+            time_jump_back_s=values['time_jump_back_s'],
+            future_stamp_tolerance_s=values['future_stamp_tolerance_s'],
+            publish_decimation=values['publish_decimation'],
+            max_input_rate_hz=values['max_input_rate_hz'],
+            tilt_stddev_rad=values['tilt_stddev_rad'],
+            gyro_stddev_rad_s=values['gyro_stddev_rad_s'],
+            accel_stddev_m_s2=values['accel_stddev_m_s2'],
+            body_frame_id=values['body_frame_id'],
+            mounting=self._mounting(values), sensor_model=model,
+            offset_keeper=self._offset_keeper)
+        self._diag_time_s = time.monotonic()
+        self._diag_thread_cpu_s = time.thread_time()
+
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', reliable)
+        self._device = None
+        if self._source == 'topic':
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=values['input_queue_depth'],
+                             reliability=ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.VOLATILE)
+            self.create_subscription(
+                Imu, 'imu/data_raw', self.pipeline.take_cdr, qos, raw=True,
+                event_callbacks=SubscriptionEventCallbacks(incompatible_qos=functools.partial(
+                    self._on_incompatible_qos, 'imu/data_raw')))
+        else:
+            self._open_device(values)
+
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self._calibrate_service = DeferredService(self, Trigger, '~/calibrate',
+                                                  self._on_calibrate)
+        self._level_service = DeferredService(self, Trigger, '~/level', self._on_level)
+        self._step_compiler = StepCompiler() if values['compiled_step'] else None
+        self._filter_step = 'compiling' if self._step_compiler else 'python'
+        self.create_timer(SERVICE_POLL_S, self._on_tick)
+        self.create_timer(values['diagnostics_period_s'], self._publish_diagnostics)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.get_logger().info(
+            f'source {self._source}, estimator {settings.estimator.value}, kp {settings.kp}, '
+            f'ki {settings.ki}, calibrating the gyro offset over {settings.calibration_time} s: '
+            'keep the IMU still')
+
+    def _publisher(self, msg_type, topic, qos):
+        """Return the ``publish`` of a new publisher whose readers ``_readers[topic]`` counts.
+
+        Converting and writing a message nobody reads costs about as much
+        as the filter step; the matched event keeps the count without a
+        middleware call per sample.
+        """
+        def on_matched(info):
+            self._readers[topic] = info.current_count
+
+        self._readers[topic] = 0
+        return self.create_publisher(
+            msg_type, topic, qos, event_callbacks=PublisherEventCallbacks(
+                incompatible_qos=functools.partial(self._on_incompatible_qos, topic),
+                matched=on_matched)).publish
+
+    # -- parameters ------------------------------------------------------------------
+
+    @staticmethod
+    def _filter_specs():
+        return support.dataclass_specs(fusion.FilterSettings)
+
+    @staticmethod
+    def _device_specs():
+        try:
+            from imu_dcm_fusion.device.mpu6050_settings import Mpu6050Settings
+        except ImportError:
+            return []
+        return support.dataclass_specs(Mpu6050Settings, prefix='mpu6050.', read_only=True)
+
+    def _origin(self, name):
+        origin = support.parameter_origin(name, self._argv, self.get_fully_qualified_name())
+        return f' (from {origin})' if origin else ''
+
+    def _declare(self, specs):
+        self._param_names = [s.name for s in specs]
+        errors = support.params_file_type_errors(self._argv, specs,
+                                                 self.get_fully_qualified_name())
+        if errors:
+            raise StartupError('bad parameter ' + '; '.join(errors), EXIT_BAD_PARAMETERS)
+        values = {}
+        for spec in specs:
+            # One at a time, so that the error names the parameter and its file.
+            try:
+                values[spec.name] = self.declare_parameter(
+                    spec.name, spec.default, spec.descriptor()).value
+            except Exception as error:  # rclpy raises one of several types for a bad override
+                raise StartupError(f'bad parameter {spec.name}{self._origin(spec.name)}: '
+                                   f'{error}', EXIT_BAD_PARAMETERS) from None
+        # rclpy silently keeps overrides of names never declared: a typo in a
+        # parameter file would leave the default in force without a word.
+        # Sections for all nodes (/**) may hold other nodes' names: a warning.
+        unknown = sorted(n for n in self._parameter_overrides if not self.has_parameter(n))
+        fqn = self.get_fully_qualified_name()
+        shared = [n for n in unknown if support.set_only_for_all_nodes(n, self._argv, fqn)]
+        unknown = [n for n in unknown if n not in shared]
+        if unknown:
+            raise StartupError('unknown parameter ' + ', '.join(
+                f'{name!r}{self._origin(name)}' for name in unknown)
+                + ' (see config/imu_dcm_fusion.yaml for the names)', EXIT_BAD_PARAMETERS)
+        self._ignored_parameters = ', '.join(shared)
+        if shared:
+            self.get_logger().warn(
+                'ignored parameter ' + ', '.join(f'{name!r}{self._origin(name)}'
+                                                 for name in shared)
+                + ': set for all nodes and not one of this node\'s (another node\'s, or a '
+                'typo? see config/imu_dcm_fusion.yaml for the names)')
+        return values
+
+    @staticmethod
+    def _mounting(values):
+        return mounting.Mounting(*(values[name] for name in MOUNTING_PARAMETERS))
+
+    def _validate_parameters(self, params):
+        # rclpy has already checked types, ranges and read-only; the filter
+        # checks what its fields say together.
+        changes = {p.name: p.value for p in params if p.name in self._filter_fields}
+        if changes:
+            try:
+                self.pipeline.filter.settings.replace(**changes)
+            except ValueError as error:
+                return SetParametersResult(successful=False, reason=str(error))
+        faults = [p.name for p in params if p.name in sources.SIM_FAULTS]
+        if faults and (self._device is None or self._device.emulator is None):
+            return SetParametersResult(successful=False, reason=', '.join(faults)
+                                       + f' apply to source sim only (source is {self._source})')
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params):
+        flow = self.pipeline
+        changes = {p.name: p.value for p in params if p.name in self._filter_fields}
+        if changes:
+            flow.set_filter_settings(flow.filter.settings.replace(**changes))
+            self.get_logger().info('filter settings: ' + ', '.join(
+                f'{k}={v}' for k, v in sorted(changes.items())))
+        values = {p.name: p.value for p in params}
+        if 'publish_decimation' in values:
+            flow.decimation = values['publish_decimation']
+        if 'time_jump_back_s' in values:
+            flow.gate.jump_back_s = values['time_jump_back_s']
+        if 'future_stamp_tolerance_s' in values:
+            flow.publisher_clock.tolerance_s = values['future_stamp_tolerance_s']
+            flow.publisher_clock.reset()
+        if 'max_input_rate_hz' in values:
+            flow.max_input_rate_hz = values['max_input_rate_hz']
+        if 'recalibrate_on_reconnect' in values and self._device is not None:
+            self._device.recalibrate_on_reconnect = values['recalibrate_on_reconnect']
+        if any(name.startswith('mounting.') for name in values):
+            flow.mounting = self._mounting({name: self.get_parameter(name).value
+                                            for name in MOUNTING_PARAMETERS})
+        if self._device is not None and self._device.emulator is not None:
+            self._device.apply_sim_faults(values)  # _validate_parameters refused them otherwise
+        if values.keys() & {'tilt_stddev_rad', 'gyro_stddev_rad_s', 'accel_stddev_m_s2'}:
+            flow.set_covariances(*(self.get_parameter(name).value for name in (
+                'tilt_stddev_rad', 'gyro_stddev_rad_s', 'accel_stddev_m_s2')))
+
+    def _open_device(self, values):
+        self._device = sources.DeviceSource(
+            self._source, values, self.pipeline, self.get_logger(),
+            lambda: self.get_clock().now().nanoseconds, self._origin)
+        limit_m_s2 = self._device.accel_limit_m_s2
+        if values['accel_saturation_m_s2'] == 0.0:  # 0 = unknown: now it is known
+            self.set_parameters([Parameter('accel_saturation_m_s2', value=limit_m_s2)])
+            self.pipeline.set_filter_settings(self.pipeline.filter.settings.replace(
+                accel_saturation_m_s2=limit_m_s2))
+            self.get_logger().info(f'accel_saturation_m_s2 {limit_m_s2:.4f} '
+                                   f'({stamps.FULL_SCALE_SHARE:g} of the accelerometer range)')
+        self.create_timer(values['poll_period_s'], self._device.poll)
+        if values['publish_raw']:
+            self._outputs.raw = self.create_publisher(Imu, 'imu/data_raw',
+                                                      QoSProfile(depth=10)).publish
+        temperature_pub = self.create_publisher(Temperature, 'imu/temperature',
+                                                QoSProfile(depth=10))
+
+        def publish_temperature(sec, nanosec, frame_id, temperature_c):
+            msg = Temperature(temperature=float(temperature_c), variance=0.0)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+            msg.header.frame_id = frame_id
+            temperature_pub.publish(msg)
+
+        self._outputs.temperature = publish_temperature
+
+    def _on_incompatible_qos(self, topic, info):
+        self.pipeline.incompatible_qos[topic] += 1
+        policy = QoSPolicyKind(info.last_policy_kind).name
+        self.pipeline.warn('qos ' + topic, f'{topic}: a peer asks for a QoS this node does not '
+                           f'offer or offers one it cannot take ({policy}): nothing flows '
+                           'between them')
+
+    # -- services --------------------------------------------------------------------
+
+    def _on_reset(self, request, response):
+        response.success = True
+        response.message = self.pipeline.reset()
+        return response
+
+    def _on_calibrate(self, request, reply):
+        self.pipeline.request_calibration(
+            lambda success, message: reply(Trigger.Response(success=success, message=message)))
+
+    def _on_tick(self):
+        """Take ~/calibrate and ~/level calls, answer the overdue; take a compiled step."""
+        self._calibrate_service.take()
+        self._level_service.take()
+        self.pipeline.expire_calibrations()
+        compiler = self._step_compiler
+        if compiler is not None and compiler.done.is_set():
+            self._step_compiler = None
+            self._take_compiled_step(compiler)
+
+    def _take_compiled_step(self, compiler):
+        # Here, in a callback of the node's group, no sample is being filtered.
+        if compiler.error is not None:
+            self._filter_step = 'python (compiling failed)'
+            self.get_logger().warn(f'the filter step could not be compiled ({compiler.error}): '
+                                   'the Python step goes on')
+        elif compiler.step is None:
+            self._filter_step = 'python (numba not installed)'
+        else:
+            self.pipeline.filter.use_compiled_step(compiler.step)
+            self._filter_step = 'compiled (numba)'
+            self.get_logger().info(f'filter step compiled by numba in {compiler.seconds:.1f} s: '
+                                   'running it from this sample on')
+
+    def _on_level(self, request, reply):
+        self.pipeline.request_level(
+            lambda success, message: reply(Trigger.Response(success=success, message=message)),
+            self._store_level, self.get_parameter('level_time_s').value)
+
+    def _store_level(self, roll_deg, pitch_deg):
+        """Keep what ~/level learnt in the parameters (``ros2 param dump`` saves it)."""
+        self.set_parameters([Parameter('mounting.roll_deg', value=roll_deg),
+                             Parameter('mounting.pitch_deg', value=pitch_deg)])
+
+    # -- diagnostics -----------------------------------------------------------------
+
+    def diagnostic_status(self):
+        """Return the ``DiagnosticStatus`` of the period since the previous call.
+
+        See :meth:`imu_dcm_fusion.ros.pipeline.SamplePipeline.report`; the CPU
+        share is the calling thread's (the executor's, in :func:`main`).
+        """
+        now_s = time.monotonic()
+        elapsed_s = now_s - self._diag_time_s
+        self._diag_time_s = now_s
+        thread_cpu_s = time.thread_time()
+        thread_share = ((thread_cpu_s - self._diag_thread_cpu_s) / elapsed_s
+                        if elapsed_s > 0.0 else 0.0)
+        self._diag_thread_cpu_s = thread_cpu_s
+        device_info = self._device.diagnostics() if self._device is not None else {}
+        level, message, values = self.pipeline.report(
+            elapsed_s, thread_share, device_info, topic_source=self._source == 'topic')
+        values = {'source': self._source, 'filter step': self._filter_step, **values}
+        if self._ignored_parameters:
+            values['ignored parameters'] = self._ignored_parameters
+        hardware_id = (self._device.where if self._device is not None
+                       else self.pipeline.output_frame_id.decode('utf-8', 'replace'))
+        return DiagnosticStatus(
+            level=bytes([level]), name=f'{self.get_name()}: orientation filter',
+            message=message, hardware_id=hardware_id,
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+
+    def _publish_diagnostics(self):
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [self.diagnostic_status()]
+        self._diag_pub.publish(msg)
+
+    # -- lifecycle -------------------------------------------------------------------
+
+    def destroy_node(self):
+        """Release the device, answer waiting ~/calibrate calls, store the gyro offset."""
+        self.pipeline.expire_calibrations(message='node shutting down')
+        self._calibrate_service.destroy()
+        self._level_service.destroy()
+        if self._device is not None:
+            self._device.close()
+        self._offset_keeper.save()
+        return super().destroy_node()
+
+
+def spin(node):
+    """Run the node until shutdown: :func:`main`'s loop, an EventsExecutor driven by ``spin_once``.
+
+    ``EventsExecutor.spin()`` busy-waits and ignores SIGINT in this rclpy,
+    while ``spin_once`` with a timeout sleeps until the next event.  Any
+    other executor runs the node as well (see the module's docstring).
+    """
+    executor = EventsExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while rclpy.ok(context=node.context):
+            try:
+                executor.spin_once(timeout_sec=IDLE_SPIN_S)
+            except _rclpy.RCLError:
+                if rclpy.ok(context=node.context):
+                    raise
+                # Ctrl-C shut the context down while a callback was publishing: a
+                # clean stop, not a failure.
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+
+
+def main(args=None):
+    """Entry point of ``ros2 run imu_dcm_fusion imu_dcm_fusion_node``; return the exit code."""
+    try:
+        rclpy.init(args=args)
+    except Exception as error:  # rcl's RCLError is not public; it means a bad command line
+        rclpy.logging.get_logger('imu_dcm_fusion').error(f'bad command line: {error}')
+        return EXIT_BAD_PARAMETERS
+    node = None
+    code = EXIT_OK
+    try:
+        node = ImuDcmFusionNode(argv=sys.argv if args is None else args)
+        spin(node)
+    except StartupError as error:
+        rclpy.logging.get_logger('imu_dcm_fusion').error(str(error))
+        code = error.exit_code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,347 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The node's parameter handling: specs, descriptors, and where an override came from.
+
+Kept apart from :mod:`imu_dcm_fusion.ros.node` so that the node is a thin
+shell; the input rules live in :mod:`imu_dcm_fusion.ros.stamps` and the sample
+pipeline in :mod:`imu_dcm_fusion.ros.pipeline`, both without ROS.
+"""
+
+import dataclasses
+import enum
+import inspect
+import re
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterType
+
+from imu_dcm_fusion.offline import params_file
+
+
+@dataclasses.dataclass(frozen=True)
+class ParamSpec:
+    """One node parameter: name, default, descriptor fields.
+
+    Attributes
+    ----------
+    name : str
+    default : bool, int, float, str or list of float
+    description : str
+    read_only : bool
+        True where a change needs a restart (the source, the device).
+    value_range : tuple or None
+        Inclusive ``(low, high)`` for numbers.
+    choices : tuple of str
+        Allowed values of a string parameter, listed in the description.
+
+    """
+
+    name: str
+    default: object
+    description: str
+    read_only: bool = False
+    value_range: tuple = None
+    choices: tuple = ()
+
+    def descriptor(self):
+        """Return the ``rcl_interfaces/ParameterDescriptor`` of this parameter."""
+        description = self.description
+        if self.choices:
+            description += ' One of: ' + ', '.join(repr(c) for c in self.choices) + '.'
+        d = ParameterDescriptor(name=self.name, type=parameter_type(self.default),
+                                description=description, read_only=self.read_only)
+        if self.value_range is not None:
+            low, high = self.value_range
+            if isinstance(self.default, int):
+                d.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+            else:
+                d.floating_point_range = [FloatingPointRange(from_value=float(low),
+                                                             to_value=float(high))]
+        return d
+
+
+def parameter_type(value):
+    """Return the ``ParameterType`` constant of a Python default value."""
+    if isinstance(value, bool):
+        return ParameterType.PARAMETER_BOOL
+    if isinstance(value, int):
+        return ParameterType.PARAMETER_INTEGER
+    if isinstance(value, float):
+        return ParameterType.PARAMETER_DOUBLE
+    if isinstance(value, str):
+        return ParameterType.PARAMETER_STRING
+    # Only float lists: the node has no other array parameter, and an int
+    # in a params file's list (1 for 1.0) is the mistake to name.
+    if isinstance(value, list) and value and all(isinstance(v, float) for v in value):
+        return ParameterType.PARAMETER_DOUBLE_ARRAY
+    raise TypeError(f'no ROS parameter type for {value!r}')
+
+
+def attribute_docs(cls):
+    """Map each name in a NumPy-style ``Attributes`` section to its text.
+
+    Parameters
+    ----------
+    cls : type
+        A class whose docstring has an ``Attributes`` section.
+
+    Returns
+    -------
+    dict of str to str
+        One line of prose per attribute (the indented lines joined).
+
+    """
+    lines = (inspect.getdoc(cls) or '').splitlines()
+    docs, name, inside = {}, None, False
+    for line in lines:
+        if line.strip() == 'Attributes':
+            inside = True
+            continue
+        if not inside or re.fullmatch(r'-+', line.strip()):
+            continue
+        if line and not line.startswith(' '):
+            match = re.match(r'(\w+) :', line)
+            if match is None:
+                break
+            name = match.group(1)
+            docs[name] = ''
+        elif name is not None and line.strip():
+            docs[name] = (docs[name] + ' ' + line.strip()).strip()
+    return docs
+
+
+def dataclass_specs(cls, prefix='', read_only=False):
+    """Build one :class:`ParamSpec` per field of a settings dataclass.
+
+    New fields become parameters without touching the node: the type comes
+    from the default, the choices of an enum field from the enum, the
+    description and range from the field's metadata (``description``,
+    ``range`` as ``(low, high, low_inclusive)``) or else the description
+    from the class docstring's ``Attributes`` section.
+
+    Parameters
+    ----------
+    cls : type
+        A dataclass whose fields all have defaults.
+    prefix : str
+        Prepended to every name (``'mpu6050.'`` groups the device settings).
+    read_only : bool
+
+    Returns
+    -------
+    list of ParamSpec
+
+    """
+    docs = attribute_docs(cls)
+    specs = []
+    for field in dataclasses.fields(cls):
+        default = field.default
+        choices = ()
+        if isinstance(default, enum.Enum):
+            choices = tuple(member.value for member in type(default))
+            default = default.value
+        description = field.metadata.get('description') or docs.get(
+            field.name, field.name.replace('_', ' '))
+        value_range = field.metadata.get('range')
+        specs.append(ParamSpec(prefix + field.name, default,
+                               description[:1].upper() + description[1:].rstrip('.') + '.',
+                               read_only=read_only,
+                               value_range=value_range[:2] if value_range else None,
+                               choices=choices))
+    return specs
+
+
+def ros_args(argv):
+    """Return the ``--params-file`` paths and ``-p`` overrides of a command line, as rcl does.
+
+    rcl's forms: ``--ros-args`` sections (each ended by ``--`` or the end),
+    ``--params-file FILE``, ``-p``/``--param NAME:=VALUE`` and
+    ``-p NODE:NAME:=VALUE``, which only the node matching ``NODE`` takes
+    (a plain node name, matched from the root as a section key is, see
+    :func:`node_key_matches`: ``-p front_imu:kp:=1`` reaches ``/front_imu``,
+    not ``/robot/front_imu``).
+
+    Parameters
+    ----------
+    argv : sequence of str
+        The command line (``sys.argv``).
+
+    Returns
+    -------
+    tuple of (list of str, list of tuple)
+        Parameter files in order, and ``(node_key or None, name, text)``
+        of each ``-p``, ``text`` as typed.
+
+    """
+    files, params = [], []
+    inside = False
+    args = list(argv or ())
+    for k, arg in enumerate(args):
+        if arg == '--ros-args':
+            inside = True
+        elif arg == '--':
+            inside = False
+        elif inside and k + 1 < len(args):
+            if arg == '--params-file':
+                files.append(args[k + 1])
+            elif arg in ('-p', '--param') and ':=' in args[k + 1]:
+                target = args[k + 1].split(':=', 1)[0]
+                # Parameter names hold no ':'; node names no ':' either.
+                node_key, _, name = target.rpartition(':')
+                params.append((node_key or None, name, args[k + 1]))
+    return files, params
+
+
+def node_key_matches(key, node_fqn):
+    """Tell whether a parameter-file section (or ``-p NODE:``) serves the node ``node_fqn``.
+
+    rcl's rules (ROS 2 design, "Remapping Names"; rclcpp's
+    ``resolve_parameter_overrides``): a key without a leading ``/`` is
+    taken from the root; ``*`` is exactly one token between slashes, ``**``
+    zero or more; any other token, ``foo*`` included, is matched as it is.
+
+    Parameters
+    ----------
+    key : str
+        ``/**``, ``/robot/*``, ``imu_dcm_fusion``, ``/**/front_imu`` ...
+    node_fqn : str
+        Fully qualified node name (``/robot/front_imu``).
+
+    """
+    tokens = (key if key.startswith('/') else '/' + key).split('/')[1:]
+    pattern = ''.join('(/[^/]+)*' if token == '**' else '/[^/]+' if token == '*'
+                      else '/' + re.escape(token) for token in tokens)
+    return re.fullmatch(pattern, node_fqn) is not None
+
+
+def _is_pattern(key):
+    return any(token in ('*', '**') for token in key.split('/'))
+
+
+def _cli_params(argv, node_fqn):
+    """Return ``{name: (node_key, text)}`` of the ``-p`` overrides that reach ``node_fqn``."""
+    return {name: (key, text) for key, name, text in ros_args(argv)[1]
+            if key is None or node_key_matches(key, node_fqn)}
+
+
+def _load_params_files(argv):
+    """Yield ``(path, node_key, {name: value})`` of each node section in the parameter files."""
+    import yaml  # rclpy itself reads parameter files with it
+    for path in ros_args(argv)[0]:
+        try:
+            with open(path) as f:
+                tree = yaml.safe_load(f) or {}
+        except (OSError, yaml.YAMLError):
+            continue  # rcl refuses these files before the node exists
+        for key, values in params_file.node_sections(tree):
+            yield path, key, values
+
+
+def parameter_origin(name, argv, node_fqn):
+    """Say where a parameter override came from: ``-p`` or which ``--params-file``.
+
+    Parameters
+    ----------
+    name : str
+        A parameter name (``mpu6050.bus``).
+    argv : sequence of str
+    node_fqn : str
+        Fully qualified node name: only overrides that reach it count.
+
+    Returns
+    -------
+    str
+        ``"-p kp:=2"``, ``"--params-file /path/file.yaml"``, or ``''``.
+
+    """
+    params = _cli_params(argv, node_fqn)
+    if name in params:
+        return f'-p {params[name][1]}'
+    origin = ''
+    for path, key, values in _load_params_files(argv):
+        if name in values and node_key_matches(key, node_fqn):
+            origin = f'--params-file {path}'  # the last file wins, as in rcl
+    return origin
+
+
+def set_only_for_all_nodes(name, argv, node_fqn):
+    """Tell whether ``name`` reaches this node only through sections with wildcards.
+
+    A section such as ``/**`` serves every node of a launch, so it may
+    hold other nodes' parameters; a section that names this node, or a
+    ``-p`` on its command line (with no node, or naming it), is meant for
+    it alone.
+
+    Parameters
+    ----------
+    name : str
+    argv : sequence of str
+    node_fqn : str
+        Fully qualified node name (``/imu_dcm_fusion``).
+
+    """
+    params = _cli_params(argv, node_fqn)
+    if name in params and (params[name][0] is None or not _is_pattern(params[name][0])):
+        return False
+    found = name in params
+    for _, key, values in _load_params_files(argv):
+        if name in values and node_key_matches(key, node_fqn):
+            if not _is_pattern(key):
+                return False
+            found = True
+    return found
+
+
+def params_file_type_errors(argv, specs, node_fqn):
+    """Return messages for values of the wrong type in this node's parameter-file sections.
+
+    rcl merges several ``--params-file`` and drops, without a word, a later
+    value whose type differs from an earlier one, so the node checks the
+    files itself against its parameter types.
+
+    Parameters
+    ----------
+    argv : sequence of str
+    specs : iterable of ParamSpec
+    node_fqn : str
+        Fully qualified node name (``/imu_dcm_fusion``), matched against the
+        section keys by rcl's rules (:func:`node_key_matches`).
+
+    Returns
+    -------
+    list of str
+
+    """
+    types = {spec.name: parameter_type(spec.default) for spec in specs}
+    errors = []
+    for path, key, values in _load_params_files(argv):
+        if not node_key_matches(key, node_fqn):
+            continue
+        for name, value in values.items():
+            try:
+                found = parameter_type(value)
+            except TypeError:
+                found = None
+            if name in types and found != types[name]:
+                errors.append(f'{name} (from --params-file {path}) is {value!r}, expected a '
+                              f'{TYPE_NAMES[types[name]]}')
+    return errors
+
+
+TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'bool (true/false)',
+              ParameterType.PARAMETER_INTEGER: 'integer',
+              ParameterType.PARAMETER_DOUBLE: 'float (with a decimal point)',
+              ParameterType.PARAMETER_STRING: 'string',
+              ParameterType.PARAMETER_DOUBLE_ARRAY: 'list of floats (with decimal points)'}

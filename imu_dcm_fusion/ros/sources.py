@@ -1,0 +1,299 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The node's device sources without ROS: the MPU-6050 over I2C, or an emulated one.
+
+:class:`DeviceSource` opens the chip (or the register-level emulator
+behind the very same driver), starts it, and on each :meth:`~DeviceSource.poll`
+hands the FIFO's frames to the :class:`~imu_dcm_fusion.ros.pipeline.SamplePipeline`,
+reporting a device lost, back, or answering at last.  The topic source
+needs no adapter: its CDR bytes go straight to
+:meth:`~imu_dcm_fusion.ros.pipeline.SamplePipeline.take_cdr`.
+"""
+
+import dataclasses
+import math
+import time
+
+from imu_dcm_fusion.device import i2c_faults, mpu6050_settings
+from imu_dcm_fusion.ros import stamps
+
+EXIT_OK = 0
+EXIT_INTERNAL = 1
+EXIT_BAD_PARAMETERS = 2
+EXIT_NO_DEVICE = 3
+EXIT_WRONG_DEVICE = 4
+
+# imu/temperature: the die warms over minutes, once a second follows it.
+TEMPERATURE_PERIOD_S = 1.0
+SIM_FAULTS = ('sim.fault_error_probability', 'sim.fault_disconnected',
+              'sim.fault_adapter_unplugged')
+
+
+def settings_from_values(cls, values, prefix=''):
+    """Construct a settings dataclass from ``{name: value}`` parameter values.
+
+    Raises
+    ------
+    ValueError
+        From the dataclass' validation, naming the field.
+
+    """
+    names = [f.name for f in dataclasses.fields(cls)]
+    return cls(**{n: values[prefix + n] for n in names if prefix + n in values})
+
+
+class StartupError(Exception):
+    """The node cannot run; the message says why, ``exit_code`` says it to scripts."""
+
+    def __init__(self, message, exit_code):
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+class DeviceSource:
+    """An MPU-6050 (``source`` ``mpu6050``) or its emulation (``sim``) feeding a pipeline.
+
+    Parameters
+    ----------
+    source : str
+        ``'mpu6050'`` or ``'sim'``.
+    values : dict
+        The node's parameter values (``mpu6050.*``, ``sim.*``,
+        ``wait_for_device``, ``recalibrate_on_reconnect``).
+    flow : imu_dcm_fusion.ros.pipeline.SamplePipeline
+    log : object
+        With ``info(str)`` and ``warn(str)``.
+    clock_ns : callable
+        The node's time, ns: device times are shifted onto it.
+    origin : callable
+        ``origin(name)`` says where a parameter came from, for errors.
+
+    Attributes
+    ----------
+    chip : str
+        The part's name, for the logs and ``/diagnostics``: the family's
+        until the chip answered, then its profile's part.
+    where : str
+        Where it is (bus and address, or the emulated motion).
+    accel_limit_m_s2 : float
+        The accelerometer's clipping level from its configured range.
+
+    Raises
+    ------
+    StartupError
+        On bad ``mpu6050.*`` or ``sim.*`` values, no device (unless
+        ``wait_for_device``), a wrong WHO_AM_I.
+
+    """
+
+    def __init__(self, source, values, flow, log, clock_ns, origin):
+        try:
+            from imu_dcm_fusion.device import mpu6050
+        except ImportError as error:
+            raise StartupError(f'source {source} needs the MPU-6050 driver: {error}',
+                               EXIT_NO_DEVICE) from None
+        try:
+            settings = settings_from_values(mpu6050_settings.Mpu6050Settings, values,
+                                            prefix='mpu6050.')
+        except ValueError as error:
+            raise StartupError(f'bad mpu6050 parameter: {error}', EXIT_BAD_PARAMETERS) from None
+        self.chip = 'MPU-6050'  # the family, until WHO_AM_I names the part
+        self._flow, self._log, self._clock_ns = flow, log, clock_ns
+        self.recalibrate_on_reconnect = values['recalibrate_on_reconnect']
+        self.emulator = None
+        where = f'I2C bus {settings.bus} at 0x{settings.address:02x}'
+        try:
+            if source == 'sim':
+                self.emulator = _emulate(settings, values, origin)
+                # The emulator opens buses as smbus2.SMBus does: the same
+                # re-opening path as the real chip.
+                device = mpu6050.Mpu6050(self.emulator, settings,
+                                         clock_s=self.emulator.time_s,
+                                         bus_factory=self.emulator.open_bus)
+                self.chip = self.emulator.chip.part
+                where = f'an emulated {self.chip} ({values["sim.motion"]} motion)'
+            else:
+                device = mpu6050.Mpu6050.open(settings, bus_missing_ok=values['wait_for_device'])
+        except OSError as error:
+            raise StartupError(f'no {self.chip} on {where}: {error}', EXIT_NO_DEVICE) from None
+        self.where = where
+        if self.emulator is not None:
+            # Faults set at start hold from the first transfer: the chip is
+            # absent, or the adapter unplugged, before the node ever sees it.
+            self._sim_faults = {'sim.fault_disconnected': False,
+                                'sim.fault_adapter_unplugged': False}
+            self.apply_sim_faults({name: values[name] for name in SIM_FAULTS})
+        self.waiting = False
+        try:
+            device.start()
+        except i2c_faults.DeviceIdError as error:
+            raise StartupError(f'wrong device on {where}: {error}', EXIT_WRONG_DEVICE) from None
+        except i2c_faults.Mpu6050Error as error:
+            if not values['wait_for_device']:
+                raise StartupError(f'no {self.chip} on {where} after {mpu6050.START_ATTEMPTS} '
+                                   f'attempts: {error}', EXIT_NO_DEVICE) from None
+            device.start_later()
+            self.waiting = True
+            log.warn(f'no {self.chip} on {where} yet ({error}): waiting for it '
+                     '(wait_for_device)')
+        self.device = device
+        self._temperature_next_s = -math.inf
+        self._reconnects = 0
+        self._bus_reopens = 0
+        self._lost_s = None
+        # Clipped readings are flagged: the chip's ranges are known here, not in topic mode.
+        flow.gyro_limit_rad_s, self.accel_limit_m_s2 = stamps.full_scale_limits(
+            settings.gyro_range_dps, settings.accel_range_g)
+        if not self.waiting:
+            self.chip = str(device.chip)
+            log.info(f'reading {where} at {settings.sample_rate_hz} Hz: {self._found()}')
+
+    def _found(self):
+        """Say which part the driver found, for the log."""
+        device = self.device
+        return (f'{device.chip} (WHO_AM_I 0x{device.who_am_i:02X}, profile {device.chip.name}, '
+                f'stamps {device.diagnostics()["stamp_delay_s"] * 1e3:.2f} ms earlier for the '
+                'DLPF delay)')
+
+    def poll(self):
+        """Read what the FIFO holds into the pipeline; report a device lost, back or found.
+
+        The die temperature goes with every sample to the pipeline (the
+        sensor model's gyro temperature term) and, at most every
+        :data:`TEMPERATURE_PERIOD_S` of sample time, to
+        ``outputs.temperature`` with the stamp of the batch's last sample.
+        """
+        device = self.device
+        batch = device.poll()
+        if device.counters.reconnects != self._reconnects:
+            self._device_back()
+        if self.waiting and len(batch):
+            self.waiting = False
+            self._bus_reopens = device.counters.bus_reopens  # a first opening
+            self.chip = str(device.chip)
+            self._log.info(f'{self.where} answered: reading it at '
+                           f'{device.settings.sample_rate_hz} Hz: {self._found()}')
+        if not len(batch):
+            if self._lost_s is None and device.diagnostics()['state'] == 'recovering':
+                self._lost_s = time.monotonic()
+                self._flow.warn('device lost', f'device lost: {device.last_error}; '
+                                're-initialising with back-off')
+            return
+        # Device times are on the driver's monotonic clock; shift them onto ROS time.
+        offset_ns = self._clock_ns() - round(device.clock_s() * 1e9)
+        flow = self._flow
+        temperature_c = batch.temperature_c.tolist()
+        flow.take_batch(batch.time_s.tolist(), batch.gyro_rad_s.tolist(),
+                        batch.accel_m_s2.tolist(), offset_ns, temperature_c)
+        last_s = float(batch.time_s[-1])
+        publish = flow.outputs.temperature
+        if publish is not None and last_s >= self._temperature_next_s:
+            self._temperature_next_s = last_s + TEMPERATURE_PERIOD_S
+            sec, nanosec = divmod(round(last_s * 1e9) + offset_ns, 1_000_000_000)
+            publish(sec, nanosec, flow.output_frame_id.decode('utf-8', 'replace'),
+                    temperature_c[-1])
+
+    def _device_back(self):
+        device = self.device
+        self._reconnects = device.counters.reconnects
+        lost_s = 0.0 if self._lost_s is None else time.monotonic() - self._lost_s
+        self._lost_s = None
+        message = f'device back after {lost_s:.1f} s: chip re-initialised'
+        if device.counters.bus_reopens != self._bus_reopens:
+            self._bus_reopens = device.counters.bus_reopens
+            message += f' on a re-opened I2C bus {device.settings.bus}'
+        dcm_filter = self._flow.filter
+        if self.recalibrate_on_reconnect and dcm_filter.settings.calibration_time > 0.0:
+            dcm_filter.start_calibration()
+            message += (f'; calibrating the gyro offset over '
+                        f'{dcm_filter.settings.calibration_time} s: keep the IMU still')
+        self._log.info(message)
+
+    def apply_sim_faults(self, values):
+        """Source sim: apply the ``sim.fault_*`` values among ``values``."""
+        emulator = self.emulator
+        if 'sim.fault_error_probability' in values:
+            emulator.error_probability = values['sim.fault_error_probability']
+        # On changes only: putting back a device that is there would reset
+        # the chip under the driver.
+        for name, take, restore, taken, restored in (
+                ('sim.fault_disconnected', emulator.disconnect, emulator.reconnect,
+                 'device taken off the bus', 'device back on the bus, at power-on reset'),
+                ('sim.fault_adapter_unplugged', emulator.unplug_adapter, emulator.plug_adapter,
+                 'I2C adapter unplugged', 'I2C adapter plugged back in, chip at power-on reset')):
+            active = values.get(name, self._sim_faults[name])
+            if active == self._sim_faults[name]:
+                continue
+            self._sim_faults[name] = active
+            if active:
+                take()
+                self._log.warn(f'sim: {taken} ({name})')
+            else:
+                restore()
+                self._log.info(f'sim: {restored}')
+
+    def diagnostics(self):
+        """Return the driver's own figures; ``chip`` the family's name until the part answers."""
+        info = self.device.diagnostics()
+        info['chip'] = info.get('chip') or self.chip
+        return info
+
+    def close(self):
+        """Release the bus."""
+        self.device.close()
+
+
+def _emulate(settings, values, origin):
+    """Return the real-time emulated MPU-6050 of source sim."""
+    import numpy as np
+
+    from imu_dcm_fusion.device import emulator
+    from imu_dcm_fusion.core import mounting, simulator
+    offset_deg_s = list(values['sim.gyro_offset_deg_s'])
+    if len(offset_deg_s) != 3 or not stamps.all_finite(offset_deg_s):
+        raise StartupError(f'bad parameter sim.gyro_offset_deg_s'
+                           f'{origin("sim.gyro_offset_deg_s")}: need 3 finite '
+                           f'values (x, y, z), got {offset_deg_s}', EXIT_BAD_PARAMETERS)
+    motion = emulated_motion(values['sim.motion'])
+    mounted_rpy_deg = list(values['sim.mounting_rpy_deg'])
+    if len(mounted_rpy_deg) != 3 or not stamps.all_finite(mounted_rpy_deg):
+        raise StartupError(f'bad parameter sim.mounting_rpy_deg'
+                           f'{origin("sim.mounting_rpy_deg")}: need 3 finite values (roll, '
+                           f'pitch, yaw in deg), got {mounted_rpy_deg}', EXIT_BAD_PARAMETERS)
+    if any(mounted_rpy_deg):
+        motion = simulator.MountedMotion(motion,
+                                         mounting.Mounting(*map(float, mounted_rpy_deg)).q_bs)
+    accel_errors = {}
+    if values['sim.board_seed'] >= 0:
+        board = simulator.datasheet_board(np.random.default_rng(values['sim.board_seed']))
+        accel_errors = {'accel_bias_m_s2': board.accel_bias_m_s2,
+                        'accel_matrix': board.accel_matrix}
+    return emulator.Mpu6050Emulator.realtime(
+        motion, address=settings.address, seed=values['sim.seed'],
+        who_am_i=None if values['sim.who_am_i'] < 0 else values['sim.who_am_i'],
+        chip=None if values['sim.chip'] == 'auto' else values['sim.chip'],
+        gyro_bias_rad_s=[math.radians(v) for v in offset_deg_s], **accel_errors)
+
+
+def emulated_motion(name):
+    """Return the motion of ``sim.motion`` (one of ``node.SIM_MOTIONS``)."""
+    from imu_dcm_fusion.core import simulator
+    if name == 'swing':
+        return simulator.SwingMotion()
+    if name == 'poses':
+        # The faces again at the end, for a calibration that joined after the first.
+        return simulator.PoseMotion.from_up(
+            simulator.FACES + simulator.CORNERS + simulator.FACES, hold_s=5.0, move_s=2.0)
+    return simulator.StaticMotion()
