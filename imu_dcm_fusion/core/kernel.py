@@ -23,6 +23,12 @@ named indices instead of attributes.  :mod:`imu_dcm_fusion.core.fusion` wraps it
 in a class with validated settings; nothing else should call it directly.
 
 Conventions are those of :mod:`imu_dcm_fusion.core.quaternion`.
+
+The module is long and stays one: the step and the pieces it calls (the
+calibration window, the rest detector, the offset estimator at rest and
+in motion, the integration) share one flat state vector whose layout is
+declared at the top, and numba compiles them as one unit.  Split across
+modules, every piece would import the layout of every other.
 """
 
 import math
