@@ -58,7 +58,7 @@ class StepCompiler:
             env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
             child = subprocess.run(
                 [sys.executable, '-c', 'import os; os.nice(10); '
-                 'from imu_dcm_fusion import fusion; fusion.compiled_step()'],
+                 'from imu_dcm_fusion.core import fusion; fusion.compiled_step()'],
                 env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                 stderr=subprocess.PIPE, text=True, timeout=COMPILE_TIMEOUT_S)
             if child.returncode != 0:
