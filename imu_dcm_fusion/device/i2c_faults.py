@@ -22,7 +22,6 @@ the retry back-off, and the stand-in for a bus whose adapter vanished
 
 import errno as errno_codes
 
-
 from imu_dcm_fusion.device import registers as reg
 
 
