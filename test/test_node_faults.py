@@ -385,10 +385,16 @@ def test_i2c_faults_are_retried_a_lost_device_is_reported_and_comes_back(start_n
     peer.wait_connected(raw=False)
     harness.wait_for(lambda: len(peer.imu) >= 200, 20.0, 'a second of output')
 
-    def received_in(seconds):
-        start = len(peer.imu)
-        time.sleep(seconds)
-        return len(peer.imu) - start
+    def falls_silent(seconds=0.5, within_s=20.0):
+        # Messages published before the loss may still be queued on a busy machine:
+        # the output has stopped once a whole window passes without one.
+        deadline = time.monotonic() + within_s
+        while time.monotonic() < deadline:
+            start = len(peer.imu)
+            time.sleep(seconds)
+            if len(peer.imu) == start:
+                return True
+        return False
 
     def flowing(what):
         # A second of samples (200 Hz) within a generous limit: flowing,
@@ -408,7 +414,7 @@ def test_i2c_faults_are_retried_a_lost_device_is_reported_and_comes_back(start_n
         assert set_params(peer, **{fault: True})[0].successful
         status, values = peer.wait_diagnostics(
             lambda s, v: s.level == ERROR and reported in s.message, 5.0, 'ERROR')
-        assert received_in(0.5) == 0
+        assert falls_silent(), 'imu/data goes on while the device is lost'
         got = peer.call(peer.params.get_parameters(['kp'])).values  # services stay up
         assert got[0].double_value == 0.55
         assert set_params(peer, **{fault: False})[0].successful
