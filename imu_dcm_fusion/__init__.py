@@ -14,6 +14,7 @@
 
 """PI-corrected quaternion orientation filter for 6-axis IMUs (MPU6050), with a ROS 2 node.
 
-The core (``quaternion``, ``kernel``, ``fusion``, ``metrics``, ``recording``,
-``simulator``) has no ROS dependency.
+Five wings, each importing only those beneath it (docs/architecture.md): :mod:`.core` (the
+filter and its math), :mod:`.device` (the chips and their emulation), :mod:`.calibration`,
+:mod:`.offline` (the tools on recordings) and :mod:`.ros` (the node, the only wing with rclpy).
 """
