@@ -234,3 +234,7 @@
       gyro_reference_temperature_c: 25.0
       # Gyro per-axis scale S; omega = (omega_raw - o(T)) / S.
       gyro_scale: [1.0, 1.0, 1.0]
+      # Magnetometer hard iron o, sensor frame, tesla.
+      mag_offset_t: [0.0, 0.0, 0.0]
+      # Magnetometer soft iron S, symmetric, row by row; m = S^-1 (m_raw - o).
+      mag_matrix: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]

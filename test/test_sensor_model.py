@@ -67,12 +67,37 @@ def test_model_inverts_the_simulated_board():
     assert np.allclose((cold.gyro_rad_s - gyro) * errors.gyro_scale, expected, atol=1e-12)
 
 
+def test_model_takes_the_simulated_hard_and_soft_iron_off():
+    """A board drawn by the simulator: S^-1 (m_raw - o) is the field, NaN rows stay NaN."""
+    rng = np.random.default_rng(9)
+    board = simulator.datasheet_magnetometer(rng, 'hmc5883l')
+    field = rng.normal(0.0, 30e-6, (500, 3))
+    raw = simulator.MagnetometerErrors(board.offset_t, board.matrix).read(field, rng)
+    model = sensor_model.SensorModel(mag_offset_t=board.offset_t, mag_matrix=board.matrix)
+    assert model.has_mag_model and not model.is_identity
+    assert np.allclose(model.mag(raw), field, rtol=0, atol=1e-18)
+    assert np.allclose(model.mag(raw[0]), field[0], rtol=0, atol=1e-18)
+    raw[::3] = np.nan
+    rec = simulator.simulate(simulator.StaticMotion(), 100.0, 5.0)
+    rec.mag = raw
+    calibrated = sensor_model.apply(rec, model)
+    assert np.all(np.isnan(calibrated.mag[::3]))
+    keep = np.all(np.isfinite(raw), axis=1)
+    assert np.allclose(calibrated.mag[keep], field[keep], rtol=0, atol=1e-18)
+    # Without a field the recording stays without one.
+    assert sensor_model.apply(simulator.simulate(simulator.StaticMotion(), 100.0, 1.0),
+                              model).mag is None
+
+
 def test_identity_changes_nothing():
     raw = np.array([[0.1, -0.2, 9.7], [1.0, 2.0, 3.0]])
     assert sensor_model.IDENTITY.is_identity
+    assert not sensor_model.IDENTITY.has_mag_model
     assert np.array_equal(sensor_model.IDENTITY.accel(raw), raw)
     assert np.array_equal(sensor_model.IDENTITY.gyro(raw, 40.0), raw)
+    assert np.array_equal(sensor_model.IDENTITY.mag(raw * 1e-5), raw * 1e-5)
     assert not sensor_model.IDENTITY.replace(gyro_scale=(1.0, 1.0, 1.01)).is_identity
+    assert not sensor_model.IDENTITY.replace(mag_offset_t=(1e-6, 0.0, 0.0)).is_identity
 
 
 @pytest.mark.parametrize('changes, message', [
@@ -84,6 +109,11 @@ def test_identity_changes_nothing():
     ({'gyro_scale': (1.0, 0.1, 1.0)}, 'gyro_scale must be within 0.5 and 2'),
     ({'gyro_reference_temperature_c': True}, 'gyro_reference_temperature_c must be'),
     ({'gyro_reference_temperature_c': math.inf}, 'gyro_reference_temperature_c must be'),
+    ({'mag_offset_t': (30.0, 0.0, 0.0)}, 'mag_offset_t must be in tesla'),
+    ({'mag_offset_t': (0.0, math.nan, 0.0)}, 'mag_offset_t must be 3 finite'),
+    ({'mag_matrix': [1, 0.1, 0, 0, 1, 0, 0, 0, 1]}, 'mag_matrix must be symmetric'),
+    ({'mag_matrix': [1.6, 0, 0, 0, 1, 0, 0, 0, 1]}, 'eigenvalues within 0.5 of 1'),
+    ({'mag_matrix': [1, 0.6, 0, 0.6, 1, 0, 0, 0, 1]}, 'eigenvalues within 0.5 of 1'),
 ])
 def test_bad_values_are_refused_by_name(changes, message):
     with pytest.raises(ValueError, match=message):
@@ -94,7 +124,8 @@ def test_parameters_round_trip_and_name_the_bad_one():
     model = sensor_model.SensorModel(
         accel_bias_m_s2=(0.1, -0.2, 0.3), accel_matrix=np.eye(3) + 0.01 * (1 - np.eye(3)),
         gyro_offset_rad_s=(0.01, 0.02, -0.03), gyro_temperature_slope_rad_s_per_c=(1e-4, 0, 0),
-        gyro_reference_temperature_c=31.5, gyro_scale=(1.01, 0.99, 1.0))
+        gyro_reference_temperature_c=31.5, gyro_scale=(1.01, 0.99, 1.0),
+        mag_offset_t=(12e-6, -3e-6, 40e-6), mag_matrix=np.eye(3) + 0.02 * (1 - np.eye(3)))
     params = sensor_model.to_params(model)
     assert set(params) == set(sensor_model.PARAMETERS)
     back = sensor_model.from_params({**params, 'kp': 3.0})
@@ -105,6 +136,8 @@ def test_parameters_round_trip_and_name_the_bad_one():
     assert np.array_equal(partial.accel_bias_m_s2, model.accel_bias_m_s2)
     with pytest.raises(ValueError, match='calibration parameters: gyro_offset_rad_s'):
         sensor_model.from_params({'calibration.gyro_offset_rad_s': [0.0, 'x', 0.0]})
+    with pytest.raises(ValueError, match='calibration parameters: mag_matrix'):
+        sensor_model.from_params({'calibration.mag_matrix': [1.0, 0.0, 0.0]})
 
 
 def test_model_arrays_are_read_only():

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Calibration of the raw samples before the filter: accelerometer and gyro models.
+"""Calibration of the raw samples before the filter: accelerometer, gyro and magnetometer.
 
 The accelerometer reads ``a_raw = K a + b``: a zero-g offset ``b`` and a
 matrix ``K`` of scale (diagonal) and cross-axis coupling (off-diagonal).
@@ -39,6 +39,13 @@ The gyro reads ``omega_raw = S omega + o(T)`` with per-axis scale ``S``
 ``omega = S^-1 (omega_raw - o(T))``; the filter's own offset (Eq. 10) then
 removes what is left.
 
+The magnetometer reads ``m_raw = S m + o``: a hard iron ``o`` (the chip's
+offset and the magnetised parts turning with the board) and a soft iron
+``S`` (sensitivity, cross-axis coupling, the field bent by soft magnetic
+parts nearby).  The calibrated field is ``m = S^-1 (m_raw - o)``.  As with
+the accelerometer, the field's length can show only a symmetric ``S``
+(:mod:`imu_dcm_fusion.calibration.magnetometer` fits it, with ``det S = 1``).
+
 The models are plain values (:class:`SensorModel`); :func:`to_params` and
 :func:`from_params` map them to and from the ROS 2 parameter names in
 :data:`PARAMETERS`, which the node loads and ``calibrate`` writes.
@@ -59,6 +66,9 @@ PARAMETERS = {
                                                       'die temperature, rad/s/C (3)',
     'calibration.gyro_reference_temperature_c': 'die temperature T_ref of gyro_offset_rad_s, C',
     'calibration.gyro_scale': 'gyro per-axis scale S (3); omega = (omega_raw - o(T)) / S',
+    'calibration.mag_offset_t': 'magnetometer hard iron o, sensor frame, tesla (3)',
+    'calibration.mag_matrix': 'magnetometer soft iron S, symmetric, row by row (9); '
+                              'm = S^-1 (m_raw - o)',
 }
 """Parameter names of a sensor model and what each holds."""
 
@@ -66,6 +76,14 @@ PARAMETERS = {
 # (datasheet: sensitivity within 3 %, cross-axis within 2 %): a typo or a
 # file for another sensor.
 MAX_MATRIX_DEVIATION = 0.3
+# Every principal scale of a magnetometer's soft iron within 1 +- this: beyond
+# it the field was not the earth's (a magnet at the board) or not in one unit.
+MAX_MAG_MATRIX_DEVIATION = 0.5
+# A hard iron beyond this is in another unit than tesla (the parts' ranges
+# end at 0.8 to 4.9 mT).
+MAX_MAG_OFFSET_T = 0.005
+# Rounding in a parameter file may leave a symmetric matrix this far from it.
+MAG_SYMMETRY_TOLERANCE = 1e-6
 
 
 def _vector(name, value, length=3):
@@ -104,6 +122,12 @@ class SensorModel:
         ``T_ref``.
     gyro_scale : numpy.ndarray, shape (3,)
         Diagonal of ``S``, each within 0.5 to 2.
+    mag_offset_t : numpy.ndarray, shape (3,)
+        Magnetometer hard iron ``o``, tesla, each within
+        :data:`MAX_MAG_OFFSET_T`.
+    mag_matrix : numpy.ndarray, shape (3, 3)
+        Magnetometer soft iron ``S``: symmetric, its eigenvalues within
+        :data:`MAX_MAG_MATRIX_DEVIATION` of 1.
 
     Raises
     ------
@@ -118,6 +142,8 @@ class SensorModel:
     gyro_temperature_slope_rad_s_per_c: np.ndarray = (0.0, 0.0, 0.0)
     gyro_reference_temperature_c: float = 25.0
     gyro_scale: np.ndarray = (1.0, 1.0, 1.0)
+    mag_offset_t: np.ndarray = (0.0, 0.0, 0.0)
+    mag_matrix: np.ndarray = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
     def __post_init__(self):
         """Validate and store every field as a read-only array."""
@@ -128,6 +154,8 @@ class SensorModel:
             'gyro_temperature_slope_rad_s_per_c': _vector(
                 'gyro_temperature_slope_rad_s_per_c', self.gyro_temperature_slope_rad_s_per_c),
             'gyro_scale': _vector('gyro_scale', self.gyro_scale),
+            'mag_offset_t': _vector('mag_offset_t', self.mag_offset_t),
+            'mag_matrix': _vector('mag_matrix', _ravel(self.mag_matrix), 9).reshape(3, 3),
         }
         matrix = fields['accel_matrix']
         if np.max(np.abs(matrix - np.eye(3))) > MAX_MATRIX_DEVIATION:
@@ -136,6 +164,19 @@ class SensorModel:
         if np.any(fields['gyro_scale'] < 0.5) or np.any(fields['gyro_scale'] > 2.0):
             raise ValueError(f'gyro_scale must be within 0.5 and 2, got '
                              f'{fields["gyro_scale"].tolist()}')
+        if np.max(np.abs(fields['mag_offset_t'])) > MAX_MAG_OFFSET_T:
+            raise ValueError(f'mag_offset_t must be in tesla, within {MAX_MAG_OFFSET_T} T on '
+                             f'each axis, got {fields["mag_offset_t"].tolist()}')
+        soft = fields['mag_matrix']
+        if np.max(np.abs(soft - soft.T)) > MAG_SYMMETRY_TOLERANCE:
+            raise ValueError(f'mag_matrix must be symmetric, got {soft.tolist()}')
+        # Held exactly symmetric: its eigenvalues are then real.
+        soft = fields['mag_matrix'] = (soft + soft.T) / 2.0
+        scales = np.linalg.eigvalsh(soft)
+        if np.any(np.abs(scales - 1.0) > MAX_MAG_MATRIX_DEVIATION):
+            raise ValueError(f'mag_matrix must have its eigenvalues within '
+                             f'{MAX_MAG_MATRIX_DEVIATION} of 1, got {soft.tolist()} '
+                             f'(eigenvalues {np.round(scales, 4).tolist()})')
         reference = self.gyro_reference_temperature_c
         if isinstance(reference, bool) or not isinstance(reference, (int, float)) \
                 or not math.isfinite(reference):
@@ -148,6 +189,7 @@ class SensorModel:
             object.__setattr__(self, name, value)
         # K^-1 once: every sample needs it.
         object.__setattr__(self, '_accel_inverse', np.linalg.inv(matrix))
+        object.__setattr__(self, '_mag_inverse', np.linalg.inv(soft))
 
     @property
     def is_identity(self):
@@ -155,7 +197,12 @@ class SensorModel:
         return (not np.any(self.accel_bias_m_s2) and np.array_equal(self.accel_matrix, np.eye(3))
                 and not np.any(self.gyro_offset_rad_s)
                 and not np.any(self.gyro_temperature_slope_rad_s_per_c)
-                and np.array_equal(self.gyro_scale, np.ones(3)))
+                and np.array_equal(self.gyro_scale, np.ones(3)) and not self.has_mag_model)
+
+    @property
+    def has_mag_model(self):
+        """Tell whether the magnetometer calibration changes a field sample."""
+        return bool(np.any(self.mag_offset_t)) or not np.array_equal(self.mag_matrix, np.eye(3))
 
     @property
     def has_temperature_model(self):
@@ -199,13 +246,21 @@ class SensorModel:
         raw = np.asarray(gyro_raw_rad_s, dtype=float)
         return (raw - self.gyro_offset(temperature_c)) / self.gyro_scale
 
+    def mag(self, field_raw_t):
+        """Return the calibrated field ``S^-1 (m_raw - o)`` for (3,) or (N, 3) samples, tesla.
+
+        Rows of NaN (no field sample at that IMU sample) stay NaN.
+        """
+        raw = np.asarray(field_raw_t, dtype=float)
+        return (raw - self.mag_offset_t) @ self._mag_inverse.T
+
 
 IDENTITY = SensorModel()
 """The model that changes nothing (an ideal, or not yet calibrated, sensor)."""
 
 
 def apply(recording, model):
-    """Return a copy of a recording with calibrated gyro and accelerometer samples.
+    """Return a copy of a recording with calibrated gyro, accelerometer and field samples.
 
     Parameters
     ----------
@@ -221,8 +276,11 @@ def apply(recording, model):
 
     """
     temperature = getattr(recording, 'temperature_c', None)
-    return dataclasses.replace(recording, gyro_rad_s=model.gyro(recording.gyro_rad_s, temperature),
-                               accel_m_s2=model.accel(recording.accel_m_s2))
+    changes = {'gyro_rad_s': model.gyro(recording.gyro_rad_s, temperature),
+               'accel_m_s2': model.accel(recording.accel_m_s2)}
+    if getattr(recording, 'mag', None) is not None:
+        changes['mag'] = model.mag(recording.mag)
+    return dataclasses.replace(recording, **changes)
 
 
 def to_params(model):
@@ -235,6 +293,8 @@ def to_params(model):
             [float(v) for v in model.gyro_temperature_slope_rad_s_per_c],
         'calibration.gyro_reference_temperature_c': float(model.gyro_reference_temperature_c),
         'calibration.gyro_scale': [float(v) for v in model.gyro_scale],
+        'calibration.mag_offset_t': [float(v) for v in model.mag_offset_t],
+        'calibration.mag_matrix': [float(v) for v in model.mag_matrix.ravel()],
     }
 
 

@@ -494,6 +494,71 @@ def datasheet_board(rng, gyro_bias_bound_rad_s=math.radians(3.0), symmetric=True
     return SensorErrors(**fields)
 
 
+# Magnetometers on a board: the parts' sensitivity tolerances (HMC5883L
+# datasheet rev. E: gain tolerance +-5 %; the AK8963's per-axis sensitivity
+# adjustment leaves a few %) and the hard and soft iron of the board around
+# them, which no datasheet bounds: parts within a few centimetres (a buzzer,
+# a battery clip, screws) give tens of microtesla.  An envelope, not a
+# datasheet figure: offsets up to 60 uT per axis (more than the 25-65 uT of
+# the field itself), principal scales within 8 %, symmetric coupling 4 %.
+BOARD_MAG_OFFSET_T = 60e-6
+BOARD_MAG_SCALE = 0.08
+BOARD_MAG_CROSS_AXIS = 0.04
+MAG_NOISE_T = {'ak8963': 0.3e-6, 'hmc5883l': 0.2e-6, 'qmc5883l': 0.2e-6}
+"""Rms noise per axis of each part, tesla (as the device profiles give it)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class MagnetometerErrors:
+    """A magnetometer on a board: it reads ``S m + o`` plus white noise.
+
+    Attributes
+    ----------
+    offset_t : tuple of float
+        Hard iron ``o``, tesla.
+    matrix : tuple of tuple
+        Soft iron ``S``.
+    noise_t : float
+        Rms noise per axis, tesla.
+
+    """
+
+    offset_t: tuple = (0.0, 0.0, 0.0)
+    matrix: tuple = IDENTITY_MATRIX
+    noise_t: float = 0.0
+
+    def read(self, field_t, rng):
+        """Return the readings of true fields (N, 3), sensor frame, tesla."""
+        field = np.asarray(field_t, dtype=float)
+        return (field @ np.asarray(self.matrix, dtype=float).T + np.asarray(self.offset_t)
+                + rng.normal(0.0, self.noise_t, field.shape))
+
+
+def datasheet_magnetometer(rng, part='ak8963'):
+    """Draw the hard and soft iron of a magnetometer board, uniform within the envelope above.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+    part : str
+        A key of :data:`MAG_NOISE_T`: the noise.
+
+    Returns
+    -------
+    MagnetometerErrors
+        With a symmetric ``S`` (what a field calibration can learn).
+
+    """
+    if part not in MAG_NOISE_T:
+        raise ValueError(f'part must be one of {", ".join(MAG_NOISE_T)}, got {part!r}')
+    cross = np.triu(rng.uniform(-BOARD_MAG_CROSS_AXIS, BOARD_MAG_CROSS_AXIS, (3, 3)), 1)
+    matrix = np.eye(3) + cross + cross.T
+    matrix[np.diag_indices(3)] += rng.uniform(-BOARD_MAG_SCALE, BOARD_MAG_SCALE, 3)
+    return MagnetometerErrors(
+        offset_t=tuple(rng.uniform(-BOARD_MAG_OFFSET_T, BOARD_MAG_OFFSET_T, 3)),
+        matrix=tuple(map(tuple, matrix)), noise_t=MAG_NOISE_T[part])
+
+
 def simulate(motion, rate_hz, duration_s, errors=SensorErrors(), seed=0):
     """Simulate a recording of ``motion`` with known truth.
 
