@@ -35,7 +35,7 @@ import sys
 
 import numpy as np
 
-from imu_dcm_fusion.calibration import calibrate, calibration_settings
+from imu_dcm_fusion.calibration import calibrate, calibration_settings, magnetometer
 from imu_dcm_fusion.core import fusion, input_checks, metrics, sensor_model, simulator
 from imu_dcm_fusion.offline import bag, params_file, recording_csv, report, tuning
 
@@ -162,20 +162,20 @@ def add_input_options(parser):
                         help='sensor_msgs/Imu topic in bag inputs (default %(default)s)')
 
 
-def read_inputs(args, paths):
+def read_inputs(args, paths, calibrated=True):
     """Read recordings (CSV or bag, by path) with the command's ``--topic``.
 
     A recording whose samples look like other units than SI (an
     accelerometer in g, a gyro in deg/s) gets a warning on stderr; it is
-    used as it is.  With ``--params-file`` the samples are calibrated by
-    its sensor model.
+    used as it is.  With ``--params-file`` and ``calibrated`` the samples
+    are calibrated by its sensor model.
     """
     recordings = [bag.read_recording(path, args.topic) for path in paths]
     for path, rec in zip(paths, recordings):
         for doubt in input_checks.recording_unit_doubts(rec):
             print(f'warning: {path}: {doubt}', file=sys.stderr)
     _, model = params_from_file(args)
-    if model.is_identity:
+    if model.is_identity or not calibrated:
         return recordings
     return [sensor_model.apply(rec, model) for rec in recordings]
 
@@ -501,12 +501,22 @@ def add_calibrate(subparsers):
     """Register ``calibrate``."""
     parser = subparsers.add_parser(
         'calibrate', help='fit the accelerometer and gyro calibration from rests in six or more '
-                          'poses; write a ROS 2 parameter file')
+                          'poses, and the magnetometer\'s from turns through all directions; '
+                          'write a ROS 2 parameter file')
     parser.add_argument('files', nargs='*',
                         help='recordings (CSV or bag) of the board resting in at least six '
                              'orientations (each axis up and down; four corners as well for '
-                             'the cross-axis terms), still for a few seconds each')
+                             'the cross-axis terms), still for a few seconds each; with mx, '
+                             'my, mz columns, turned through all directions as well')
     parser.add_argument('--out', required=True, help='parameter YAML for --params-file')
+    parser.add_argument('--mag-only', action='store_true',
+                        help='fit the magnetometer alone (a session of turning the board, no '
+                             'rests needed); the file then holds its parameters only, unless '
+                             '--params-file gives the others')
+    parser.add_argument('--params-file', metavar='FILE',
+                        help='a calibration to keep the parameters not fitted now from (the '
+                             'accelerometer and gyro with --mag-only); with --live, also the '
+                             "calibration the node runs with, taken off its imu/mag")
     live = parser.add_argument_group('live (instead of recordings; needs rclpy)')
     live.add_argument('--live', action='store_true',
                       help='guide the poses on the imu/data_raw of a running node (a device '
@@ -514,6 +524,11 @@ def add_calibrate(subparsers):
     live.add_argument('--poses', type=int, default=6, metavar='N',
                       help='distinct poses to take, 6 to 10: the faces, then corners (9 or '
                            'more fit the cross-axis terms; default %(default)s)')
+    live.add_argument('--mag', action='store_true',
+                      help='after the poses, guide a turn through all directions on the '
+                           "node's imu/mag and fit the magnetometer too (--mag-only: that alone)")
+    live.add_argument('--mag-topic', default='imu/mag', metavar='TOPIC',
+                      help='sensor_msgs/MagneticField topic of --mag (default %(default)s)')
     live.add_argument('--timeout', type=float, default=300.0, metavar='S',
                       help='give up (exit 2, no file) after S seconds (default %(default)s)')
     parser.add_argument('--gravity', type=float,
@@ -527,12 +542,29 @@ def add_calibrate(subparsers):
     parser.set_defaults(run=run_calibrate)
 
 
+def _fit_mag(recordings, required):
+    """Fit the magnetometer to the recordings' field samples; None (warned) if not required."""
+    fields = [rec.mag for rec in recordings if rec.mag is not None]
+    if not fields:
+        if required:
+            raise magnetometer.MagCalibrationError(
+                'no magnetometer in the recordings: --mag-only needs mx, my, mz columns')
+        return None
+    try:
+        return magnetometer.calibrate(np.concatenate(fields))
+    except magnetometer.MagCalibrationError as error:
+        if required:
+            raise
+        print(f'warning: magnetometer not calibrated: {error}', file=sys.stderr)
+        return None
+
+
 def run_calibrate(args):
     """Fit, print the summary and write the parameter file; return 0.
 
     Raises
     ------
-    calibration_settings.CalibrationError
+    calibration_settings.CalibrationError, magnetometer.MagCalibrationError
         Before anything is written, when the recordings cannot give a
         calibration (:func:`main` turns it into exit code 2).
 
@@ -542,24 +574,52 @@ def run_calibrate(args):
         accel_full_scale_m_s2=args.accel_range_g * calibration_settings.STANDARD_GRAVITY_M_S2)
     if args.live == bool(args.files):
         raise ValueError('calibrate takes recordings or --live, one of the two')
+    base = params_from_file(args)[1] if args.params_file else None
+    result = mag = None
     if args.live:
         from imu_dcm_fusion.ros import live_calibration
         topic = 'imu/data_raw' if args.topic == bag.DEFAULT_TOPIC else args.topic
-        result = live_calibration.run(settings, args.poses, topic, args.timeout)
+        if not args.mag_only:
+            result = live_calibration.run(settings, args.poses, topic, args.timeout)
+        if args.mag or args.mag_only:
+            mag = live_calibration.run_field(args.mag_topic, args.timeout,
+                                             base or sensor_model.IDENTITY)
+        sources = [f'live {args.mag_topic}']
     else:
-        result = calibrate.calibrate(read_inputs(args, args.files), settings)
-    text = calibrate.params_yaml(result)
+        # A calibration is fitted to raw samples: --params-file is no input model here.
+        recordings = read_inputs(args, args.files, calibrated=False)
+        if not args.mag_only:
+            result = calibrate.calibrate(recordings, settings)
+        mag = _fit_mag(recordings, args.mag_only)
+        sources = [rec.name for rec in recordings]
+    text = calibrate.params_yaml(result, mag, base, sources)
     partial = f'{args.out}.partial'
     with open(partial, 'w', encoding='utf-8') as stream:
         stream.write(text)
     os.replace(partial, args.out)
-    payload = {'out': args.out, 'params': sensor_model.to_params(result.model),
-               'poses': [{'pose': pose.label(), 'samples': pose.samples,
-                          'residual_mg': pose.residual_m_s2 / calibration_settings.MG_M_S2,
-                          'residual_deg': pose.residual_deg} for pose in result.poses],
-               'coverage_deg': result.coverage_deg, 'warnings': list(result.warnings)}
-    return finish(args, payload,
-                  f'{calibrate.format_calibration(result)}\nwrote {args.out}')
+    import yaml
+
+    written = {}
+    for _, section in params_file.node_sections(yaml.safe_load(text)):
+        written.update(section)
+    payload = {'out': args.out, 'params': written}
+    summary = []
+    if result is not None:
+        payload.update({
+            'poses': [{'pose': pose.label(), 'samples': pose.samples,
+                       'residual_mg': pose.residual_m_s2 / calibration_settings.MG_M_S2,
+                       'residual_deg': pose.residual_deg} for pose in result.poses],
+            'coverage_deg': result.coverage_deg, 'warnings': list(result.warnings)})
+        summary.append(calibrate.format_calibration(result))
+    if mag is not None:
+        payload['magnetometer'] = {
+            'field_t': mag.field_t, 'samples': mag.samples,
+            'coverage_visited': mag.coverage.visited, 'coverage_spread': mag.coverage.spread,
+            'raw_norm_spread': mag.raw_norm_spread, 'residual': mag.residual,
+            'direction_std_deg': math.degrees(mag.direction_std_rad),
+            'warnings': list(mag.warnings)}
+        summary.append(magnetometer.format_calibration(mag))
+    return finish(args, payload, '\n'.join(summary + [f'wrote {args.out}']))
 
 
 COMMANDS = (add_simulate, add_evaluate, add_replay, add_report, add_plot, add_tune,

@@ -232,7 +232,8 @@ def test_params_file_is_a_ros_parameter_file(tmp_path, capsys):
     tree = yaml.safe_load(out.read_text())
     params = tree['/**']['ros__parameters']['calibration']
     flat = {f'calibration.{name}': value for name, value in params.items()}
-    assert set(flat) == set(sensor_model.PARAMETERS)
+    # No magnetometer in the recording: its parameters are left to another file.
+    assert set(flat) == set(sensor_model.PARAMETERS) - set(calibrate.MAG_PARAMETERS)
     assert all(isinstance(v, float) for value in flat.values()
                for v in (value if isinstance(value, list) else [value]))
     model = sensor_model.from_params(flat)

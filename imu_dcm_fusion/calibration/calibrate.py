@@ -267,28 +267,68 @@ def format_calibration(result):
     return '\n'.join(lines)
 
 
-def params_yaml(result):
+MAG_PARAMETERS = ('calibration.mag_offset_t', 'calibration.mag_matrix')
+"""The magnetometer's parameters of :data:`imu_dcm_fusion.core.sensor_model.PARAMETERS`."""
+
+
+def params_yaml(result=None, mag=None, base=None, mag_sources=()):
     """Render a calibration as a ROS 2 parameter file (``/**: ros__parameters:``).
 
     The nested ``calibration:`` map gives the flat names of
     :data:`imu_dcm_fusion.core.sensor_model.PARAMETERS`; comments at the top
     say where it came from and how well it fits.
+
+    Parameters
+    ----------
+    result : Calibration or None
+        The accelerometer and gyro fit; None keeps ``base``'s.
+    mag : imu_dcm_fusion.calibration.magnetometer.MagCalibration or None
+        The magnetometer fit; None keeps ``base``'s.
+    base : sensor_model.SensorModel or None
+        The calibration the fits replace parts of (a ``--params-file``).
+        Parameters neither fitted nor in ``base`` are not written, so that a
+        file of the magnetometer alone can be given beside one of the
+        accelerometer and gyro.
+    mag_sources : sequence of str
+        The recordings of the magnetometer fit.
+
     """
     import yaml
 
-    params = sensor_model.to_params(result.model)
-    nested = {name[len(sensor_model.PREFIX):]: value for name, value in params.items()}
+    model = result.model if result is not None else (base or sensor_model.IDENTITY)
+    if mag is not None:
+        model = model.replace(mag_offset_t=mag.offset_t, mag_matrix=mag.matrix)
+    elif result is not None and base is not None:
+        model = model.replace(mag_offset_t=base.mag_offset_t, mag_matrix=base.mag_matrix)
+    params = sensor_model.to_params(model)
+    keep_imu = result is not None or base is not None
+    keep_mag = mag is not None or base is not None
+    nested = {name[len(sensor_model.PREFIX):]: value for name, value in params.items()
+              if (keep_mag if name in MAG_PARAMETERS else keep_imu)}
     tree = {'/**': {'ros__parameters': {'calibration': nested}}}
-    residuals = np.array([pose.residual_m_s2 for pose in result.poses]) / MG_M_S2
-    comments = [
-        'Sensor calibration by `python3 -m imu_dcm_fusion calibrate` from:',
-        *[f'  {source}' for source in result.sources],
-        f'{len(result.poses)} poses, accelerometer model {result.accel.kind}; residual RMS '
-        f'{math.sqrt(np.mean(residuals ** 2)):.3f} mg, largest {np.max(np.abs(residuals)):.3f} mg',
-        'a = K^-1 (a_raw - b), K = accel_matrix row by row; '
-        'omega = (omega_raw - o(T)) / gyro_scale, '
-        'o(T) = gyro_offset_rad_s + gyro_temperature_slope_rad_s_per_c (T - T_ref)',
-        *[f'warning: {text}' for text in result.warnings],
-    ]
+    comments = ['Sensor calibration by `python3 -m imu_dcm_fusion calibrate` from:']
+    if result is not None:
+        residuals = np.array([pose.residual_m_s2 for pose in result.poses]) / MG_M_S2
+        comments += [
+            *[f'  {source}' for source in result.sources],
+            f'{len(result.poses)} poses, accelerometer model {result.accel.kind}; residual RMS '
+            f'{math.sqrt(np.mean(residuals ** 2)):.3f} mg, largest '
+            f'{np.max(np.abs(residuals)):.3f} mg',
+            'a = K^-1 (a_raw - b), K = accel_matrix row by row; '
+            'omega = (omega_raw - o(T)) / gyro_scale, '
+            'o(T) = gyro_offset_rad_s + gyro_temperature_slope_rad_s_per_c (T - T_ref)',
+            *[f'warning: {text}' for text in result.warnings]]
+    if mag is not None:
+        comments += [
+            *[f'  {source} (magnetometer)' for source in mag_sources if
+              result is None or source not in result.sources],
+            f'magnetometer: {mag.samples} field samples, field {mag.field_t * 1e6:.2f} uT, '
+            f'coverage {100 * mag.coverage.visited:.0f} % of the sphere (spread '
+            f'{mag.coverage.spread:.2f}), norm spread {100 * mag.raw_norm_spread:.2f} % raw, '
+            f'{100 * mag.residual:.2f} % calibrated',
+            'm = S^-1 (m_raw - o), o = mag_offset_t (tesla), S = mag_matrix row by row',
+            *[f'warning: {text}' for text in mag.warnings]]
+    if base is not None:
+        comments.append('the parameters not fitted here are those of the given --params-file')
     header = ''.join(f'# {line}\n' for line in comments)
     return header + yaml.safe_dump(tree, default_flow_style=None, sort_keys=False)

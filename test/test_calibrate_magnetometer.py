@@ -1,0 +1,193 @@
+# Copyright 2026 The imu_dcm_fusion authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""``calibrate`` on recordings with mx, my, mz, the parameter file, and the live field guide."""
+
+import io
+import json
+import math
+
+import numpy as np
+import yaml
+
+from imu_dcm_fusion import cli
+from imu_dcm_fusion.calibration import calibrate, field_guide, magnetometer
+from imu_dcm_fusion.core import quaternion, sensor_model, simulator
+from imu_dcm_fusion.offline import recording_csv
+from imu_dcm_fusion.ros import live_calibration
+
+FIELD_WORLD_T = 48e-6 * np.array([0.0, math.cos(math.radians(62.0)),
+                                  -math.sin(math.radians(62.0))])
+TUMBLE = simulator.WanderMotion(tilt_amplitude_rad=math.pi, yaw_rate_rad_s=math.radians(30.0))
+FLAT_TURN = simulator.WanderMotion(tilt_amplitude_rad=0.0, yaw_rate_rad_s=math.radians(30.0))
+POSES = simulator.PoseMotion.from_up(simulator.FACES + simulator.CORNERS)
+
+
+def with_field(rec, mag_board, seed=0, every=1):
+    """Give a simulated recording the field its truth turns, read by ``mag_board``.
+
+    ``every``: one field sample per that many IMU samples, the rows between empty.
+    """
+    body = quaternion.rotate(quaternion.conjugate(rec.truth_wxyz), FIELD_WORLD_T)
+    rec.mag = mag_board.read(body, np.random.default_rng(seed))
+    gaps = np.ones(len(rec), dtype=bool)
+    gaps[::every] = False
+    rec.mag[gaps] = np.nan
+    return rec
+
+
+def main(argv, capsys):
+    code = cli.main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def written(path):
+    tree = yaml.safe_load(path.read_text())
+    return {f'calibration.{name}': value
+            for name, value in tree['/**']['ros__parameters']['calibration'].items()}
+
+
+def normalised_matrix(mag_board):
+    matrix = np.asarray(mag_board.matrix)
+    return matrix / np.linalg.det(matrix) ** (1.0 / 3.0)
+
+
+def test_poses_with_a_field_give_both_calibrations_in_one_file(tmp_path, capsys):
+    """The six faces and four corners with their turns cover the field's directions too."""
+    errors = simulator.datasheet_board(np.random.default_rng(21))
+    mag_board = simulator.datasheet_magnetometer(np.random.default_rng(21), 'ak8963')
+    rec = with_field(simulator.simulate(POSES, 200.0, POSES.duration_s, errors, seed=21),
+                     mag_board, every=2)
+    path = tmp_path / 'session.csv.gz'
+    recording_csv.write_csv(rec, path)
+    out = tmp_path / 'calib.yaml'
+    code, text, err = main(['calibrate', str(path), '--out', str(out), '--json'], capsys)
+    assert code == 0, err
+    params = written(out)
+    assert set(params) == set(sensor_model.PARAMETERS)
+    model = sensor_model.from_params(params)
+    assert np.max(np.abs(model.accel_bias_m_s2 - errors.accel_bias_m_s2)) < 0.03
+    assert np.linalg.norm(model.mag_offset_t - mag_board.offset_t) < 0.3e-6
+    assert np.max(np.abs(model.mag_matrix - normalised_matrix(mag_board))) < 0.005
+    payload = json.loads(text)
+    assert payload['params'] == params
+    assert payload['magnetometer']['coverage_visited'] > 0.5
+    assert '# magnetometer: ' in out.read_text()
+
+
+def test_mag_only_needs_no_rests_and_keeps_the_given_file(tmp_path, capsys):
+    """A tumble without a rest: the magnetometer alone, merged into an earlier file or not."""
+    mag_board = simulator.datasheet_magnetometer(np.random.default_rng(22), 'qmc5883l')
+    rec = with_field(simulator.simulate(TUMBLE, 100.0, 60.0, seed=22), mag_board, seed=22)
+    path = tmp_path / 'tumble.csv'
+    recording_csv.write_csv(rec, path)
+    code, _, err = main(['calibrate', str(path), '--out', str(tmp_path / 'x.yaml')], capsys)
+    assert code == 2 and 'no rest found' in err
+    alone = tmp_path / 'mag.yaml'
+    code, text, err = main(['calibrate', str(path), '--mag-only', '--out', str(alone)], capsys)
+    assert code == 0, err
+    assert set(written(alone)) == set(calibrate.MAG_PARAMETERS)
+    assert 'hard iron uT' in text
+    earlier = sensor_model.SensorModel(accel_bias_m_s2=(0.1, -0.2, 0.3),
+                                       mag_offset_t=(1e-5, 0.0, 0.0))
+    accel_file = tmp_path / 'accel.yaml'
+    nested = {name.split('.', 1)[1]: value
+              for name, value in sensor_model.to_params(earlier).items()}
+    accel_file.write_text(yaml.safe_dump({'/**': {'ros__parameters': {'calibration': nested}}}))
+    merged = tmp_path / 'merged.yaml'
+    code, _, err = main(['calibrate', str(path), '--mag-only', '--params-file', str(accel_file),
+                         '--out', str(merged)], capsys)
+    assert code == 0, err
+    # Fitted to the raw samples, not to samples the older offset was taken off.
+    model = cli.params_from_file(cli.build_parser().parse_args(
+        ['evaluate', str(path), '--params-file', str(merged)]))[1]
+    assert np.array_equal(model.accel_bias_m_s2, earlier.accel_bias_m_s2)
+    assert np.linalg.norm(model.mag_offset_t - mag_board.offset_t) < 0.2e-6
+    # The offline tools calibrate the field with it.
+    calibrated = cli.read_inputs(cli.build_parser().parse_args(
+        ['evaluate', str(path), '--params-file', str(merged)]), [str(path)])[0]
+    body = quaternion.rotate(quaternion.conjugate(rec.truth_wxyz), FIELD_WORLD_T)
+    scale = np.linalg.det(np.asarray(mag_board.matrix)) ** (1.0 / 3.0)
+    assert np.max(np.abs(calibrated.mag - scale * body)) < 2e-6  # the noise, 0.2 uT rms
+
+
+def test_a_flat_turn_is_refused_and_writes_nothing(tmp_path, capsys):
+    mag_board = simulator.datasheet_magnetometer(np.random.default_rng(23))
+    rec = with_field(simulator.simulate(FLAT_TURN, 100.0, 60.0, seed=23), mag_board)
+    path = tmp_path / 'flat.csv'
+    recording_csv.write_csv(rec, path)
+    out = tmp_path / 'calib.yaml'
+    code, _, err = main(['calibrate', str(path), '--mag-only', '--out', str(out)], capsys)
+    assert code == 2 and "board's z axis" in err and 'turn the board' in err
+    assert not out.exists()
+
+
+def test_poses_whose_field_cannot_be_fitted_still_give_the_accelerometer(tmp_path, capsys):
+    """The field is refused with a warning; the file keeps the magnetometer's parameters out."""
+    errors = simulator.datasheet_board(np.random.default_rng(24))
+    rec = simulator.simulate(POSES, 200.0, POSES.duration_s, errors, seed=24)
+    rec.mag = np.tile([20e-6, 5e-6, -40e-6], (len(rec), 1))  # a field that never turns
+    path = tmp_path / 'session.csv'
+    recording_csv.write_csv(rec, path)
+    out = tmp_path / 'calib.yaml'
+    code, _, err = main(['calibrate', str(path), '--out', str(out)], capsys)
+    assert code == 0
+    assert 'warning: magnetometer not calibrated' in err
+    assert set(written(out)) == set(sensor_model.PARAMETERS) - set(calibrate.MAG_PARAMETERS)
+
+
+def test_field_guide_leads_a_tumble_to_the_offline_fit():
+    """Shown coverage grows to the end; the fit is the offline one on the same samples."""
+    mag_board = simulator.datasheet_magnetometer(np.random.default_rng(25), 'hmc5883l')
+    rec = with_field(simulator.simulate(TUMBLE, 75.0, 90.0, seed=25), mag_board, seed=25)
+    guide = field_guide.FieldGuide()
+    events = []
+    for sample in rec.mag:
+        events += guide.add(sample)
+        if guide.done:
+            break
+    assert guide.done and events[0].kind == 'next' and events[-1].kind == 'done'
+    shown = [e.fraction for e in events if e.kind == 'progress']
+    assert shown == sorted(shown) and shown[-1] == 1.0
+    assert len(guide.fields()) < len(rec.mag)  # done before the recording ended
+    fit = guide.calibrate()
+    offline = magnetometer.calibrate(guide.fields())
+    assert np.array_equal(fit.offset_t, offline.offset_t)
+    assert np.linalg.norm(fit.offset_t - mag_board.offset_t) < 0.5e-6
+    # The prompter shows it as lines where stderr is no terminal.
+    stream = io.StringIO()
+    prompter = live_calibration.Prompter(stream)
+    for event in events:
+        prompter(event)
+    assert 'sphere of directions visited' in stream.getvalue()
+
+
+def test_field_guide_is_not_done_by_a_flat_turn_and_names_the_axis():
+    mag_board = simulator.datasheet_magnetometer(np.random.default_rng(26))
+    rec = with_field(simulator.simulate(FLAT_TURN, 100.0, 60.0, seed=26), mag_board, seed=26)
+    guide = field_guide.FieldGuide()
+    events = [event for sample in rec.mag for event in guide.add(sample)]
+    assert not guide.done and guide.visited < 0.5
+    assert 'point z up and down more' in [e for e in events if e.kind == 'progress'][-1].text
+
+
+def test_uncalibrate_inverts_the_model():
+    """What a node publishes after its calibration, made raw again for a new fit."""
+    rng = np.random.default_rng(27)
+    mag_board = simulator.datasheet_magnetometer(rng)
+    model = sensor_model.SensorModel(mag_offset_t=mag_board.offset_t,
+                                     mag_matrix=mag_board.matrix)
+    raw = rng.normal(0.0, 40e-6, (50, 3))
+    assert np.allclose(field_guide.uncalibrate(model, model.mag(raw)), raw, rtol=0, atol=1e-18)
