@@ -41,7 +41,7 @@ def session(board, rate_hz, tilt_deg=180.0, duration_s=60.0, seed=0):
 
 
 def normalised(board):
-    """The board's hard iron and its soft iron scaled to det 1, as the fit gives them."""
+    """Return the board's hard iron and its soft iron scaled to det 1, as the fit gives them."""
     matrix = np.asarray(board.matrix)
     return np.asarray(board.offset_t), matrix / np.linalg.det(matrix) ** (1.0 / 3.0)
 
