@@ -123,7 +123,7 @@ class MagCalibrationSettings:
 
     min_samples: int = 50
     min_spread: float = 0.25
-    max_direction_std_rad: float = math.radians(0.15)
+    max_direction_std_rad: float = math.radians(0.1)
     huber_k: float = 2.0
     max_iterations: int = 200
     max_matrix_deviation: float = 0.5
