@@ -17,8 +17,12 @@
 import io
 import json
 import math
+import os
+import threading
 
+import node_harness
 import numpy as np
+import pytest
 import yaml
 
 from imu_dcm_fusion import cli
@@ -191,3 +195,49 @@ def test_uncalibrate_inverts_the_model():
                                      mag_matrix=mag_board.matrix)
     raw = rng.normal(0.0, 40e-6, (50, 3))
     assert np.allclose(field_guide.uncalibrate(model, model.mag(raw)), raw, rtol=0, atol=1e-18)
+
+
+def test_live_field_step_over_ros_undoes_the_running_calibration(monkeypatch):
+    """A node publishing imu/mag after an older calibration: the new fit is of the raw board.
+
+    A publisher in this process stands for the node; ``run_field`` subscribes
+    as ``calibrate --live --mag-only --params-file`` does.
+    """
+    rclpy = pytest.importorskip('rclpy')
+    from sensor_msgs.msg import MagneticField
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(node_harness.domain_id_for(os.getpid())))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    mag_board = simulator.datasheet_magnetometer(np.random.default_rng(28), 'ak8963')
+    rec = with_field(simulator.simulate(TUMBLE, 100.0, 90.0, seed=28), mag_board, seed=28)
+    older = sensor_model.SensorModel(mag_offset_t=(5e-6, -8e-6, 2e-6),
+                                     mag_matrix=np.eye(3) + 0.01 * (1 - np.eye(3)))
+    published = older.mag(rec.mag)
+    stop = threading.Event()
+
+    def publish():
+        context = rclpy.Context()
+        rclpy.init(context=context)
+        node = rclpy.create_node('fake_magnetometer', context=context)
+        publisher = node.create_publisher(MagneticField, 'imu/mag', 100)
+        k = 0
+        while not stop.is_set():
+            msg = MagneticField()
+            msg.magnetic_field.x, msg.magnetic_field.y, msg.magnetic_field.z = (
+                float(v) for v in published[k % len(published)])
+            publisher.publish(msg)
+            k += 1
+            stop.wait(0.005)
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+
+    thread = threading.Thread(target=publish, daemon=True)
+    thread.start()
+    events = []
+    try:
+        fit = live_calibration.run_field('imu/mag', 300.0, older, events.append)
+    finally:
+        stop.set()
+        thread.join(timeout=30.0)
+    assert events[0].kind == 'next' and events[-1].kind == 'done'
+    assert np.linalg.norm(fit.offset_t - mag_board.offset_t) < 0.5e-6
+    assert np.max(np.abs(fit.matrix - normalised_matrix(mag_board))) < 0.005
