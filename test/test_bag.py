@@ -265,3 +265,53 @@ def test_temperature_topic_of_another_type_is_named(tmp_path, swings):
     with pytest.raises(bag.BagError, match=r"topic '/imu/data_raw' has type .*expected "
                                            r'sensor_msgs/msg/Temperature'):
         bag.read_bag(tmp_path / 'bag', temperature_topic=bag.DEFAULT_TOPIC)
+
+
+@pytest.mark.parametrize('storage', bag.STORAGES)
+def test_magnetic_field_round_trips_through_csv_and_bag(tmp_path, swings, storage):
+    """A field on every second sample: the gaps stay gaps."""
+    rec = report.window(swings, 3.0)
+    rec.mag = np.random.default_rng(7).normal(0.0, 30e-6, (len(rec), 3))
+    rec.mag[1::2] = np.nan
+    bag.write_bag(tmp_path / 'bag', rec, storage=storage)
+    from_bag = bag.read_recording(tmp_path / 'bag')
+    np.testing.assert_array_equal(from_bag.mag, rec.mag)
+    recording_csv.write_csv(from_bag, tmp_path / 'out.csv')
+    np.testing.assert_array_equal(recording_csv.read_csv(tmp_path / 'out.csv').mag, rec.mag)
+
+
+def test_a_slower_magnetometer_gives_each_field_to_the_next_imu_sample(tmp_path, swings):
+    """Fields at a quarter of the IMU rate, stamped between samples, in the same bag."""
+    types = TYPESTORE.types
+    stamps_ns = np.round(swings.time_s * 1e9).astype(np.int64)
+    field_ns = stamps_ns[::4] + 3_000_000  # 3 ms after every fourth sample
+    fields = np.random.default_rng(8).normal(0.0, 30e-6, (len(field_ns), 3))
+    write_imu_bag(tmp_path / 'imu', swings, bag.DEFAULT_TOPIC)
+    from rosbags.rosbag2 import Reader
+    with Reader(tmp_path / 'imu') as reader, \
+            Writer(tmp_path / 'both', version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        (source,) = reader.connections
+        imu = writer.add_connection(source.topic, source.msgtype, typestore=TYPESTORE)
+        for _, log_ns, raw in reader.messages():
+            writer.write(imu, log_ns, raw)
+        mag = writer.add_connection(bag.MAG_TOPIC, bag.MAG_TYPE, typestore=TYPESTORE)
+        for when_ns, value in zip(field_ns, fields):
+            sec, nanosec = divmod(int(when_ns), 1_000_000_000)
+            msg = types[bag.MAG_TYPE](
+                header=types['std_msgs/msg/Header'](
+                    stamp=types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec),
+                    frame_id='imu'),
+                magnetic_field=types['geometry_msgs/msg/Vector3'](
+                    x=value[0], y=value[1], z=value[2]),
+                magnetic_field_covariance=np.zeros(9))
+            writer.write(mag, int(when_ns), TYPESTORE.serialize_cdr(msg, bag.MAG_TYPE))
+    rec = bag.read_bag(tmp_path / 'both')
+    has = np.flatnonzero(np.all(np.isfinite(rec.mag), axis=1))
+    # The oracle: the first IMU sample stamped at or after each field (none after the last).
+    expected = np.searchsorted(stamps_ns, field_ns, side='left')
+    kept = expected < len(stamps_ns)
+    np.testing.assert_array_equal(has, expected[kept])
+    np.testing.assert_array_equal(rec.mag[has], fields[kept])
+    assert bag.read_bag(tmp_path / 'imu').mag is None
+    with pytest.raises(bag.BagError, match='expected sensor_msgs/msg/MagneticField'):
+        bag.read_bag(tmp_path / 'both', mag_topic=bag.DEFAULT_TOPIC)

@@ -37,6 +37,13 @@ when a bag is touched.
   publishes it about once a second, as the node does, is followed closely
   enough: the die warms over minutes).  Without the topic the recording's
   ``temperature_c`` is None.
+* A recording's magnetic field (``mag``, tesla) goes to ``/imu/mag`` as
+  ``sensor_msgs/msg/MagneticField``, one message per sample that has one,
+  with the sample's stamp.  Reading takes that topic when the bag has it:
+  each IMU sample gets the newest field stamped after the sample before it
+  and not after its own (a slower magnetometer leaves rows of NaN between;
+  a faster one gives each sample its newest field), as the node hands the
+  field to the filter.  Without the topic the recording's ``mag`` is None.
 
 A path is a bag if it is a directory with ``metadata.yaml`` or a ``.mcap``
 or ``.db3`` file; otherwise it is read as a recording CSV.
@@ -55,6 +62,8 @@ DEFAULT_TOPIC = '/imu/data_raw'
 ORIENTATION_TOPIC = '/imu/data'
 EULER_TOPIC = '/imu/rpy'
 TEMPERATURE_TOPIC = '/imu/temperature'
+MAG_TOPIC = '/imu/mag'
+MAG_TYPE = 'sensor_msgs/msg/MagneticField'
 IMU_TYPE = 'sensor_msgs/msg/Imu'
 EULER_TYPE = 'geometry_msgs/msg/Vector3Stamped'
 TEMPERATURE_TYPE = 'sensor_msgs/msg/Temperature'
@@ -107,7 +116,8 @@ def topic_name(topic):
     return topic if topic.startswith('/') else '/' + topic
 
 
-def read_recording(path, topic=DEFAULT_TOPIC, temperature_topic=TEMPERATURE_TOPIC):
+def read_recording(path, topic=DEFAULT_TOPIC, temperature_topic=TEMPERATURE_TOPIC,
+                   mag_topic=MAG_TOPIC):
     """Read a recording from a bag or a CSV, chosen by the path.
 
     Parameters
@@ -117,6 +127,8 @@ def read_recording(path, topic=DEFAULT_TOPIC, temperature_topic=TEMPERATURE_TOPI
         The ``sensor_msgs/Imu`` topic, for bags.
     temperature_topic : str
         The ``sensor_msgs/Temperature`` topic, for bags; optional in the bag.
+    mag_topic : str
+        The ``sensor_msgs/MagneticField`` topic, for bags; optional in the bag.
 
     Returns
     -------
@@ -129,11 +141,12 @@ def read_recording(path, topic=DEFAULT_TOPIC, temperature_topic=TEMPERATURE_TOPI
 
     """
     if is_bag(path):
-        return read_bag(path, topic, temperature_topic)
+        return read_bag(path, topic, temperature_topic, mag_topic)
     return recording_csv.read_csv(path)
 
 
-def read_bag(path, topic=DEFAULT_TOPIC, temperature_topic=TEMPERATURE_TOPIC):
+def read_bag(path, topic=DEFAULT_TOPIC, temperature_topic=TEMPERATURE_TOPIC,
+             mag_topic=MAG_TOPIC):
     """Read the ``sensor_msgs/Imu`` samples of one topic from a rosbag2 bag.
 
     Parameters
@@ -143,12 +156,14 @@ def read_bag(path, topic=DEFAULT_TOPIC, temperature_topic=TEMPERATURE_TOPIC):
     topic : str
     temperature_topic : str
         Die temperatures, if the bag has this topic.
+    mag_topic : str
+        Magnetic fields, if the bag has this topic.
 
     Returns
     -------
     BagRecording
-        No truth and no ``moving`` mask; ``temperature_c`` when the bag
-        has the temperature topic.
+        No truth and no ``moving`` mask; ``temperature_c`` and ``mag`` when
+        the bag has their topics.
 
     Raises
     ------
@@ -164,6 +179,7 @@ def read_bag(path, topic=DEFAULT_TOPIC, temperature_topic=TEMPERATURE_TOPIC):
     path = Path(path)
     topic = topic_name(topic)
     temperature_topic = topic_name(temperature_topic)
+    mag_topic = topic_name(mag_topic)
     typestore = get_typestore(Stores.ROS2_JAZZY)
     try:
         with Reader(path) as reader:
@@ -180,6 +196,7 @@ def read_bag(path, topic=DEFAULT_TOPIC, temperature_topic=TEMPERATURE_TOPIC):
             rows = [_imu_row(typestore.deserialize_cdr(raw, IMU_TYPE), log_ns)
                     for _, log_ns, raw in reader.messages(connections=connections)]
             temperatures = _read_temperatures(reader, typestore, path, temperature_topic)
+            fields = _read_fields(reader, typestore, path, mag_topic)
     except BagError:
         raise
     except Exception as error:  # rosbags and its storages raise many kinds on bad files
@@ -196,7 +213,7 @@ def read_bag(path, topic=DEFAULT_TOPIC, temperature_topic=TEMPERATURE_TOPIC):
     return BagRecording(time_s=stamp_ns / _NS_PER_S, gyro_rad_s=values[:, 0:3],
                         accel_m_s2=values[:, 3:6], name=f'{path}:{topic}',
                         temperature_c=_temperature_at(stamp_ns, temperatures),
-                        stamp_ns=stamp_ns, topic=topic)
+                        mag=_newest_field_at(stamp_ns, fields), stamp_ns=stamp_ns, topic=topic)
 
 
 def _read_temperatures(reader, typestore, path, topic):
@@ -227,6 +244,39 @@ def _temperature_at(stamp_ns, temperatures):
     origin = when_ns[0]
     return np.interp((stamp_ns - origin).astype(float), (when_ns - origin).astype(float),
                      value_c)
+
+
+def _read_fields(reader, typestore, path, topic):
+    """Return (stamp_ns, (M, 3) tesla) sorted by stamp, or None without the topic or messages."""
+    connections = [c for c in reader.connections if c.topic == topic]
+    wrong = [c.msgtype for c in connections if c.msgtype != MAG_TYPE]
+    if wrong:
+        raise BagError(f'{path}: topic {topic!r} has type {wrong[0]}, expected {MAG_TYPE}')
+    rows = []
+    for _, log_ns, raw in reader.messages(connections=connections) if connections else ():
+        msg = typestore.deserialize_cdr(raw, MAG_TYPE)
+        stamp_ns = msg.header.stamp.sec * _NS_PER_S + msg.header.stamp.nanosec
+        f = msg.magnetic_field
+        rows.append((stamp_ns if stamp_ns != 0 else log_ns, f.x, f.y, f.z))
+    if not rows:
+        return None
+    rows.sort(key=lambda row: row[0])
+    return (np.array([row[0] for row in rows], dtype=np.int64),
+            np.array([row[1:] for row in rows], dtype=float))
+
+
+def _newest_field_at(stamp_ns, fields):
+    """Give each sample the newest field stamped in (previous sample, this sample]; else NaN."""
+    if fields is None:
+        return None
+    when_ns, values = fields
+    # The index of the newest field at or before each sample; a new one since the last sample.
+    newest = np.searchsorted(when_ns, stamp_ns, side='right') - 1
+    fresh = newest >= 0
+    fresh[1:] &= newest[1:] != newest[:-1]
+    out = np.full((len(stamp_ns), 3), np.nan)
+    out[fresh] = values[newest[fresh]]
+    return out
 
 
 def _imu_row(msg, log_ns):
@@ -262,7 +312,9 @@ def write_bag(path, rec, q_wxyz=None, storage='mcap', topic=DEFAULT_TOPIC,
     frame_id : str
 
     A recording with ``temperature_c`` also gets :data:`TEMPERATURE_TOPIC`,
-    one ``sensor_msgs/Temperature`` per sample (variance 0 = unknown).
+    one ``sensor_msgs/Temperature`` per sample (variance 0 = unknown), and
+    one with ``mag`` :data:`MAG_TOPIC`, a ``sensor_msgs/MagneticField`` per
+    sample with a field (covariance zero = unknown).
 
     Raises
     ------
@@ -315,6 +367,10 @@ def write_bag(path, rec, q_wxyz=None, storage='mcap', topic=DEFAULT_TOPIC,
             if rec.temperature_c is not None:
                 thermo = writer.add_connection(TEMPERATURE_TOPIC, TEMPERATURE_TYPE,
                                                typestore=typestore)
+            mag = getattr(rec, 'mag', None)
+            if mag is not None:
+                field = writer.add_connection(MAG_TOPIC, MAG_TYPE, typestore=typestore)
+                has_field = np.all(np.isfinite(mag), axis=1)
             for k in range(len(rec)):
                 stamp = int(stamps[k])
                 writer.write(raw, stamp, typestore.serialize_cdr(
@@ -331,6 +387,10 @@ def write_bag(path, rec, q_wxyz=None, storage='mcap', topic=DEFAULT_TOPIC,
                                                 temperature=float(rec.temperature_c[k]),
                                                 variance=0.0),
                         TEMPERATURE_TYPE))
+                if mag is not None and has_field[k]:
+                    writer.write(field, stamp, typestore.serialize_cdr(
+                        types[MAG_TYPE](header=header(k), magnetic_field=vector(mag[k]),
+                                        magnetic_field_covariance=unknown), MAG_TYPE))
     except Exception as error:  # WriterError, OSError, ...: name the bag either way
         raise BagError(f'{path}: cannot write bag: {error}') from error
 
