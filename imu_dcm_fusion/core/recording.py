@@ -44,6 +44,9 @@ class Recording:
         Samples to score.
     temperature_c : numpy.ndarray or None, shape (N,), float
         Die temperature of the IMU in deg C; None when not recorded.
+    mag_t : numpy.ndarray or None, shape (N, 3), float
+        Magnetic field, sensor frame, T; rows of NaN where the
+        magnetometer gave no new sample; None when not recorded.
     name : str
         Where the recording came from (a path or a description).
 
@@ -56,11 +59,15 @@ class Recording:
     moving: Optional[np.ndarray] = None
     name: str = ''
     temperature_c: Optional[np.ndarray] = None
+    mag_t: Optional[np.ndarray] = None
 
     def __post_init__(self):
         """Check shapes so that a malformed recording fails where it is made."""
         n = len(self.time_s)
-        for field, width in (('gyro_rad_s', 3), ('accel_m_s2', 3), ('truth_wxyz', 4)):
+        if self.mag_t is not None:
+            self.mag_t = np.asarray(self.mag_t, dtype=float)
+        for field, width in (('gyro_rad_s', 3), ('accel_m_s2', 3), ('truth_wxyz', 4),
+                             ('mag_t', 3)):
             value = getattr(self, field)
             if value is not None and np.shape(value) != (n, width):
                 raise ValueError(f'{field} must have shape ({n}, {width}), got {np.shape(value)}')

@@ -25,6 +25,7 @@ ax, ay, az      m/s^2  specific force, sensor frame (+9.81 on z lying flat)
 qw, qx, qy, qz  1      optional truth, sensor->ENU, Hamilton; empty = unknown
 moving          0/1    optional: 1 where the sample is scored (in motion)
 temperature_c   deg C  optional: die temperature of the IMU at the sample
+mx, my, mz      T      optional: magnetic field, sensor frame; empty = no new sample
 =============== ====== ==========================================================
 
 Columns may come in any order; unknown columns are ignored.  A name ending
@@ -47,6 +48,7 @@ REQUIRED_COLUMNS = ('time', 'gx', 'gy', 'gz', 'ax', 'ay', 'az')
 TRUTH_COLUMNS = ('qw', 'qx', 'qy', 'qz')
 MOVING_COLUMN = 'moving'
 TEMPERATURE_COLUMN = 'temperature_c'
+MAG_COLUMNS = ('mx', 'my', 'mz')
 
 
 class RecordingError(ValueError):
@@ -109,11 +111,13 @@ def _read_rows(reader, path):
     has_truth = all(name in index for name in TRUTH_COLUMNS)
     has_moving = MOVING_COLUMN in index
     has_temperature = TEMPERATURE_COLUMN in index
+    has_mag = all(name in index for name in MAG_COLUMNS)
     required = [index[name] for name in REQUIRED_COLUMNS]
     truth = [index[name] for name in TRUTH_COLUMNS] if has_truth else []
+    mag = [index[name] for name in MAG_COLUMNS] if has_mag else []
     width = max(index.values()) + 1
 
-    values, truth_rows, moving, temperature = [], [], [], []
+    values, truth_rows, moving, temperature, mag_rows = [], [], [], [], []
     for line, row in enumerate(reader, start=2):
         if not row:
             continue
@@ -121,12 +125,9 @@ def _read_rows(reader, path):
             raise RecordingError(f'{path}:{line}: expected {width} fields, got {len(row)}')
         values.append([_parse_float(row[i], path, line, header[i]) for i in required])
         if has_truth:
-            cells = [row[i].strip() for i in truth]
-            if any(cells):
-                truth_rows.append([_parse_float(c, path, line, header[i])
-                                   for c, i in zip(cells, truth)])
-            else:
-                truth_rows.append([math.nan] * 4)
+            truth_rows.append(_optional_row(row, truth, header, path, line))
+        if has_mag:
+            mag_rows.append(_optional_row(row, mag, header, path, line))
         if has_moving:
             moving.append(_parse_float(row[index[MOVING_COLUMN]], path, line, MOVING_COLUMN) != 0)
         if has_temperature:
@@ -149,7 +150,16 @@ def _read_rows(reader, path):
         moving=np.array(moving, dtype=bool) if has_moving else None,
         name=str(path),
         temperature_c=np.array(temperature) if has_temperature else None,
+        mag_t=np.array(mag_rows) if has_mag else None,
     )
+
+
+def _optional_row(row, columns, header, path, line):
+    """Return the numbers in ``columns`` of a row, or NaNs where all of them are empty."""
+    cells = [row[i].strip() for i in columns]
+    if not any(cells):
+        return [math.nan] * len(columns)
+    return [_parse_float(c, path, line, header[i]) for c, i in zip(cells, columns)]
 
 
 def write_csv(recording, path):
@@ -173,6 +183,9 @@ def write_csv(recording, path):
     if recording.temperature_c is not None:
         header.append(TEMPERATURE_COLUMN)
         columns.append(recording.temperature_c[:, None])
+    if recording.mag_t is not None:
+        header += MAG_COLUMNS
+        columns.append(recording.mag_t)
     table = np.hstack(columns)
     with _open_text(path, 'w') as stream:
         writer = csv.writer(stream, lineterminator='\n')
