@@ -37,6 +37,7 @@ Run: ``python3 benchmarks/bench_mag_calibration.py [fit|coverage|broad ...] [--b
 """
 
 import argparse
+import dataclasses
 import math
 import os
 from pathlib import Path
@@ -59,7 +60,7 @@ def tilted_session(board, rng, samples, tilt_deg, duration_s=60.0):
     motion = simulator.WanderMotion(tilt_amplitude_rad=math.radians(tilt_deg),
                                     yaw_rate_rad_s=math.radians(30.0))
     body = quaternion.rotate(quaternion.conjugate(motion.orientation(t)), FIELD_WORLD_T)
-    return board.read(body, rng)
+    return simulator.magnetometer_readings(board, body, rng)
 
 
 def cap_session(board, rng, samples, cap_deg):
@@ -74,15 +75,16 @@ def cap_session(board, rng, samples, cap_deg):
     turn = quaternion.from_rotation_vector(
         np.cross([0.0, 0.0, 1.0], axis) / max(np.linalg.norm(np.cross([0.0, 0.0, 1.0], axis)),
                                               1e-12) * math.acos(np.clip(axis[2], -1.0, 1.0)))
-    return board.read(quaternion.rotate(turn, local) * np.linalg.norm(FIELD_WORLD_T), rng)
+    body = quaternion.rotate(turn, local) * np.linalg.norm(FIELD_WORLD_T)
+    return simulator.magnetometer_readings(board, body, rng)
 
 
 def worst_heading_error_deg(fit, board, rng):
     """Largest heading error the calibration leaves over 2000 random orientations."""
     q = quaternion.normalize(rng.normal(size=(2000, 4)))
     body = quaternion.rotate(quaternion.conjugate(q), FIELD_WORLD_T)
-    clean = simulator.MagnetometerErrors(board.offset_t, board.matrix)
-    world = quaternion.rotate(q, fit.correct(clean.read(body, rng)))
+    clean = dataclasses.replace(board, noise_t=0.0)
+    world = quaternion.rotate(q, fit.correct(simulator.magnetometer_readings(clean, body, rng)))
     return math.degrees(np.max(np.abs(np.arctan2(world[:, 0], world[:, 1]))))
 
 
@@ -94,9 +96,9 @@ def run_fit(boards):
             rng = np.random.default_rng(seed)
             board = simulator.datasheet_magnetometer(rng, part)
             fit = magnetometer.calibrate(tilted_session(board, rng, int(60 * rate_hz), 180.0))
-            matrix = np.asarray(board.matrix)
+            matrix = np.asarray(board.soft_iron)
             matrix = matrix / np.linalg.det(matrix) ** (1.0 / 3.0)
-            rows.append((np.linalg.norm(fit.offset_t - board.offset_t) * 1e6,
+            rows.append((np.linalg.norm(fit.offset_t - board.hard_iron_t) * 1e6,
                          np.max(np.abs(fit.matrix - matrix)),
                          worst_heading_error_deg(fit, board, rng)))
         worst = np.max(rows, axis=0)
@@ -112,7 +114,7 @@ def run_coverage(seed=1):
             for value in values:
                 for samples in (1000, 4000):
                     drawn = simulator.datasheet_magnetometer(rng)
-                    board = simulator.MagnetometerErrors(drawn.offset_t, drawn.matrix, noise_t)
+                    board = dataclasses.replace(drawn, noise_t=noise_t)
                     field = (tilted_session(board, rng, samples, value) if family == 'tilt'
                              else cap_session(board, rng, samples, value))
                     try:
@@ -159,12 +161,12 @@ def run_broad():
     for path in sorted((folder / 'broad').glob('*.csv.gz')):
         rec = recording_csv.read_csv(path)
         try:
-            fit = magnetometer.calibrate(rec.mag)
+            fit = magnetometer.calibrate(rec.mag_t)
         except magnetometer.MagCalibrationError as error:
             print(f'{path.name[:2]}     refused: {str(error)[:95]}')
             continue
-        raw_dip, raw_heading = field_figures(rec, rec.mag)
-        dip, heading = field_figures(rec, fit.correct(rec.mag))
+        raw_dip, raw_heading = field_figures(rec, rec.mag_t)
+        dip, heading = field_figures(rec, fit.correct(rec.mag_t))
         print(f'{path.name[:2]}     hard iron {np.round(fit.offset_t * 1e6, 2).tolist()} uT, '
               f'principal scales {np.round(np.linalg.eigvalsh(fit.matrix), 4).tolist()}, '
               f'field {fit.field_t * 1e6:.1f} uT, spread {fit.coverage.spread:.2f}, visited '

@@ -544,7 +544,7 @@ def add_calibrate(subparsers):
 
 def _fit_mag(recordings, required):
     """Fit the magnetometer to the recordings' field samples; None (warned) if not required."""
-    fields = [rec.mag for rec in recordings if rec.mag is not None]
+    fields = [rec.mag_t for rec in recordings if rec.mag_t is not None]
     if not fields:
         if required:
             raise magnetometer.MagCalibrationError(

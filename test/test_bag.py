@@ -271,13 +271,13 @@ def test_temperature_topic_of_another_type_is_named(tmp_path, swings):
 def test_magnetic_field_round_trips_through_csv_and_bag(tmp_path, swings, storage):
     """A field on every second sample: the gaps stay gaps."""
     rec = report.window(swings, 3.0)
-    rec.mag = np.random.default_rng(7).normal(0.0, 30e-6, (len(rec), 3))
-    rec.mag[1::2] = np.nan
+    rec.mag_t = np.random.default_rng(7).normal(0.0, 30e-6, (len(rec), 3))
+    rec.mag_t[1::2] = np.nan
     bag.write_bag(tmp_path / 'bag', rec, storage=storage)
     from_bag = bag.read_recording(tmp_path / 'bag')
-    np.testing.assert_array_equal(from_bag.mag, rec.mag)
+    np.testing.assert_array_equal(from_bag.mag_t, rec.mag_t)
     recording_csv.write_csv(from_bag, tmp_path / 'out.csv')
-    np.testing.assert_array_equal(recording_csv.read_csv(tmp_path / 'out.csv').mag, rec.mag)
+    np.testing.assert_array_equal(recording_csv.read_csv(tmp_path / 'out.csv').mag_t, rec.mag_t)
 
 
 def test_a_slower_magnetometer_gives_each_field_to_the_next_imu_sample(tmp_path, swings):
@@ -306,12 +306,12 @@ def test_a_slower_magnetometer_gives_each_field_to_the_next_imu_sample(tmp_path,
                 magnetic_field_covariance=np.zeros(9))
             writer.write(mag, int(when_ns), TYPESTORE.serialize_cdr(msg, bag.MAG_TYPE))
     rec = bag.read_bag(tmp_path / 'both')
-    has = np.flatnonzero(np.all(np.isfinite(rec.mag), axis=1))
+    has = np.flatnonzero(np.all(np.isfinite(rec.mag_t), axis=1))
     # The oracle: the first IMU sample stamped at or after each field (none after the last).
     expected = np.searchsorted(stamps_ns, field_ns, side='left')
     kept = expected < len(stamps_ns)
     np.testing.assert_array_equal(has, expected[kept])
-    np.testing.assert_array_equal(rec.mag[has], fields[kept])
-    assert bag.read_bag(tmp_path / 'imu').mag is None
+    np.testing.assert_array_equal(rec.mag_t[has], fields[kept])
+    assert bag.read_bag(tmp_path / 'imu').mag_t is None
     with pytest.raises(bag.BagError, match='expected sensor_msgs/msg/MagneticField'):
         bag.read_bag(tmp_path / 'both', mag_topic=bag.DEFAULT_TOPIC)

@@ -44,10 +44,10 @@ def with_field(rec, mag_board, seed=0, every=1):
     ``every``: one field sample per that many IMU samples, the rows between empty.
     """
     body = quaternion.rotate(quaternion.conjugate(rec.truth_wxyz), FIELD_WORLD_T)
-    rec.mag = mag_board.read(body, np.random.default_rng(seed))
+    rec.mag_t = simulator.magnetometer_readings(mag_board, body, np.random.default_rng(seed))
     gaps = np.ones(len(rec), dtype=bool)
     gaps[::every] = False
-    rec.mag[gaps] = np.nan
+    rec.mag_t[gaps] = np.nan
     return rec
 
 
@@ -64,7 +64,7 @@ def written(path):
 
 
 def normalised_matrix(mag_board):
-    matrix = np.asarray(mag_board.matrix)
+    matrix = np.asarray(mag_board.soft_iron)
     return matrix / np.linalg.det(matrix) ** (1.0 / 3.0)
 
 
@@ -83,7 +83,7 @@ def test_poses_with_a_field_give_both_calibrations_in_one_file(tmp_path, capsys)
     assert set(params) == set(sensor_model.PARAMETERS)
     model = sensor_model.from_params(params)
     assert np.max(np.abs(model.accel_bias_m_s2 - errors.accel_bias_m_s2)) < 0.03
-    assert np.linalg.norm(model.mag_offset_t - mag_board.offset_t) < 0.3e-6
+    assert np.linalg.norm(model.mag_offset_t - mag_board.hard_iron_t) < 0.3e-6
     assert np.max(np.abs(model.mag_matrix - normalised_matrix(mag_board))) < 0.005
     payload = json.loads(text)
     assert payload['params'] == params
@@ -118,13 +118,13 @@ def test_mag_only_needs_no_rests_and_keeps_the_given_file(tmp_path, capsys):
     model = cli.params_from_file(cli.build_parser().parse_args(
         ['evaluate', str(path), '--params-file', str(merged)]))[1]
     assert np.array_equal(model.accel_bias_m_s2, earlier.accel_bias_m_s2)
-    assert np.linalg.norm(model.mag_offset_t - mag_board.offset_t) < 0.2e-6
+    assert np.linalg.norm(model.mag_offset_t - mag_board.hard_iron_t) < 0.2e-6
     # The offline tools calibrate the field with it.
     calibrated = cli.read_inputs(cli.build_parser().parse_args(
         ['evaluate', str(path), '--params-file', str(merged)]), [str(path)])[0]
     body = quaternion.rotate(quaternion.conjugate(rec.truth_wxyz), FIELD_WORLD_T)
-    scale = np.linalg.det(np.asarray(mag_board.matrix)) ** (1.0 / 3.0)
-    assert np.max(np.abs(calibrated.mag - scale * body)) < 2e-6  # the noise, 0.2 uT rms
+    scale = np.linalg.det(np.asarray(mag_board.soft_iron)) ** (1.0 / 3.0)
+    assert np.max(np.abs(calibrated.mag_t - scale * body)) < 2e-6  # the noise, 0.2 uT rms
 
 
 def test_a_flat_turn_is_refused_and_writes_nothing(tmp_path, capsys):
@@ -142,7 +142,7 @@ def test_poses_whose_field_cannot_be_fitted_still_give_the_accelerometer(tmp_pat
     """The field is refused with a warning; the file keeps the magnetometer's parameters out."""
     errors = simulator.datasheet_board(np.random.default_rng(24))
     rec = simulator.simulate(POSES, 200.0, POSES.duration_s, errors, seed=24)
-    rec.mag = np.tile([20e-6, 5e-6, -40e-6], (len(rec), 1))  # a field that never turns
+    rec.mag_t = np.tile([20e-6, 5e-6, -40e-6], (len(rec), 1))  # a field that never turns
     path = tmp_path / 'session.csv'
     recording_csv.write_csv(rec, path)
     out = tmp_path / 'calib.yaml'
@@ -158,18 +158,18 @@ def test_field_guide_leads_a_tumble_to_the_offline_fit():
     rec = with_field(simulator.simulate(TUMBLE, 75.0, 90.0, seed=25), mag_board, seed=25)
     guide = field_guide.FieldGuide()
     events = []
-    for sample in rec.mag:
+    for sample in rec.mag_t:
         events += guide.add(sample)
         if guide.done:
             break
     assert guide.done and events[0].kind == 'next' and events[-1].kind == 'done'
     shown = [e.fraction for e in events if e.kind == 'progress']
     assert shown == sorted(shown) and shown[-1] == 1.0
-    assert len(guide.fields()) < len(rec.mag)  # done before the recording ended
+    assert len(guide.fields()) < len(rec.mag_t)  # done before the recording ended
     fit = guide.calibrate()
     offline = magnetometer.calibrate(guide.fields())
     assert np.array_equal(fit.offset_t, offline.offset_t)
-    assert np.linalg.norm(fit.offset_t - mag_board.offset_t) < 0.5e-6
+    assert np.linalg.norm(fit.offset_t - mag_board.hard_iron_t) < 0.5e-6
     # The prompter shows it as lines where stderr is no terminal.
     stream = io.StringIO()
     prompter = live_calibration.Prompter(stream)
@@ -182,7 +182,7 @@ def test_field_guide_is_not_done_by_a_flat_turn_and_names_the_axis():
     mag_board = simulator.datasheet_magnetometer(np.random.default_rng(26))
     rec = with_field(simulator.simulate(FLAT_TURN, 100.0, 60.0, seed=26), mag_board, seed=26)
     guide = field_guide.FieldGuide()
-    events = [event for sample in rec.mag for event in guide.add(sample)]
+    events = [event for sample in rec.mag_t for event in guide.add(sample)]
     assert not guide.done and guide.visited < 0.5
     assert 'point z up and down more' in [e for e in events if e.kind == 'progress'][-1].text
 
@@ -191,8 +191,8 @@ def test_uncalibrate_inverts_the_model():
     """What a node publishes after its calibration, made raw again for a new fit."""
     rng = np.random.default_rng(27)
     mag_board = simulator.datasheet_magnetometer(rng)
-    model = sensor_model.SensorModel(mag_offset_t=mag_board.offset_t,
-                                     mag_matrix=mag_board.matrix)
+    model = sensor_model.SensorModel(mag_offset_t=mag_board.hard_iron_t,
+                                     mag_matrix=mag_board.soft_iron)
     raw = rng.normal(0.0, 40e-6, (50, 3))
     assert np.allclose(field_guide.uncalibrate(model, model.mag(raw)), raw, rtol=0, atol=1e-18)
 
@@ -211,7 +211,7 @@ def test_live_field_step_over_ros_undoes_the_running_calibration(monkeypatch):
     rec = with_field(simulator.simulate(TUMBLE, 100.0, 90.0, seed=28), mag_board, seed=28)
     older = sensor_model.SensorModel(mag_offset_t=(5e-6, -8e-6, 2e-6),
                                      mag_matrix=np.eye(3) + 0.01 * (1 - np.eye(3)))
-    published = older.mag(rec.mag)
+    published = older.mag(rec.mag_t)
     stop = threading.Event()
 
     def publish():
@@ -239,5 +239,5 @@ def test_live_field_step_over_ros_undoes_the_running_calibration(monkeypatch):
         stop.set()
         thread.join(timeout=30.0)
     assert events[0].kind == 'next' and events[-1].kind == 'done'
-    assert np.linalg.norm(fit.offset_t - mag_board.offset_t) < 0.5e-6
+    assert np.linalg.norm(fit.offset_t - mag_board.hard_iron_t) < 0.5e-6
     assert np.max(np.abs(fit.matrix - normalised_matrix(mag_board))) < 0.005

@@ -14,6 +14,7 @@
 
 """Magnetometer calibration: hard and soft iron against simulated boards and BROAD's field."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -37,21 +38,21 @@ def session(board, rate_hz, tilt_deg=180.0, duration_s=60.0, seed=0):
                                     yaw_rate_rad_s=math.radians(30.0))
     q = motion.orientation(t)
     field = quaternion.rotate(quaternion.conjugate(q), FIELD_WORLD_T)
-    return board.read(field, np.random.default_rng(seed)), q
+    return simulator.magnetometer_readings(board, field, np.random.default_rng(seed)), q
 
 
 def normalised(board):
     """Return the board's hard iron and its soft iron scaled to det 1, as the fit gives them."""
-    matrix = np.asarray(board.matrix)
-    return np.asarray(board.offset_t), matrix / np.linalg.det(matrix) ** (1.0 / 3.0)
+    matrix = np.asarray(board.soft_iron)
+    return np.asarray(board.hard_iron_t), matrix / np.linalg.det(matrix) ** (1.0 / 3.0)
 
 
 def worst_heading_error_deg(fit, board):
     """Largest heading error the calibration leaves over 2000 random orientations (scipy)."""
     rotations = Rotation.random(2000, random_state=5)
     true_body = rotations.inv().apply(FIELD_WORLD_T)
-    calibrated_world = rotations.apply(fit.correct(simulator.MagnetometerErrors(
-        offset_t=board.offset_t, matrix=board.matrix).read(true_body, np.random.default_rng())))
+    calibrated_world = rotations.apply(fit.correct(simulator.magnetometer_readings(
+        dataclasses.replace(board, noise_t=0.0), true_body, np.random.default_rng())))
     heading = np.arctan2(calibrated_world[:, 0], calibrated_world[:, 1])
     return math.degrees(np.max(np.abs(heading)))
 
@@ -66,7 +67,7 @@ def test_fit_recovers_the_hard_and_soft_iron_of_boards(part):
         offset, matrix = normalised(board)
         assert np.linalg.norm(fit.offset_t - offset) < 0.1e-6
         assert np.max(np.abs(fit.matrix - matrix)) < 0.003
-        scale = np.linalg.det(np.asarray(board.matrix)) ** (1 / 3)
+        scale = np.linalg.det(np.asarray(board.soft_iron)) ** (1 / 3)
         assert fit.field_t == pytest.approx(np.linalg.norm(FIELD_WORLD_T) * scale, rel=0.002)
         assert worst_heading_error_deg(fit, board) < 0.3
         assert fit.coverage.visited > 0.9 and fit.coverage.spread > 0.5
@@ -76,7 +77,7 @@ def test_fit_recovers_the_hard_and_soft_iron_of_boards(part):
 def test_noise_free_samples_give_the_ellipsoid_exactly():
     """The algebraic fit alone is exact where every sample lies on the ellipsoid."""
     board = simulator.datasheet_magnetometer(np.random.default_rng(11))
-    board = simulator.MagnetometerErrors(offset_t=board.offset_t, matrix=board.matrix)
+    board = dataclasses.replace(board, noise_t=0.0)
     field, _ = session(board, 20.0)
     ellipsoid = magnetometer.algebraic_fit(field)
     offset, matrix = normalised(board)
@@ -192,12 +193,12 @@ def test_broad_fit_steadies_the_field_norm_and_dip(broad_files, number):
     angle in the truth's frame (an independent reference) steadies.
     """
     rec = broad_trial(broad_files, number)
-    fit = magnetometer.calibrate(rec.mag)
+    fit = magnetometer.calibrate(rec.mag_t)
     assert np.max(np.abs(fit.offset_t)) < 5e-6
     assert np.max(np.abs(np.linalg.eigvalsh(fit.matrix) - 1.0)) < 0.05
     assert 40e-6 < fit.field_t < 50e-6
     assert fit.residual < 0.8 * fit.raw_norm_spread
-    raw, calibrated = rec.mag, fit.correct(rec.mag)
+    raw, calibrated = rec.mag_t, fit.correct(rec.mag_t)
     assert dip_std_deg(field_in_truth_frame(rec, calibrated)) < \
         0.95 * dip_std_deg(field_in_truth_frame(rec, raw))
 
@@ -206,4 +207,4 @@ def test_broad_slow_rotation_is_refused_for_coverage(broad_files):
     """Trial 1 turns slowly about few axes: its directions spread too little."""
     rec = broad_trial(broad_files, 1)
     with pytest.raises(magnetometer.MagCalibrationError, match='cover too little'):
-        magnetometer.calibrate(rec.mag)
+        magnetometer.calibrate(rec.mag_t)

@@ -14,6 +14,7 @@
 
 """Sensor model: inverse of the simulator's error model, its parametrisation, its parameters."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -72,21 +73,21 @@ def test_model_takes_the_simulated_hard_and_soft_iron_off():
     rng = np.random.default_rng(9)
     board = simulator.datasheet_magnetometer(rng, 'hmc5883l')
     field = rng.normal(0.0, 30e-6, (500, 3))
-    raw = simulator.MagnetometerErrors(board.offset_t, board.matrix).read(field, rng)
-    model = sensor_model.SensorModel(mag_offset_t=board.offset_t, mag_matrix=board.matrix)
+    raw = simulator.magnetometer_readings(dataclasses.replace(board, noise_t=0.0), field, rng)
+    model = sensor_model.SensorModel(mag_offset_t=board.hard_iron_t, mag_matrix=board.soft_iron)
     assert model.has_mag_model and not model.is_identity
     assert np.allclose(model.mag(raw), field, rtol=0, atol=1e-18)
     assert np.allclose(model.mag(raw[0]), field[0], rtol=0, atol=1e-18)
     raw[::3] = np.nan
     rec = simulator.simulate(simulator.StaticMotion(), 100.0, 5.0)
-    rec.mag = raw
+    rec.mag_t = raw
     calibrated = sensor_model.apply(rec, model)
-    assert np.all(np.isnan(calibrated.mag[::3]))
+    assert np.all(np.isnan(calibrated.mag_t[::3]))
     keep = np.all(np.isfinite(raw), axis=1)
-    assert np.allclose(calibrated.mag[keep], field[keep], rtol=0, atol=1e-18)
+    assert np.allclose(calibrated.mag_t[keep], field[keep], rtol=0, atol=1e-18)
     # Without a field the recording stays without one.
     assert sensor_model.apply(simulator.simulate(simulator.StaticMotion(), 100.0, 1.0),
-                              model).mag is None
+                              model).mag_t is None
 
 
 def test_identity_changes_nothing():

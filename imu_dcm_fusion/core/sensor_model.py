@@ -278,8 +278,8 @@ def apply(recording, model):
     temperature = getattr(recording, 'temperature_c', None)
     changes = {'gyro_rad_s': model.gyro(recording.gyro_rad_s, temperature),
                'accel_m_s2': model.accel(recording.accel_m_s2)}
-    if getattr(recording, 'mag', None) is not None:
-        changes['mag'] = model.mag(recording.mag)
+    if recording.mag_t is not None:
+        changes['mag_t'] = model.mag(recording.mag_t)
     return dataclasses.replace(recording, **changes)
 
 

@@ -494,6 +494,73 @@ def datasheet_board(rng, gyro_bias_bound_rad_s=math.radians(3.0), symmetric=True
     return SensorErrors(**fields)
 
 
+@dataclasses.dataclass(frozen=True)
+class MagneticField:
+    """The magnetic field at the simulated sensor, and the magnetometer's errors.
+
+    The magnetometer reads ``A (R^T f(t)) + h`` plus white noise, with
+    ``f`` the earth-frame field and its disturbances, ``R`` the truth
+    (body->ENU), ``A`` the soft iron and ``h`` the hard iron.
+
+    Attributes
+    ----------
+    norm_t : float
+        Norm of the earth's field, T (25-65 uT on the earth's surface).
+    dip_rad : float
+        Inclination below the horizontal, rad (positive: down, as north of
+        the magnetic equator).
+    declination_rad : float
+        Azimuth of the horizontal part east of the world's north (+y), rad.
+    hard_iron_t : tuple of float
+        ``h``, T, body frame.
+    soft_iron : tuple of tuple
+        ``A``.
+    noise_t : float
+        Per-sample standard deviation of the white noise, T.
+    disturbances : tuple
+        ``(start_s, end_s, (x, y, z))``: an earth-frame field in T added
+        over ``[start_s, end_s)`` (a magnet nearby, a steel door).
+
+    """
+
+    norm_t: float = 50e-6
+    dip_rad: float = math.radians(60.0)
+    declination_rad: float = 0.0
+    hard_iron_t: tuple = (0.0, 0.0, 0.0)
+    soft_iron: tuple = IDENTITY_MATRIX
+    noise_t: float = 0.2e-6
+    disturbances: tuple = ()
+
+    def earth_field_t(self):
+        """Return the undisturbed earth-frame field, T, shape (3,)."""
+        horizontal = self.norm_t * math.cos(self.dip_rad)
+        return np.array([horizontal * math.sin(self.declination_rad),
+                         horizontal * math.cos(self.declination_rad),
+                         -self.norm_t * math.sin(self.dip_rad)])
+
+    def world_t(self, t_s):
+        """Return the earth-frame field with its disturbances at each time, T, (N, 3)."""
+        t = np.asarray(t_s, dtype=float)
+        field = np.broadcast_to(self.earth_field_t(), (len(t), 3)).copy()
+        for start_s, end_s, vector in self.disturbances:
+            field[(t >= start_s) & (t < end_s)] += np.asarray(vector, dtype=float)
+        return field
+
+
+def ideal_magnetometer(q_wxyz, field_world_t):
+    """Error-free magnetometer readings: the earth-frame field in the body frame, ``R^T f``."""
+    return quaternion.rotate(quaternion.conjugate(q_wxyz), field_world_t)
+
+
+def magnetometer_readings(field, body_t, rng):
+    """Return what a board reads of body-frame fields ``body_t`` (N, 3): ``A f + h`` + noise.
+
+    ``A``, ``h`` and the noise are ``field``'s (a :class:`MagneticField`).
+    """
+    return (np.asarray(body_t, dtype=float) @ np.asarray(field.soft_iron, dtype=float).T
+            + np.asarray(field.hard_iron_t) + rng.normal(0.0, field.noise_t, np.shape(body_t)))
+
+
 # Magnetometers on a board: the parts' sensitivity tolerances (HMC5883L
 # datasheet rev. E: gain tolerance +-5 %; the AK8963's per-axis sensitivity
 # adjustment leaves a few %) and the hard and soft iron of the board around
@@ -508,33 +575,7 @@ MAG_NOISE_T = {'ak8963': 0.3e-6, 'hmc5883l': 0.2e-6, 'qmc5883l': 0.2e-6}
 """Rms noise per axis of each part, tesla (as the device profiles give it)."""
 
 
-@dataclasses.dataclass(frozen=True)
-class MagnetometerErrors:
-    """A magnetometer on a board: it reads ``S m + o`` plus white noise.
-
-    Attributes
-    ----------
-    offset_t : tuple of float
-        Hard iron ``o``, tesla.
-    matrix : tuple of tuple
-        Soft iron ``S``.
-    noise_t : float
-        Rms noise per axis, tesla.
-
-    """
-
-    offset_t: tuple = (0.0, 0.0, 0.0)
-    matrix: tuple = IDENTITY_MATRIX
-    noise_t: float = 0.0
-
-    def read(self, field_t, rng):
-        """Return the readings of true fields (N, 3), sensor frame, tesla."""
-        field = np.asarray(field_t, dtype=float)
-        return (field @ np.asarray(self.matrix, dtype=float).T + np.asarray(self.offset_t)
-                + rng.normal(0.0, self.noise_t, field.shape))
-
-
-def datasheet_magnetometer(rng, part='ak8963'):
+def datasheet_magnetometer(rng, part='ak8963', **changes):
     """Draw the hard and soft iron of a magnetometer board, uniform within the envelope above.
 
     Parameters
@@ -542,11 +583,13 @@ def datasheet_magnetometer(rng, part='ak8963'):
     rng : numpy.random.Generator
     part : str
         A key of :data:`MAG_NOISE_T`: the noise.
+    **changes
+        Other :class:`MagneticField` fields (the field's norm and dip, ...).
 
     Returns
     -------
-    MagnetometerErrors
-        With a symmetric ``S`` (what a field calibration can learn).
+    MagneticField
+        With a symmetric soft iron (what a field calibration can learn).
 
     """
     if part not in MAG_NOISE_T:
@@ -554,12 +597,12 @@ def datasheet_magnetometer(rng, part='ak8963'):
     cross = np.triu(rng.uniform(-BOARD_MAG_CROSS_AXIS, BOARD_MAG_CROSS_AXIS, (3, 3)), 1)
     matrix = np.eye(3) + cross + cross.T
     matrix[np.diag_indices(3)] += rng.uniform(-BOARD_MAG_SCALE, BOARD_MAG_SCALE, 3)
-    return MagnetometerErrors(
-        offset_t=tuple(rng.uniform(-BOARD_MAG_OFFSET_T, BOARD_MAG_OFFSET_T, 3)),
-        matrix=tuple(map(tuple, matrix)), noise_t=MAG_NOISE_T[part])
+    return MagneticField(**{
+        'hard_iron_t': tuple(rng.uniform(-BOARD_MAG_OFFSET_T, BOARD_MAG_OFFSET_T, 3)),
+        'soft_iron': tuple(map(tuple, matrix)), 'noise_t': MAG_NOISE_T[part], **changes})
 
 
-def simulate(motion, rate_hz, duration_s, errors=SensorErrors(), seed=0):
+def simulate(motion, rate_hz, duration_s, errors=SensorErrors(), seed=0, field=None):
     """Simulate a recording of ``motion`` with known truth.
 
     Parameters
@@ -573,12 +616,16 @@ def simulate(motion, rate_hz, duration_s, errors=SensorErrors(), seed=0):
     errors : SensorErrors
     seed : int
         Seed of the noise generator (same seed, same recording).
+    field : MagneticField or None
+        A magnetometer sampled with the IMU; None records none (and draws
+        the same gyro and accelerometer noise as with one).
 
     Returns
     -------
     Recording
-        With ``truth_wxyz`` and ``moving`` filled in, and ``temperature_c``
-        where ``errors.temperature`` is set.
+        With ``truth_wxyz`` and ``moving`` filled in, ``temperature_c``
+        where ``errors.temperature`` is set and ``mag_t`` where ``field``
+        is.
 
     """
     if rate_hz <= 0 or duration_s <= 0:
@@ -600,6 +647,9 @@ def simulate(motion, rate_hz, duration_s, errors=SensorErrors(), seed=0):
              + rng.normal(0.0, errors.accel_noise_density_m_s2 * band, accel.shape))
     if errors.accel_full_scale_m_s2 > 0.0:
         accel = np.clip(accel, -errors.accel_full_scale_m_s2, errors.accel_full_scale_m_s2)
+    mag = None
+    if field is not None:
+        mag = magnetometer_readings(field, ideal_magnetometer(q, field.world_t(t)), rng)
     return Recording(time_s=t, gyro_rad_s=gyro, accel_m_s2=accel, truth_wxyz=q,
                      moving=motion.moving(t), temperature_c=temperature,
-                     name=f'simulated {type(motion).__name__}')
+                     name=f'simulated {type(motion).__name__}', mag_t=mag)

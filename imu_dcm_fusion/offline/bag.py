@@ -37,13 +37,13 @@ when a bag is touched.
   publishes it about once a second, as the node does, is followed closely
   enough: the die warms over minutes).  Without the topic the recording's
   ``temperature_c`` is None.
-* A recording's magnetic field (``mag``, tesla) goes to ``/imu/mag`` as
+* A recording's magnetic field (``mag_t``, tesla) goes to ``/imu/mag`` as
   ``sensor_msgs/msg/MagneticField``, one message per sample that has one,
   with the sample's stamp.  Reading takes that topic when the bag has it:
   each IMU sample gets the newest field stamped after the sample before it
   and not after its own (a slower magnetometer leaves rows of NaN between;
   a faster one gives each sample its newest field), as the node hands the
-  field to the filter.  Without the topic the recording's ``mag`` is None.
+  field to the filter.  Without the topic the recording's ``mag_t`` is None.
 
 A path is a bag if it is a directory with ``metadata.yaml`` or a ``.mcap``
 or ``.db3`` file; otherwise it is read as a recording CSV.
@@ -162,7 +162,7 @@ def read_bag(path, topic=DEFAULT_TOPIC, temperature_topic=TEMPERATURE_TOPIC,
     Returns
     -------
     BagRecording
-        No truth and no ``moving`` mask; ``temperature_c`` and ``mag`` when
+        No truth and no ``moving`` mask; ``temperature_c`` and ``mag_t`` when
         the bag has their topics.
 
     Raises
@@ -213,7 +213,7 @@ def read_bag(path, topic=DEFAULT_TOPIC, temperature_topic=TEMPERATURE_TOPIC,
     return BagRecording(time_s=stamp_ns / _NS_PER_S, gyro_rad_s=values[:, 0:3],
                         accel_m_s2=values[:, 3:6], name=f'{path}:{topic}',
                         temperature_c=_temperature_at(stamp_ns, temperatures),
-                        mag=_newest_field_at(stamp_ns, fields), stamp_ns=stamp_ns, topic=topic)
+                        mag_t=_newest_field_at(stamp_ns, fields), stamp_ns=stamp_ns, topic=topic)
 
 
 def _read_temperatures(reader, typestore, path, topic):
@@ -313,7 +313,7 @@ def write_bag(path, rec, q_wxyz=None, storage='mcap', topic=DEFAULT_TOPIC,
 
     A recording with ``temperature_c`` also gets :data:`TEMPERATURE_TOPIC`,
     one ``sensor_msgs/Temperature`` per sample (variance 0 = unknown), and
-    one with ``mag`` :data:`MAG_TOPIC`, a ``sensor_msgs/MagneticField`` per
+    one with ``mag_t`` :data:`MAG_TOPIC`, a ``sensor_msgs/MagneticField`` per
     sample with a field (covariance zero = unknown).
 
     Raises
@@ -367,7 +367,7 @@ def write_bag(path, rec, q_wxyz=None, storage='mcap', topic=DEFAULT_TOPIC,
             if rec.temperature_c is not None:
                 thermo = writer.add_connection(TEMPERATURE_TOPIC, TEMPERATURE_TYPE,
                                                typestore=typestore)
-            mag = getattr(rec, 'mag', None)
+            mag = rec.mag_t
             if mag is not None:
                 field = writer.add_connection(MAG_TOPIC, MAG_TYPE, typestore=typestore)
                 has_field = np.all(np.isfinite(mag), axis=1)
