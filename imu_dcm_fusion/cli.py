@@ -516,7 +516,8 @@ def add_calibrate(subparsers):
     parser.add_argument('--params-file', metavar='FILE',
                         help='a calibration to keep the parameters not fitted now from (the '
                              'accelerometer and gyro with --mag-only); with --live, also the '
-                             "calibration the node runs with, taken off its imu/mag")
+                             'calibration the node runs with, taken off the field of a '
+                             '--mag-topic not named *_raw (imu/mag)')
     live = parser.add_argument_group('live (instead of recordings; needs rclpy)')
     live.add_argument('--live', action='store_true',
                       help='guide the poses on the imu/data_raw of a running node (a device '
@@ -526,9 +527,12 @@ def add_calibrate(subparsers):
                            'more fit the cross-axis terms; default %(default)s)')
     live.add_argument('--mag', action='store_true',
                       help='after the poses, guide a turn through all directions on the '
-                           "node's imu/mag and fit the magnetometer too (--mag-only: that alone)")
-    live.add_argument('--mag-topic', default='imu/mag', metavar='TOPIC',
-                      help='sensor_msgs/MagneticField topic of --mag (default %(default)s)')
+                           "node's raw field and fit the magnetometer too (--mag-only: that "
+                           'alone)')
+    live.add_argument('--mag-topic', default='imu/mag_raw', metavar='TOPIC',
+                      help='sensor_msgs/MagneticField topic of --mag (default %(default)s, the '
+                           "device sources' field before calibration; imu/mag with "
+                           '--params-file, the file the node runs with)')
     live.add_argument('--timeout', type=float, default=300.0, metavar='S',
                       help='give up (exit 2, no file) after S seconds (default %(default)s)')
     parser.add_argument('--gravity', type=float,
@@ -582,8 +586,11 @@ def run_calibrate(args):
         if not args.mag_only:
             result = live_calibration.run(settings, args.poses, topic, args.timeout)
         if args.mag or args.mag_only:
-            mag = live_calibration.run_field(args.mag_topic, args.timeout,
-                                             base or sensor_model.IDENTITY)
+            # A *_raw topic carries the samples before calibration (as imu/data_raw);
+            # any other, the field after the running calibration, taken off again.
+            raw = args.mag_topic.rstrip('/').endswith('_raw')
+            running = sensor_model.IDENTITY if raw or base is None else base
+            mag = live_calibration.run_field(args.mag_topic, args.timeout, running)
         sources = [f'live {args.mag_topic}']
     else:
         # A calibration is fitted to raw samples: --params-file is no input model here.
