@@ -170,7 +170,9 @@ def read_inputs(args, paths, calibrated=True):
     used as it is.  With ``--params-file`` and ``calibrated`` the samples
     are calibrated by its sensor model.
     """
-    recordings = [bag.read_recording(path, args.topic) for path in paths]
+    # calibrate reads its --mag-topic from bags too (the raw field, by default).
+    mag_topic = getattr(args, 'mag_topic', bag.MAG_TOPIC)
+    recordings = [bag.read_recording(path, args.topic, mag_topic=mag_topic) for path in paths]
     for path, rec in zip(paths, recordings):
         for doubt in input_checks.recording_unit_doubts(rec):
             print(f'warning: {path}: {doubt}', file=sys.stderr)
@@ -530,9 +532,10 @@ def add_calibrate(subparsers):
                            "node's raw field and fit the magnetometer too (--mag-only: that "
                            'alone)')
     live.add_argument('--mag-topic', default='imu/mag_raw', metavar='TOPIC',
-                      help='sensor_msgs/MagneticField topic of --mag (default %(default)s, the '
-                           "device sources' field before calibration; imu/mag with "
-                           '--params-file, the file the node runs with)')
+                      help='sensor_msgs/MagneticField topic of --mag and of bag inputs '
+                           "(default %(default)s, the device sources' field before "
+                           'calibration; imu/mag with --params-file, the file the node runs '
+                           'with)')
     live.add_argument('--timeout', type=float, default=300.0, metavar='S',
                       help='give up (exit 2, no file) after S seconds (default %(default)s)')
     parser.add_argument('--gravity', type=float,

@@ -241,3 +241,21 @@ def test_live_field_step_over_ros_undoes_the_running_calibration(monkeypatch):
     assert events[0].kind == 'next' and events[-1].kind == 'done'
     assert np.linalg.norm(fit.offset_t - mag_board.hard_iron_t) < 0.5e-6
     assert np.max(np.abs(fit.matrix - normalised_matrix(mag_board))) < 0.005
+
+
+def test_mag_only_from_a_bag_reads_the_given_field_topic(tmp_path, capsys):
+    """calibrate reads --mag-topic from bags: the raw field by default, another when named."""
+    pytest.importorskip('rosbags')
+    from imu_dcm_fusion.offline import bag
+    mag_board = simulator.datasheet_magnetometer(np.random.default_rng(29), 'hmc5883l')
+    rec = with_field(simulator.simulate(TUMBLE, 75.0, 60.0, seed=29), mag_board, seed=29)
+    bag.write_bag(tmp_path / 'bag', rec)  # the field on /imu/mag
+    out = tmp_path / 'mag.yaml'
+    code, _, err = main(['calibrate', str(tmp_path / 'bag'), '--mag-only', '--out', str(out)],
+                        capsys)
+    assert code == 2 and 'no magnetometer in the recordings' in err and not out.exists()
+    code, _, err = main(['calibrate', str(tmp_path / 'bag'), '--mag-only', '--mag-topic',
+                         '/imu/mag', '--out', str(out)], capsys)
+    assert code == 0, err
+    model = sensor_model.from_params(written(out))
+    assert np.linalg.norm(model.mag_offset_t - mag_board.hard_iron_t) < 0.3e-6
