@@ -244,7 +244,7 @@ def test_live_field_step_over_ros_undoes_the_running_calibration(monkeypatch):
 
 
 def test_mag_only_from_a_bag_reads_the_given_field_topic(tmp_path, capsys):
-    """calibrate reads --mag-topic from bags: the raw field by default, another when named."""
+    """Calibrate reads --mag-topic from bags: the raw field by default, another when named."""
     pytest.importorskip('rosbags')
     from imu_dcm_fusion.offline import bag
     mag_board = simulator.datasheet_magnetometer(np.random.default_rng(29), 'hmc5883l')
