@@ -25,6 +25,8 @@ readings; :func:`simulate` adds sensor errors and returns a
 of an accelerometer calibration, or a held tilted trial);
 :func:`datasheet_board` draws the errors of an uncalibrated MPU6050 within
 its datasheet limits, and :class:`Warmup` gives it a die temperature.
+:class:`HingeMotion` is two segments joined by a hinge with a sensor on each
+(the truth of a two-IMU joint).
 """
 
 import dataclasses
@@ -334,6 +336,144 @@ class MountedMotion:
     def moving(self, t_s):
         """Return where the body moves."""
         return self.body.moving(t_s)
+
+
+_IDENTITY_WXYZ = (1.0, 0.0, 0.0, 0.0)
+_DIFF_STEP_S = 1e-3
+
+
+@dataclasses.dataclass(frozen=True)
+class HingeMotion:
+    """Two segments joined by a hinge, one sensor on each: the truth of a two-IMU joint.
+
+    The proximal segment turns about a fixed pivot at the world origin as
+    ``proximal`` prescribes; the distal segment hangs from the joint centre
+    and turns about the hinge axis by ``angle_rad(t)``: its body frame is
+    ``q_prox ⊗ Rot(axis_body, angle)``.  Each sensor is mounted rotated on
+    its segment (``q_mount_*``, body -> sensor as in :class:`MountedMotion`)
+    at a lever arm, so its linear acceleration holds the centripetal and
+    tangential terms of the real thing.
+
+    Attributes
+    ----------
+    proximal : object
+        Orientation of the proximal segment's body (any motion of this
+        module; its linear acceleration is not used).
+    axis_body : tuple of float
+        Hinge axis in both segment body frames (normalised here).
+    joint_m : tuple of float
+        Joint centre in the proximal body frame, from the pivot, m.
+    angle_amplitude_rad, angle_period_s, angle_offset_rad : float
+        ``angle = offset + amplitude sin(2 pi t' / period)``, ``t'`` the
+        time the joint has moved (see ``still``).
+    still : tuple of (float, float)
+        Intervals ``(start_s, end_s)`` in which the joint angle is held.
+    sensor_prox_m : tuple of float
+        Proximal sensor position, proximal body frame, from the pivot, m.
+    sensor_dist_m : tuple of float
+        Distal sensor position, distal body frame, from the joint centre, m.
+    q_mount_prox_wxyz, q_mount_dist_wxyz : tuple of float
+        Body -> sensor rotations.
+
+    """
+
+    proximal: object = WanderMotion()
+    axis_body: tuple = (0.0, 1.0, 0.0)
+    joint_m: tuple = (0.0, 0.0, -0.3)
+    angle_amplitude_rad: float = math.radians(50.0)
+    angle_period_s: float = 2.3
+    angle_offset_rad: float = math.radians(40.0)
+    still: tuple = ()
+    sensor_prox_m: tuple = (0.03, 0.02, -0.15)
+    sensor_dist_m: tuple = (0.02, -0.03, -0.2)
+    q_mount_prox_wxyz: tuple = _IDENTITY_WXYZ
+    q_mount_dist_wxyz: tuple = _IDENTITY_WXYZ
+
+    def _axis(self):
+        axis = np.asarray(self.axis_body, dtype=float)
+        return axis / np.linalg.norm(axis)
+
+    def _moved_s(self, t_s):
+        """Time the joint has moved by each time in ``t_s`` (``still`` left out)."""
+        t = np.asarray(t_s, dtype=float)
+        moved = t.copy()
+        for start, end in self.still:
+            moved -= np.clip(t, start, end) - start
+        return moved
+
+    def angle_rad(self, t_s):
+        """Return the joint angle at each time, rad."""
+        phase = 2.0 * np.pi * self._moved_s(t_s) / self.angle_period_s
+        return self.angle_offset_rad + self.angle_amplitude_rad * np.sin(phase)
+
+    def joint_moving(self, t_s):
+        """Return True where the joint angle changes."""
+        t = np.asarray(t_s, dtype=float)
+        held = np.zeros(t.shape, dtype=bool)
+        for start, end in self.still:
+            held |= (t >= start) & (t < end)
+        return ~held
+
+    def body_orientations(self, t_s):
+        """Return the proximal and distal body orientations, (N, 4) each."""
+        q_prox = self.proximal.orientation(np.asarray(t_s, dtype=float))
+        hinge = quaternion.from_rotation_vector(np.multiply.outer(self.angle_rad(t_s),
+                                                                  self._axis()))
+        return q_prox, quaternion.multiply(q_prox, hinge)
+
+    def _positions_m(self, t_s):
+        q_prox, q_dist = self.body_orientations(t_s)
+        joint = quaternion.rotate(q_prox, self.joint_m)
+        return (quaternion.rotate(q_prox, self.sensor_prox_m),
+                joint + quaternion.rotate(q_dist, self.sensor_dist_m))
+
+    def _acceleration_m_s2(self, t_s, which):
+        # Central second difference: exact to O(h^2), ~1e-6 m/s^2 here.
+        t = np.asarray(t_s, dtype=float)
+        before, now, after = (self._positions_m(t + d)[which]
+                              for d in (-_DIFF_STEP_S, 0.0, _DIFF_STEP_S))
+        return (after - 2.0 * now + before) / _DIFF_STEP_S ** 2
+
+    def proximal_sensor(self):
+        """Return the motion the proximal sensor goes through (for :func:`simulate`)."""
+        return _SegmentSensor(self, 0)
+
+    def distal_sensor(self):
+        """Return the motion the distal sensor goes through (for :func:`simulate`)."""
+        return _SegmentSensor(self, 1)
+
+    @property
+    def axis_prox_sensor(self):
+        """Hinge axis in the proximal sensor frame."""
+        return quaternion.rotate(quaternion.conjugate(self.q_mount_prox_wxyz), self._axis())
+
+    @property
+    def axis_dist_sensor(self):
+        """Hinge axis in the distal sensor frame (the same line, the same sign)."""
+        return quaternion.rotate(quaternion.conjugate(self.q_mount_dist_wxyz), self._axis())
+
+
+@dataclasses.dataclass(frozen=True)
+class _SegmentSensor:
+    """One sensor of a :class:`HingeMotion`: 0 proximal, 1 distal."""
+
+    hinge: HingeMotion
+    which: int
+
+    def orientation(self, t_s):
+        """Return the sensor's orientation at ``t_s``."""
+        mount = (self.hinge.q_mount_prox_wxyz, self.hinge.q_mount_dist_wxyz)[self.which]
+        return quaternion.multiply(self.hinge.body_orientations(t_s)[self.which], mount)
+
+    def linear_acceleration(self, t_s):
+        """Return the sensor's linear acceleration, world frame, m/s^2."""
+        return self.hinge._acceleration_m_s2(t_s, self.which)
+
+    def moving(self, t_s):
+        """Return where the segment or the joint moves."""
+        moving = getattr(self.hinge.proximal, 'moving', None)
+        own = np.ones(len(t_s), dtype=bool) if moving is None else moving(t_s)
+        return own | self.hinge.joint_moving(t_s)
 
 
 def ideal_imu(motion, t_s, dt_s, gravity_m_s2=STANDARD_GRAVITY_M_S2):
