@@ -36,8 +36,8 @@ import sys
 import numpy as np
 
 from imu_dcm_fusion.calibration import calibrate, calibration_settings, magnetometer
-from imu_dcm_fusion.core import fusion, input_checks, metrics, sensor_model, simulator
-from imu_dcm_fusion.offline import bag, params_file, recording_csv, report, tuning
+from imu_dcm_fusion.core import fusion, input_checks, joint, metrics, sensor_model, simulator
+from imu_dcm_fusion.offline import bag, joint_angles, params_file, recording_csv, report, tuning
 
 
 def add_filter_options(parser, skip=(), extra_estimators=()):
@@ -632,8 +632,78 @@ def run_calibrate(args):
     return finish(args, payload, '\n'.join(summary + [f'wrote {args.out}']))
 
 
+def add_joint_angles(subparsers):
+    """Register ``joint-angles``."""
+    parser = subparsers.add_parser(
+        'joint-angles', help='relative orientation and hinge angle of two recordings (one IMU '
+        'on each segment of a joint)')
+    parser.add_argument('proximal', help='recording of the proximal segment (CSV or bag)')
+    parser.add_argument('distal', help='recording of the distal segment (CSV or bag)')
+    parser.add_argument('out', help='CSV written: ' + ', '.join(joint_angles.COLUMNS)
+                        + ', one row per proximal sample')
+    parser.add_argument('--proximal-topic', default=bag.DEFAULT_TOPIC,
+                        help='sensor_msgs/Imu topic of the proximal IMU in a bag '
+                             '(default %(default)s)')
+    parser.add_argument('--distal-topic', default=bag.DEFAULT_TOPIC,
+                        help='sensor_msgs/Imu topic of the distal IMU in a bag '
+                             '(default %(default)s)')
+    parser.add_argument('--axis-prox', type=float, nargs=3, metavar=('X', 'Y', 'Z'),
+                        help='known hinge axis, proximal sensor frame (with --axis-dist)')
+    parser.add_argument('--axis-dist', type=float, nargs=3, metavar=('X', 'Y', 'Z'),
+                        help='known hinge axis, distal sensor frame, the same direction')
+    parser.add_argument('--output', choices=joint.OUTPUTS, default=joint.JointSettings.output,
+                        help='relative orientation out: strict hinge or heading-corrected only '
+                             '(default %(default)s)')
+    parser.add_argument('--reference-time', type=float, metavar='S',
+                        help='take the pose at this time as the reference (zero hinge angle, '
+                             'ISB segment frames)')
+    parser.add_argument('--score-after', type=float, default=10.0, metavar='S',
+                        help='with truth in both: score from this many seconds on '
+                             '(default %(default)s)')
+    add_filter_options(parser)
+    add_json_option(parser)
+    parser.set_defaults(run=run_joint_angles)
+
+
+def run_joint_angles(args):
+    """Write the joint's columns; print the axis, heading and errors where there is truth."""
+    proximal = bag.read_recording(args.proximal, args.proximal_topic)
+    distal = bag.read_recording(args.distal, args.distal_topic)
+    for path, rec in ((args.proximal, proximal), (args.distal, distal)):
+        for doubt in input_checks.recording_unit_doubts(rec):
+            print(f'warning: {path}: {doubt}', file=sys.stderr)
+    joint_settings = joint.JointSettings(
+        axis_prox=None if args.axis_prox is None else tuple(args.axis_prox),
+        axis_dist=None if args.axis_dist is None else tuple(args.axis_dist), output=args.output)
+    out, estimator = joint_angles.joint_angles(proximal, distal, settings_from_args(args),
+                                               joint_settings, args.reference_time)
+    table = np.stack([out[name] for name in joint_angles.COLUMNS], axis=1)
+    np.savetxt(args.out, table, delimiter=',', header=','.join(joint_angles.COLUMNS),
+               comments='', fmt='%.9g')
+    status = estimator.status()
+    last = np.flatnonzero(np.isfinite(out['axis_prox'][:, 0]))
+    axes = ([None, None] if not len(last) else
+            [out[name][last[-1]].tolist() for name in ('axis_prox', 'axis_dist')])
+    payload = {'samples': len(proximal), 'axis_state': status.axis_state,
+               'axis_reason': status.axis_reason, 'axis_prox': axes[0], 'axis_dist': axes[1],
+               'heading_state': status.heading_state,
+               'final_heading_deg': math.degrees(float(out['heading_rad'][-1])),
+               'final_heading_sigma_deg': math.degrees(float(out['heading_sigma_rad'][-1])),
+               'errors': joint_angles.score(proximal, distal, out, args.score_after)}
+    lines = [f'wrote {args.out}: {len(proximal)} rows; axis {status.axis_state}'
+             + (f' ({status.axis_reason})' if status.axis_reason else '')]
+    if axes[0] is not None:
+        lines.append('axis prox ' + ' '.join(f'{v:.4f}' for v in axes[0])
+                     + '  dist ' + ' '.join(f'{v:.4f}' for v in axes[1]))
+    if payload['errors'] is not None:
+        lines.append('relative orientation RMSE {relative_rmse_deg:.2f} deg, hinge angle RMSE '
+                     '{hinge_rmse_deg:.2f} deg over {scored_samples} samples'
+                     .format(**payload['errors']))
+    return finish(args, payload, '\n'.join(lines))
+
+
 COMMANDS = (add_simulate, add_evaluate, add_replay, add_report, add_plot, add_tune,
-            add_calibrate)
+            add_calibrate, add_joint_angles)
 
 
 def build_parser():
