@@ -147,7 +147,7 @@ class JointSettings:
         if self.output not in OUTPUTS:
             raise ValueError(f'output must be one of {OUTPUTS}, got {self.output!r}')
         if (self.axis_prox is None) != (self.axis_dist is None):
-            raise ValueError('axis_prox and axis_dist are given together or not at all')
+            raise ValueError('axis_prox and axis_dist must be given together or not at all')
         if self.axis_prox is not None:
             object.__setattr__(self, 'axis_prox', _unit_axis('axis_prox', self.axis_prox))
             object.__setattr__(self, 'axis_dist', _unit_axis('axis_dist', self.axis_dist))
@@ -363,7 +363,7 @@ class JointEstimator:
     specific forces (what two ``imu/data`` streams carry).  While no axis
     is given it keeps the last ``axis_window_s`` of motion and re-estimates
     the axis every ``axis_update_period_s``; a new estimate replaces the
-    one in use unless it is much less certain.  The heading filter starts
+    one in use unless it is less certain.  The heading filter starts
     from the estimate's heading and then follows the hinge constraint at
     every sample.
 
@@ -485,7 +485,7 @@ class JointEstimator:
             # The same j1 with the opposite j2 is the other relative sign: a heading half a
             # turn away, which the heading filter cannot walk to.
             other_sign = j2 @ self._axes[1] < 0.0
-        if self._axes is None or other_sign or estimate.sigma_rad <= 1.5 * self._axis_sigma:
+        if self._axes is None or other_sign or estimate.sigma_rad <= self._axis_sigma:
             self._use_axes(j1, j2, estimate.quality, estimate.sigma_rad, 'estimated')
             if other_sign or not self._heading.known:
                 self._heading.start(float(window[0][-1]), estimate.heading_rad,
