@@ -263,3 +263,31 @@ def test_cli_writes_one_row_per_proximal_sample(tmp_path):
     assert table['hinge_angle_rad'][after][0] == pytest.approx(0.0, abs=1e-6)
     assert np.all(np.isfinite(table['flexion_rad'][after]))
     assert np.all(np.isnan(table['flexion_rad'][~after]))
+
+
+def test_hinge_motion_truth_is_a_rotation_about_the_axis_with_rigid_body_accelerations():
+    hinge = simulator.HingeMotion(proximal=simulator.StaticMotion(0.3, -0.2, 1.0),
+                                  q_mount_prox_wxyz=MOUNT_PROX, q_mount_dist_wxyz=MOUNT_DIST)
+    t = np.linspace(0.0, 5.0, 200)
+    prox = to_scipy(hinge.proximal_sensor().orientation(t))
+    dist = to_scipy(hinge.distal_sensor().orientation(t))
+    relative = (prox.inv() * dist).as_quat()
+    np.testing.assert_allclose(
+        joint.twist_angle_rad(np.roll(relative, 1, axis=1), hinge.axis_prox_sensor)
+        - joint.twist_angle_rad(np.roll(relative[0], 1), hinge.axis_prox_sensor),
+        hinge.angle_rad(t) - hinge.angle_rad(t[:1]), atol=1e-9)
+    np.testing.assert_allclose((prox.inv() * dist).apply(hinge.axis_dist_sensor),
+                               np.tile(hinge.axis_prox_sensor, (len(t), 1)), atol=1e-9)
+    # Proximal segment at rest: the distal sensor goes round the fixed joint centre.
+    w = 2.0 * np.pi / hinge.angle_period_s
+    rate = hinge.angle_amplitude_rad * w * np.cos(w * t)
+    rate_dot = -hinge.angle_amplitude_rad * w ** 2 * np.sin(w * t)
+    body = to_scipy(hinge.body_orientations(t)[1])
+    axis_world = to_scipy(hinge.body_orientations(t)[0]).apply(hinge.axis_body)
+    lever = body.apply(hinge.sensor_dist_m)
+    expected = (np.cross(rate_dot[:, None] * axis_world, lever)
+                + np.cross(rate[:, None] * axis_world,
+                           np.cross(rate[:, None] * axis_world, lever)))
+    np.testing.assert_allclose(hinge.distal_sensor().linear_acceleration(t), expected,
+                               atol=1e-4)
+    np.testing.assert_allclose(hinge.proximal_sensor().linear_acceleration(t), 0.0, atol=1e-6)
