@@ -167,20 +167,34 @@ def test_relative_orientation_and_hinge_angle_match_scipy(ten_minutes):
     assert np.degrees(np.sqrt(np.mean(angle_error ** 2))) < 1.0
 
 
+class PlanarSwing:
+    """The proximal segment swinging about body y, smoothly (a rate step is an impulse)."""
+
+    def orientation(self, t_s):
+        angle = math.radians(35.0) * np.sin(2.0 * np.pi * np.asarray(t_s) / 1.7)
+        return quaternion.axis_quaternion(1, angle)
+
+    def moving(self, t_s):
+        return np.ones(len(t_s), dtype=bool)
+
+
 def test_planar_swing_gets_the_relative_sign_from_the_joint_centre():
     # The case a gyro-only estimate cannot tell: both segments swing about parallel horizontal
     # axes, and -j2 with the heading half a turn away fits the gyros exactly as well.
-    swing = simulator.SwingMotion(amplitude_rad=math.radians(35.0), period_s=1.7,
-                                  repetitions=40, rest_s=1.0, axes=(1,))
-    hinge = simulator.HingeMotion(proximal=swing, angle_period_s=1.3,
+    hinge = simulator.HingeMotion(proximal=PlanarSwing(), angle_period_s=1.3,
                                   q_mount_prox_wxyz=MOUNT_PROX, q_mount_dist_wxyz=MOUNT_DIST)
-    prox, dist = simulate_pair(hinge, 50.0, 40.0, offsets=False)
+    prox, dist = simulate_pair(hinge, 50.0, 60.0)
     out, estimator = joint_angles.joint_angles(prox, dist)
     assert estimator.status().axis_state == 'estimated'
     assert (np.dot(out['axis_prox'][-1], hinge.axis_prox_sensor)
             * np.dot(out['axis_dist'][-1], hinge.axis_dist_sensor)) > 0.0
     assert angle_deg(out['axis_prox'][-1], hinge.axis_prox_sensor) < 2.0
     assert angle_deg(out['axis_dist'][-1], hinge.axis_dist_sensor) < 2.0
+    q_est = np.stack([out[c] for c in ('qw', 'qx', 'qy', 'qz')], axis=1)
+    late = prox.time_s >= 30.0
+    true_rel = to_scipy(prox.truth_wxyz[late]).inv() * to_scipy(dist.truth_wxyz[late])
+    error_deg = np.degrees((to_scipy(q_est[late]).inv() * true_rel).magnitude())
+    assert np.sqrt(np.mean(error_deg ** 2)) < 2.0
 
 
 def test_axis_is_refused_when_the_joint_does_not_move():

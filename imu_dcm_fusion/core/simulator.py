@@ -357,8 +357,10 @@ class HingeMotion:
     Attributes
     ----------
     proximal : object
-        Orientation of the proximal segment's body (any motion of this
-        module; its linear acceleration is not used).
+        Orientation of the proximal segment's body (any motion with a
+        continuous rate: a rate step, such as :class:`SwingMotion`'s start
+        from rest, is an impulse of acceleration at the lever arms; its
+        linear acceleration is not used).
     axis_body : tuple of float
         Hinge axis in both segment body frames (normalised here).
     joint_m : tuple of float
