@@ -346,6 +346,7 @@ def test_every_command_prints_one_json_document_with_json(tmp_path, swing_trials
         'tune': ['tune', str(source), '--out', str(tmp_path / 'best.yaml'), '--grid', '5',
                  '--param', 'kp=0.1:1'],
         'calibrate': ['calibrate', str(poses), '--out', str(tmp_path / 'calib.yaml')],
+        'joint_angles': ['joint-angles', str(source), str(source), str(tmp_path / 'joint.csv')],
     }
     assert set(runs) == {add.__name__[len('add_'):] for add in cli.COMMANDS}
     payloads = {}
@@ -363,6 +364,7 @@ def test_every_command_prints_one_json_document_with_json(tmp_path, swing_trials
     assert payloads['plot']['estimators'] == ['pi']
     assert payloads['tune']['out'] == str(tmp_path / 'best.yaml')
     assert len(payloads['calibrate']['poses']) == 10
+    assert payloads['joint_angles']['samples'] == len(rec)
     written = yaml.safe_load((tmp_path / 'calib.yaml').read_text())
     assert payloads['calibrate']['params'] == {
         f'calibration.{name}': value
