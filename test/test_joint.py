@@ -124,7 +124,7 @@ def test_relative_heading_holds_while_the_axis_is_vertical_and_recovers_after():
 
 @pytest.fixture(scope='module')
 def ten_minutes():
-    """A hinge on a wandering segment, two chips with 2 deg/s offsets, 10 min at 50 Hz."""
+    """Simulate a hinge on a wandering segment, two chips with 2 deg/s offsets, 10 min at 50 Hz."""
     hinge = simulator.HingeMotion(q_mount_prox_wxyz=MOUNT_PROX, q_mount_dist_wxyz=MOUNT_DIST)
     prox, dist = simulate_pair(hinge, 50.0, 600.0)
     out, estimator = joint_angles.joint_angles(prox, dist)
