@@ -282,42 +282,11 @@ class ImuDcmFusionNode(Node):
         return support.dataclass_specs(Mpu6050Settings, prefix='mpu6050.', read_only=True)
 
     def _origin(self, name):
-        origin = support.parameter_origin(name, self._argv, self.get_fully_qualified_name())
-        return f' (from {origin})' if origin else ''
+        return support.origin_note(name, self._argv, self.get_fully_qualified_name())
 
     def _declare(self, specs):
-        self._param_names = [s.name for s in specs]
-        errors = support.params_file_type_errors(self._argv, specs,
-                                                 self.get_fully_qualified_name())
-        if errors:
-            raise StartupError('bad parameter ' + '; '.join(errors), EXIT_BAD_PARAMETERS)
-        values = {}
-        for spec in specs:
-            # One at a time, so that the error names the parameter and its file.
-            try:
-                values[spec.name] = self.declare_parameter(
-                    spec.name, spec.default, spec.descriptor()).value
-            except Exception as error:  # rclpy raises one of several types for a bad override
-                raise StartupError(f'bad parameter {spec.name}{self._origin(spec.name)}: '
-                                   f'{error}', EXIT_BAD_PARAMETERS) from None
-        # rclpy silently keeps overrides of names never declared: a typo in a
-        # parameter file would leave the default in force without a word.
-        # Sections for all nodes (/**) may hold other nodes' names: a warning.
-        unknown = sorted(n for n in self._parameter_overrides if not self.has_parameter(n))
-        fqn = self.get_fully_qualified_name()
-        shared = [n for n in unknown if support.set_only_for_all_nodes(n, self._argv, fqn)]
-        unknown = [n for n in unknown if n not in shared]
-        if unknown:
-            raise StartupError('unknown parameter ' + ', '.join(
-                f'{name!r}{self._origin(name)}' for name in unknown)
-                + ' (see config/imu_dcm_fusion.yaml for the names)', EXIT_BAD_PARAMETERS)
-        self._ignored_parameters = ', '.join(shared)
-        if shared:
-            self.get_logger().warn(
-                'ignored parameter ' + ', '.join(f'{name!r}{self._origin(name)}'
-                                                 for name in shared)
-                + ': set for all nodes and not one of this node\'s (another node\'s, or a '
-                'typo? see config/imu_dcm_fusion.yaml for the names)')
+        values, self._ignored_parameters = support.declare_parameters(
+            self, specs, self._argv, 'config/imu_dcm_fusion.yaml')
         return values
 
     @staticmethod
@@ -515,20 +484,35 @@ def spin(node):
         executor.shutdown()
 
 
-def main(args=None):
-    """Entry point of ``ros2 run imu_dcm_fusion imu_dcm_fusion_node``; return the exit code."""
+def run(make_node, logger_name, args=None):
+    """Start rclpy, make a node and :func:`spin` it until shutdown; return the exit code.
+
+    The entry points of the package's nodes.  A :class:`StartupError`
+    from ``make_node(argv)`` is logged as one ERROR line and its
+    ``exit_code`` returned; Ctrl-C is a clean exit (0).
+
+    Parameters
+    ----------
+    make_node : callable
+        ``make_node(argv)`` returns the node; ``argv`` is the command line.
+    logger_name : str
+        The logger of the errors before and instead of the node.
+    args : list of str or None
+        The command line; None: ``sys.argv``.
+
+    """
     try:
         rclpy.init(args=args)
     except Exception as error:  # rcl's RCLError is not public; it means a bad command line
-        rclpy.logging.get_logger('imu_dcm_fusion').error(f'bad command line: {error}')
+        rclpy.logging.get_logger(logger_name).error(f'bad command line: {error}')
         return EXIT_BAD_PARAMETERS
     node = None
     code = EXIT_OK
     try:
-        node = ImuDcmFusionNode(argv=sys.argv if args is None else args)
+        node = make_node(sys.argv if args is None else args)
         spin(node)
     except StartupError as error:
-        rclpy.logging.get_logger('imu_dcm_fusion').error(str(error))
+        rclpy.logging.get_logger(logger_name).error(str(error))
         code = error.exit_code
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -537,6 +521,11 @@ def main(args=None):
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def main(args=None):
+    """Entry point of ``ros2 run imu_dcm_fusion imu_dcm_fusion_node``; return the exit code."""
+    return run(lambda argv: ImuDcmFusionNode(argv=argv), 'imu_dcm_fusion', args)
 
 
 if __name__ == '__main__':

@@ -28,6 +28,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rcl_interfaces.msg import ParameterType
 
 from imu_dcm_fusion.offline import params_file
+from imu_dcm_fusion.ros.sources import EXIT_BAD_PARAMETERS, StartupError
 
 
 @dataclasses.dataclass(frozen=True)
@@ -338,6 +339,76 @@ def params_file_type_errors(argv, specs, node_fqn):
                 errors.append(f'{name} (from --params-file {path}) is {value!r}, expected a '
                               f'{TYPE_NAMES[types[name]]}')
     return errors
+
+
+def origin_note(name, argv, node_fqn):
+    """Return ``' (from ORIGIN)'`` for an error message naming a parameter, or ``''``.
+
+    See :func:`parameter_origin`.
+    """
+    origin = parameter_origin(name, argv, node_fqn)
+    return f' (from {origin})' if origin else ''
+
+
+def declare_parameters(node, specs, argv, config_name):
+    """Declare every parameter of ``specs`` on ``node``; refuse what rcl would let pass.
+
+    rcl silently keeps overrides of names never declared, so a typo in a
+    parameter file would leave the default in force without a word: such
+    a name is an error, unless it reaches the node only through a section
+    for all nodes (``/**``), which may hold other nodes' names (a warning).
+    Values of the wrong type in the node's parameter-file sections are
+    errors too (see :func:`params_file_type_errors`).
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    specs : sequence of ParamSpec
+    argv : sequence of str or None
+        The command line, to say where a bad value came from.
+    config_name : str
+        The package's parameter file that lists the names, for the errors.
+
+    Returns
+    -------
+    tuple of (dict, str)
+        ``{name: value}`` of every parameter, and the ignored names from
+        shared sections, comma-separated ('' for none).
+
+    Raises
+    ------
+    imu_dcm_fusion.ros.sources.StartupError
+        With exit code ``EXIT_BAD_PARAMETERS``, naming the parameter and
+        where it came from.
+
+    """
+    fqn = node.get_fully_qualified_name()
+    errors = params_file_type_errors(argv, specs, fqn)
+    if errors:
+        raise StartupError('bad parameter ' + '; '.join(errors), EXIT_BAD_PARAMETERS)
+    values = {}
+    for spec in specs:
+        # One at a time, so that the error names the parameter and its file.
+        try:
+            values[spec.name] = node.declare_parameter(
+                spec.name, spec.default, spec.descriptor()).value
+        except Exception as error:  # rclpy raises one of several types for a bad override
+            raise StartupError(f'bad parameter {spec.name}{origin_note(spec.name, argv, fqn)}: '
+                               f'{error}', EXIT_BAD_PARAMETERS) from None
+    unknown = sorted(n for n in node._parameter_overrides if not node.has_parameter(n))
+    shared = [n for n in unknown if set_only_for_all_nodes(n, argv, fqn)]
+    unknown = [n for n in unknown if n not in shared]
+    if unknown:
+        raise StartupError('unknown parameter ' + ', '.join(
+            f'{name!r}{origin_note(name, argv, fqn)}' for name in unknown)
+            + f' (see {config_name} for the names)', EXIT_BAD_PARAMETERS)
+    if shared:
+        node.get_logger().warn(
+            'ignored parameter ' + ', '.join(f'{name!r}{origin_note(name, argv, fqn)}'
+                                             for name in shared)
+            + ': set for all nodes and not one of this node\'s (another node\'s, or a '
+            f'typo? see {config_name} for the names)')
+    return values, ', '.join(shared)
 
 
 TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'bool (true/false)',
