@@ -181,10 +181,24 @@
       accept_who_am_i: ''
     # Source sim.
     sim:
-      # Emulated motion: swing (5 s at rest, then +-90 deg about x, y, z), static, or poses
-      # (5 s still in each face up, four corners, the faces again: for calibrate --live).
-      # Read-only.
+      # Emulated motion: swing (5 s at rest, then +-90 deg about x, y, z), static, poses
+      # (5 s still in each face up, four corners, the faces again: for calibrate --live), or
+      # hinge_proximal / hinge_distal: the sensor on either segment of the simulated hinge
+      # below, on the wall clock, so that two nodes emulate the two sensors of one hinge
+      # (launch/joint_angles.launch.py).  Read-only.
       motion: swing
+      # The emulated chip's sample clock runs fast by this fraction (-0.005: 0.5 % slow),
+      # -0.03 to 0.03; the stamps follow the host clock regardless.  Read-only.
+      sample_clock_error: 0.0
+      # Hinge motions: the hinge axis in both segments' body frames (any length).  Read-only.
+      hinge_axis: [0.0, 1.0, 0.0]
+      # Hinge motions: the hinge angle swings by this amplitude (deg, 0-180) with this period
+      # (s) about this offset (deg, -180 to 180).  Read-only.
+      hinge_amplitude_deg: 50.0
+      # (see hinge_amplitude_deg)
+      hinge_period_s: 2.3
+      # (see hinge_amplitude_deg)
+      hinge_offset_deg: 40.0
       # Emulated accelerometer errors: -1 an ideal one; a seed draws bias, scale and
       # cross-axis errors within the datasheet limits (simulator.datasheet_board).  Read-only.
       board_seed: -1
@@ -202,7 +216,7 @@
       gyro_offset_deg_s: [2.5, -1.8, 1.2]
       # How the emulated board is mounted on the emulated body, which does sim.motion: roll,
       # pitch, yaw (deg), as mounting.*; the truth that body_frame_id with mounting.* (or
-      # ~/level) must find.  Read-only.
+      # ~/level) must find.  For the hinge motions: on its segment.  Read-only.
       mounting_rpy_deg: [0.0, 0.0, 0.0]
       # Fault injection: chance that an I2C transfer fails (EIO/EREMOTEIO), 0-1.  Live.
       fault_error_probability: 0.0

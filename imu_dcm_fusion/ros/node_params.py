@@ -29,7 +29,7 @@ from imu_dcm_fusion.ros.node_support import ParamSpec
 
 
 SOURCES = ('sim', 'mpu6050', 'topic')
-SIM_MOTIONS = ('swing', 'static', 'poses')
+SIM_MOTIONS = ('swing', 'static', 'poses', 'hinge_proximal', 'hinge_distal')
 
 
 # MPU-6050 datasheet (PS-MPU-6000A rev. 3.4): gyro total RMS noise
@@ -106,8 +106,22 @@ NODE_SPECS = (
               read_only=True),
     ParamSpec('sim.motion', 'swing', 'Source sim: the emulated motion (swing: +-90 deg about '
               'x, y, z after 5 s at rest; poses: 5 s still in each of the six faces up, '
-              'four corners, the faces again, 2 s turns between: for calibrate --live).',
+              'four corners, the faces again, 2 s turns between: for calibrate --live; '
+              'hinge_proximal, hinge_distal: the sensor on either segment of the simulated '
+              'hinge sim.hinge_*, on the wall clock, so that two nodes emulate one hinge).',
               read_only=True, choices=SIM_MOTIONS),
+    ParamSpec('sim.sample_clock_error', 0.0, 'Source sim: the emulated chip\'s sample clock '
+              'runs fast by this fraction (-0.005: 0.5 % slow), as every chip\'s own '
+              'oscillator does; the stamps follow the host clock regardless.',
+              read_only=True, value_range=(-0.03, 0.03)),
+    ParamSpec('sim.hinge_axis', [0.0, 1.0, 0.0], 'Source sim, hinge motions: the hinge axis '
+              'in both segments\' body frames (any length).', read_only=True),
+    ParamSpec('sim.hinge_amplitude_deg', 50.0, 'Source sim, hinge motions: amplitude of the '
+              'hinge angle\'s sinusoid, deg.', read_only=True, value_range=(0.0, 180.0)),
+    ParamSpec('sim.hinge_period_s', 2.3, 'Source sim, hinge motions: its period, s.',
+              read_only=True, value_range=(0.1, 600.0)),
+    ParamSpec('sim.hinge_offset_deg', 40.0, 'Source sim, hinge motions: the hinge angle '
+              'it swings about, deg.', read_only=True, value_range=(-180.0, 180.0)),
     ParamSpec('sim.board_seed', -1, 'Source sim: -1 an ideal accelerometer; otherwise its '
               'bias, scale and cross-axis errors drawn within the MPU6050 datasheet limits '
               'from this seed, as simulator.datasheet_board (the calibrate command\'s '
@@ -129,7 +143,8 @@ NODE_SPECS = (
               'allows +-20), which the calibration estimates.', read_only=True),
     ParamSpec('sim.mounting_rpy_deg', [0.0, 0.0, 0.0], 'Source sim: how the emulated board '
               'is mounted on the emulated body, which does sim.motion: roll, pitch, yaw, deg, '
-              'as mounting.* (the truth for body_frame_id, mounting.* and ~/level to find).',
+              'as mounting.* (the truth for body_frame_id, mounting.* and ~/level to find; '
+              'on its segment for the hinge motions).',
               read_only=True),
     ParamSpec('sim.fault_disconnected', False, 'Source sim: true takes the emulated device '
               'off the bus (every transfer fails); false puts it back at power-on reset, '

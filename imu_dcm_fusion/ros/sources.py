@@ -266,15 +266,25 @@ def _emulate(settings, values, origin):
         raise StartupError(f'bad parameter sim.gyro_offset_deg_s'
                            f'{origin("sim.gyro_offset_deg_s")}: need 3 finite '
                            f'values (x, y, z), got {offset_deg_s}', EXIT_BAD_PARAMETERS)
-    motion = emulated_motion(values['sim.motion'])
     mounted_rpy_deg = list(values['sim.mounting_rpy_deg'])
     if len(mounted_rpy_deg) != 3 or not stamps.all_finite(mounted_rpy_deg):
         raise StartupError(f'bad parameter sim.mounting_rpy_deg'
                            f'{origin("sim.mounting_rpy_deg")}: need 3 finite values (roll, '
                            f'pitch, yaw in deg), got {mounted_rpy_deg}', EXIT_BAD_PARAMETERS)
-    if any(mounted_rpy_deg):
-        motion = simulator.MountedMotion(motion,
-                                         mounting.Mounting(*map(float, mounted_rpy_deg)).q_bs)
+    name = values['sim.motion']
+    if name in HINGE_MOTIONS:
+        try:
+            hinge = emulated_hinge(values, values)
+        except ValueError as error:
+            raise StartupError(f'bad parameter sim.hinge_axis{origin("sim.hinge_axis")}: '
+                               f'{error}', EXIT_BAD_PARAMETERS) from None
+        sensor = hinge.proximal_sensor() if name == HINGE_MOTIONS[0] else hinge.distal_sensor()
+        motion = WallClockMotion(sensor, time.time() - SIM_EPOCH_S)
+    else:
+        motion = emulated_motion(name)
+        if any(mounted_rpy_deg):
+            motion = simulator.MountedMotion(
+                motion, mounting.Mounting(*map(float, mounted_rpy_deg)).q_bs)
     accel_errors = {}
     if values['sim.board_seed'] >= 0:
         board = simulator.datasheet_board(np.random.default_rng(values['sim.board_seed']))
@@ -284,11 +294,12 @@ def _emulate(settings, values, origin):
         motion, address=settings.address, seed=values['sim.seed'],
         who_am_i=None if values['sim.who_am_i'] < 0 else values['sim.who_am_i'],
         chip=None if values['sim.chip'] == 'auto' else values['sim.chip'],
-        gyro_bias_rad_s=[math.radians(v) for v in offset_deg_s], **accel_errors)
+        gyro_bias_rad_s=[math.radians(v) for v in offset_deg_s],
+        sample_clock_error=values['sim.sample_clock_error'], **accel_errors)
 
 
 def emulated_motion(name):
-    """Return the motion of ``sim.motion`` (one of ``node.SIM_MOTIONS``)."""
+    """Return the motion of ``sim.motion`` (one of ``node_params.SIM_MOTIONS`` but the hinge's)."""
     from imu_dcm_fusion.core import simulator
     if name == 'swing':
         return simulator.SwingMotion()
@@ -297,3 +308,73 @@ def emulated_motion(name):
         return simulator.PoseMotion.from_up(
             simulator.FACES + simulator.CORNERS + simulator.FACES, hold_s=5.0, move_s=2.0)
     return simulator.StaticMotion()
+
+
+# The sim.motion values of the two sensors of the emulated hinge, proximal first.
+HINGE_MOTIONS = ('hinge_proximal', 'hinge_distal')
+# The emulated hinge moves on the wall clock, in seconds since this epoch (2026-01-01 UTC;
+# recent, so that a float's resolution stays in nanoseconds): two nodes emulating its two
+# sensors, started at different times, then move on one hinge, and its truth at a message's
+# stamp t is the motion at t - SIM_EPOCH_S.
+SIM_EPOCH_S = 1_767_225_600.0
+
+
+def emulated_hinge(proximal_values, distal_values):
+    """Return the :class:`~imu_dcm_fusion.core.simulator.HingeMotion` of ``sim.hinge_*``.
+
+    Parameters
+    ----------
+    proximal_values, distal_values : dict
+        Parameter values of the nodes emulating the proximal and the
+        distal sensor (``sim.hinge_*`` from the first, each one's
+        ``sim.mounting_rpy_deg`` for its sensor's mounting on its segment).
+
+    Raises
+    ------
+    ValueError
+        On an axis that is not 3 finite numbers of non-zero length.
+
+    """
+    from imu_dcm_fusion.core import mounting, simulator
+    axis = [float(v) for v in proximal_values['sim.hinge_axis']]
+    if len(axis) != 3 or not stamps.all_finite(axis) or not any(axis):
+        raise ValueError(f'need 3 finite values, not all zero, got {axis}')
+    q_mount_prox, q_mount_dist = (
+        tuple(mounting.Mounting(*map(float, values['sim.mounting_rpy_deg'])).q_bs)
+        for values in (proximal_values, distal_values))
+    return simulator.HingeMotion(
+        axis_body=tuple(axis),
+        angle_amplitude_rad=math.radians(proximal_values['sim.hinge_amplitude_deg']),
+        angle_period_s=proximal_values['sim.hinge_period_s'],
+        angle_offset_rad=math.radians(proximal_values['sim.hinge_offset_deg']),
+        q_mount_prox_wxyz=q_mount_prox, q_mount_dist_wxyz=q_mount_dist)
+
+
+@dataclasses.dataclass(frozen=True)
+class WallClockMotion:
+    """A motion whose time is ``offset_s`` later than its emulator's (which starts at 0).
+
+    Attributes
+    ----------
+    motion : object
+        Any motion of :mod:`imu_dcm_fusion.core.simulator`.
+    offset_s : float
+        Added to every time (a NumPy array, as the emulator asks) before it
+        reaches ``motion``.
+
+    """
+
+    motion: object
+    offset_s: float
+
+    def orientation(self, t_s):
+        """Return the motion's orientation at ``t_s + offset_s``."""
+        return self.motion.orientation(t_s + self.offset_s)
+
+    def linear_acceleration(self, t_s):
+        """Return the motion's linear acceleration at ``t_s + offset_s``."""
+        return self.motion.linear_acceleration(t_s + self.offset_s)
+
+    def moving(self, t_s):
+        """Return where the motion moves at ``t_s + offset_s``."""
+        return self.motion.moving(t_s + self.offset_s)
