@@ -40,6 +40,7 @@ setup(
     entry_points={
         'console_scripts': [
             'imu_dcm_fusion_node = imu_dcm_fusion.ros.node:main',
+            'joint_angles_node = imu_dcm_fusion.ros.joint_node:main',
         ],
     },
 )
