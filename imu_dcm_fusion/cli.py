@@ -308,40 +308,50 @@ def _format(value):
     return '     n/a' if math.isnan(value) else f'{value:8.3f}'
 
 
+# Scores evaluate reports: key, column title, and whether it needs a magnetometer.
+EVALUATE_SCORES = (
+    ('inclination_rmse_deg', 'incl deg', False),
+    ('heading_rmse_deg', 'head deg', False),
+    ('total_rmse_deg', 'total deg', False),
+    ('field_north_heading_rmse_deg', 'head N=field', True),
+    ('field_north_total_rmse_deg', 'total N=field', True),
+)
+
+
 def run_evaluate(args):
-    """Print per-file and mean inclination/heading RMSE; return 0."""
+    """Print per-file and mean RMSE (inclination, heading, total; with a field, N=field); 0."""
     if getattr(args, 'estimator', None) == 'all':
         estimators = [e.value for e in fusion.Estimator]
     else:
         estimators = [settings_from_args(args).estimator.value]
     settings = {name: settings_from_args(args, name) for name in estimators}
     recordings = read_inputs(args, args.files)
+    with_mag = any(rec.mag_t is not None for rec in recordings)
+    keys = [(key, title) for key, title, needs_mag in EVALUATE_SCORES
+            if with_mag or not needs_mag]
     results = {}
     for name, setting in settings.items():
         files = []
         for rec in recordings:
             scores = metrics.score(report.estimate(rec, setting), rec)
             files.append({'path': rec.name, 'samples': scores['samples'],
-                          'inclination_rmse_deg': scores['inclination_rmse_deg'],
-                          'heading_rmse_deg': scores['heading_rmse_deg']})
-        results[name] = {
-            'files': files,
-            'mean_inclination_rmse_deg': _mean(f['inclination_rmse_deg'] for f in files),
-            'mean_heading_rmse_deg': _mean(f['heading_rmse_deg'] for f in files),
-        }
+                          **{key: scores.get(key, math.nan) for key, _ in keys}})
+        results[name] = {'files': files,
+                         **{f'mean_{key}': _mean(f[key] for f in files) for key, _ in keys}}
 
     width = max(len(rec.name) for rec in recordings)
     lines = [f'{"recording":<{width}}  {"estimator":<9} {"samples":>8} '
-             f'{"incl deg":>8} {"head deg":>8}']
+             + ' '.join(f'{title:>13}' for _, title in keys)]
     for name, result in results.items():
         for f in result['files']:
             lines.append(f'{f["path"]:<{width}}  {name:<9} {f["samples"]:8d} '
-                         f'{_format(f["inclination_rmse_deg"])} '
-                         f'{_format(f["heading_rmse_deg"])}')
+                         + ' '.join(f'{_format(f[key]):>13}' for key, _ in keys))
     for name, result in results.items():
         lines.append(f'{"mean":<{width}}  {name:<9} {"":8} '
-                     f'{_format(result["mean_inclination_rmse_deg"])} '
-                     f'{_format(result["mean_heading_rmse_deg"])}')
+                     + ' '.join(f'{_format(result[f"mean_{key}"]):>13}' for key, _ in keys))
+    if with_mag:
+        lines.append('N=field: the truth turned about the vertical so that the measured field '
+                     'points north (BROAD\'s rule takes the truth\'s north as it is)')
     payload = results[estimators[0]] if len(estimators) == 1 else {'estimators': results}
     return finish(args, payload, '\n'.join(lines))
 

@@ -85,6 +85,33 @@ class DcmPath(str, enum.Enum):
     """
 
 
+class InitialHeading(str, enum.Enum):
+    """Where the heading starts when the first field sample arrives."""
+
+    MAGNETIC = 'magnetic'
+    """Yaw is the magnetic heading: 0 with the x axis pointing to magnetic north (9-axis)."""
+    ZERO = 'zero'
+    """Yaw is 0 at the first field sample, and the field holds it against drift from there."""
+
+
+class MagStatus(str, enum.Enum):
+    """What the heading term made of the latest field sample."""
+
+    NONE = 'none'
+    """No field sample yet: 6-axis, the heading unknown."""
+    USED = 'used'
+    """The field agreed with the learnt reference and corrected the heading."""
+    DISTURBED = 'disturbed'
+    """The field's norm or dip left the reference: rejected, the heading runs on the gyro."""
+    NEW_FIELD = 'new field'
+    """A new field, steady while the sensor turned, replaced the reference."""
+
+
+_MAG_STATUS = {kernel.MAG_NONE: MagStatus.NONE, kernel.MAG_USED: MagStatus.USED,
+               kernel.MAG_DISTURBED: MagStatus.DISTURBED,
+               kernel.MAG_NEW_FIELD: MagStatus.NEW_FIELD}
+
+
 REASONS = {
     kernel.USED: '',
     kernel.NO_GRAVITY: 'no gravity direction',
@@ -240,6 +267,27 @@ class FilterSettings:
     max_dt_s: float = _setting(
         1.0, 'a longer gap between samples is not integrated, s', 0.0, 3600.0,
         low_inclusive=False)
+    mag_gain: float = _setting(
+        0.1, 'heading: gain of the magnetic heading error in the correction (Eq. 15 plus '
+        'the heading term), 1/s; 0 = the field is watched but never corrects', 0.0, 1e3)
+    mag_norm_tolerance: float = _setting(
+        0.1, 'heading: a field whose norm is further than this fraction from the learnt '
+        'norm is a disturbance', 0.0, 10.0, low_inclusive=False)
+    mag_dip_tolerance_rad: float = _setting(
+        math.radians(10.0), 'heading: a field whose dip is further than this from the '
+        'learnt dip is a disturbance, rad', 0.0, math.pi, low_inclusive=False)
+    mag_reference_time_constant_s: float = _setting(
+        30.0, "heading: time constant of the learnt field norm and dip, s", 0.0, 1e5,
+        low_inclusive=False)
+    mag_new_field_time_s: float = _setting(
+        20.0, 'heading: a disturbance whose norm and dip stay steady this long while the '
+        'sensor turns is a new place, and its field the new reference, s', 0.0, 1e5)
+    mag_heading_sigma_rad: float = _setting(
+        math.radians(2.0), "heading: standard deviation of the heading while the field is "
+        "trusted, rad (orientation covariance's yaw)", 0.0, math.pi, low_inclusive=False)
+    initial_heading: InitialHeading = _setting(
+        InitialHeading.MAGNETIC, "heading: at the first field sample, 'magnetic' (yaw from "
+        "the field) or 'zero' (yaw 0 there, held by the field)")
 
     def __post_init__(self):
         """Validate every field; normalise the enum fields given as strings."""
@@ -304,6 +352,13 @@ class FilterSettings:
         params[kernel.P_OFFSET_MAX] = self.gyro_offset_max_rad_s
         params[kernel.P_REST_HORIZONTAL_TOL] = self.rest_horizontal_tolerance_rad_s
         params[kernel.P_INITIAL_TILT_SIGMA] = self.initial_tilt_sigma_rad
+        params[kernel.P_MAG_GAIN] = self.mag_gain
+        params[kernel.P_MAG_NORM_TOL] = self.mag_norm_tolerance
+        params[kernel.P_MAG_DIP_TOL] = self.mag_dip_tolerance_rad
+        params[kernel.P_MAG_REF_TAU] = self.mag_reference_time_constant_s
+        params[kernel.P_MAG_NEW_TIME] = self.mag_new_field_time_s
+        params[kernel.P_MAG_HEADING_NOISE] = self.mag_heading_sigma_rad
+        params[kernel.P_MAG_INITIAL] = self.initial_heading == InitialHeading.MAGNETIC
         return [float(value) for value in params]
 
 
@@ -340,6 +395,11 @@ class FilterStatus(NamedTuple):
     gyro_offset_sigma_rad_s: tuple
     """Standard deviation of the offset estimate per axis, rad/s: ``offset_sigma_max_rad_s``
     while unknown, small after a calibration, a rest or enough rotation."""
+    heading_sigma_rad: float = math.pi / math.sqrt(3.0)
+    """Standard deviation of the yaw, rad: ``pi / sqrt(3)`` (a uniform unknown) without a
+    field, ``mag_heading_sigma_rad`` while the field is trusted, growing while it is not."""
+    mag: MagStatus = MagStatus.NONE
+    """What the heading term made of the latest field sample."""
 
     @property
     def calibrating(self):
@@ -481,7 +541,7 @@ class DcmFilter:
                 s[kernel.S_INT_BEFORE + i] = 0.0
         kernel.set_offset_sigma(s, *sigma)
 
-    def update(self, gyro_rad_s, accel_m_s2, dt_s):
+    def update(self, gyro_rad_s, accel_m_s2, dt_s, mag=None):
         """Advance the filter by one sample.
 
         Parameters
@@ -492,6 +552,12 @@ class DcmFilter:
             Specific force, body frame, m/s^2.
         dt_s : float
             Time since the previous sample, s.  Ignored on the first sample.
+        mag : sequence of 3 float or None
+            A new magnetic field sample, body frame, in any unit that stays
+            the same over the run (tesla for ``sensor_msgs/MagneticField``),
+            hard and soft iron removed; None, or a NaN in it, when there is
+            no new one.  Until the first field sample the filter is the
+            6-axis filter, bit for bit.
 
         Returns
         -------
@@ -500,14 +566,23 @@ class DcmFilter:
             non-positive ``dt_s`` or a gap above ``max_dt_s`` leaves the
             state untouched; a sample whose accelerometer gives no gravity
             direction (free fall, saturation) is integrated from the gyro
-            alone.  Both are reported in ``status.rejected``.
+            alone.  Both are reported in ``status.rejected``.  A field
+            sample never rejects the sample: ``status.mag`` says what became
+            of it.
 
         """
         gx, gy, gz = gyro_rad_s
         ax, ay, az = accel_m_s2
-        outcome = (self._step or kernel.update)(
-            self._state, self._params, float(gx), float(gy), float(gz),
-            float(ax), float(ay), float(az), float(dt_s))
+        if mag is None and self._state[kernel.S_MAG_STATE] == kernel.MAG_NONE:
+            outcome = (self._step or kernel.update)(
+                self._state, self._params, float(gx), float(gy), float(gz),
+                float(ax), float(ay), float(az), float(dt_s))
+        else:
+            mx, my, mz = (math.nan,) * 3 if mag is None else mag
+            step = kernel.update_mag if self._step is None else _compiled('update_mag')
+            outcome = step(self._state, self._params, float(gx), float(gy), float(gz),
+                           float(ax), float(ay), float(az), float(mx), float(my), float(mz),
+                           float(dt_s))
         return self._estimate(REASONS[outcome])
 
     def _held(self, values):
@@ -533,6 +608,8 @@ class DcmFilter:
             rejected=rejected,
             at_rest=bool(s[kernel.S_AT_REST]),
             gyro_offset_sigma_rad_s=kernel.offset_sigma(s),
+            heading_sigma_rad=math.sqrt(s[kernel.S_HEADING_VAR]),
+            mag=_MAG_STATUS[s[kernel.S_MAG_STATE]],
         )
 
     def _calibration(self, s):
@@ -555,7 +632,8 @@ class DcmFilter:
         """Return the current orientation, body->ENU, ``(w, x, y, z)``."""
         return tuple(self._plain()[kernel.S_QW:kernel.S_QZ + 1])
 
-    def update_batch(self, gyro_rad_s, accel_m_s2, dt_s, compiled=None, outcomes=None):
+    def update_batch(self, gyro_rad_s, accel_m_s2, dt_s, compiled=None, outcomes=None,
+                     mag=None):
         """Advance the filter over arrays of samples, exactly as :meth:`update` per sample would.
 
         Parameters
@@ -569,6 +647,9 @@ class DcmFilter:
             the compiled one when numba is installed (None).
         outcomes : numpy.ndarray of int64, shape (N,), optional
             Filled with each sample's outcome code (see :data:`REASONS`).
+        mag : array_like, shape (N, 3), optional
+            Field samples as for :meth:`update`; a row with a NaN is no new
+            sample.  None: the 6-axis loop (unless a field was used before).
 
         Returns
         -------
@@ -579,24 +660,34 @@ class DcmFilter:
         ------
         RuntimeError
             If ``compiled`` is True and numba is not installed.
+        ValueError
+            If ``mag`` is not of shape (N, 3).
 
         """
         gyro = np.ascontiguousarray(gyro_rad_s, dtype=float)
         accel = np.ascontiguousarray(accel_m_s2, dtype=float)
         dt = np.ascontiguousarray(dt_s, dtype=float)
+        if mag is None and self._state[kernel.S_MAG_STATE] != kernel.MAG_NONE:
+            mag = np.full((len(dt), 3), math.nan)
+        if mag is not None:
+            mag = np.ascontiguousarray(mag, dtype=float)
+            if mag.shape != (len(dt), 3):
+                raise ValueError(f'mag must have shape ({len(dt)}, 3), got {mag.shape}')
         out = np.empty((len(dt), 4))
         codes = np.empty(len(dt), dtype=np.int64) if outcomes is None else outcomes
-        run = _compiled('run') if compiled is None or compiled else None
+        name = 'run' if mag is None else 'run_mag'
+        run = _compiled(name) if compiled is None or compiled else None
         if compiled and run is None:
             raise RuntimeError('numba is not installed: no compiled batch path')
+        arrays = (gyro, accel) if mag is None else (gyro, accel, mag)
         if run is None:
             state = self._plain()
-            kernel.run(state, np.asarray(self._params).tolist(), gyro.tolist(), accel.tolist(),
-                       dt.tolist(), out, codes)
+            getattr(kernel, name)(state, np.asarray(self._params).tolist(),
+                                  *[a.tolist() for a in arrays], dt.tolist(), out, codes)
             self._state = self._held(state)
         else:
             state = np.array(self._state)
-            run(state, np.asarray(self._params, dtype=float), gyro, accel, dt, out, codes)
+            run(state, np.asarray(self._params, dtype=float), *arrays, dt, out, codes)
             self._state = state if self._step is not None else state.tolist()
         return out
 
@@ -638,12 +729,17 @@ def compiled_step():
     """Return :func:`kernel.update` compiled by numba and ready to run, or None without numba.
 
     For :meth:`DcmFilter.use_compiled_step`.  The first call in a process
-    compiles it (seconds) or loads it from numba's on-disk cache; it
+    compiles it and the step with a field sample (seconds) or loads them
+    from numba's on-disk cache; it
     touches no filter, so a program may call it on a thread of its own
     while a filter runs the Python step.
     """
     step = _compiled('update')
     if step is not None:
         state = np.array(kernel.initial_state())
-        step(state, np.array(FilterSettings().to_params()), 0.0, 0.0, 0.0, 0.0, 0.0, 9.8, 0.01)
+        params = np.array(FilterSettings().to_params())
+        step(state, params, 0.0, 0.0, 0.0, 0.0, 0.0, 9.8, 0.01)
+        # The heading term's step too, which update() takes with a field sample.
+        _compiled('update_mag')(state, params, 0.0, 0.0, 0.0, 0.0, 0.0, 9.8, 0.0, 2e-5, -4e-5,
+                                0.01)
     return step

@@ -87,7 +87,14 @@ P_REST_TILT_TOL = 26      # rest: max turn of the gravity direction within a res
 P_OFFSET_MAX = 27         # bound on each axis of the offset, rad/s
 P_REST_HORIZONTAL_TOL = 28  # rest: the gate on the offset's horizontal part, beyond 3 sigma, rad/s
 P_INITIAL_TILT_SIGMA = 29   # motion: std of the first sample's tilt error, rad
-N_PARAMS = 30
+P_MAG_GAIN = 30           # heading: gain of the field's heading error, 1/s
+P_MAG_NORM_TOL = 31       # heading: max relative deviation of the field norm from the reference
+P_MAG_DIP_TOL = 32        # heading: max deviation of the dip from the reference, rad
+P_MAG_REF_TAU = 33        # heading: time constant of the learnt reference, s
+P_MAG_NEW_TIME = 34       # heading: a new field steady this long (and turned) is the reference, s
+P_MAG_HEADING_NOISE = 35  # heading: std of the heading while the field is trusted, rad
+P_MAG_INITIAL = 36        # heading: 1 starts at the magnetic heading, 0 at yaw 0
+N_PARAMS = 37
 
 # State vector.
 S_QW, S_QX, S_QY, S_QZ = 0, 1, 2, 3          # orientation, body->ENU
@@ -126,7 +133,20 @@ S_REST_MEAN = 89                             # 89..91 mean gyro since the rest b
 S_REST_DUE = 92                              # time at rest since the last rest update, s
 S_MOTION_DUE = 93                            # time since the last update in motion, s
 S_INT_BEFORE = 94                            # 94..96 integral kept if the window aborts
-N_STATE = 97
+# The heading term (see update_mag); all zero until the first field sample.
+S_MAG_STATE = 97                             # MAG_NONE, MAG_USED, MAG_DISTURBED, MAG_NEW_FIELD
+S_MAG_ERR = 98                               # heading error not yet corrected, rad about up
+S_MAG_NORTH = 99                             # azimuth of the field at heading 0, rad
+S_MAG_NORM_REF = 100                         # learnt field norm, the input's unit
+S_MAG_DIP_REF = 101                          # learnt dip angle, rad, positive down
+S_MAG_REF_TIME = 102                         # time the reference has learnt from, s
+S_MAG_CAND_NORM = 103                        # field norm since the last jump, the input's unit
+S_MAG_CAND_DIP = 104                         # dip since the last jump, rad
+S_MAG_CAND_TIME = 105                        # how long the field has stayed near it, s
+S_MAG_CAND_TURN = 106                        # how far the sensor turned meanwhile, rad
+S_MAG_SINCE = 107                            # time since the previous field sample, s
+S_HEADING_VAR = 108                          # variance of the heading, rad^2
+N_STATE = 109
 
 # The estimator's vector: offset x, y, z (rad/s), first tilt error x, y (rad).
 _N_EST = 5
@@ -143,6 +163,22 @@ GAP = 7                   # dt above P_MAX_DT
 # The outcomes after which the gyro part was still integrated; after the
 # others the sample left the state alone.
 GYRO_ONLY_OUTCOMES = (NO_GRAVITY, ACCEL_SATURATED)
+
+# What the heading term made of the latest field sample.
+MAG_NONE = 0              # no field sample yet: 6-axis, the heading unknown
+MAG_USED = 1              # the field agreed with the reference and corrected the heading
+MAG_DISTURBED = 2         # the field's norm or dip left the reference: heading from the gyro
+MAG_NEW_FIELD = 3         # a new field, steady long enough, replaced the reference
+
+# Variance of a heading known to be nothing more than some angle: uniform
+# over [-pi, pi).
+UNKNOWN_HEADING_VAR = math.pi ** 2 / 3.0
+
+# A new field only replaces the reference once the sensor has turned this
+# far while it stayed steady: the field of a magnet carried with the sensor
+# changes its norm and dip with the sensor's orientation, the earth's (in
+# a new place) does not.
+_MAG_NEW_TURN_RAD = 1.0
 
 # Below this |norm^2 - 1| a third-order series normalises as well as sqrt
 # does: its relative error, 35/128 of the fourth power, stays under 3e-17.
@@ -168,6 +204,7 @@ def initial_state():
     """Return a fresh state list: identity orientation, zero offset, not initialised."""
     state = [0.0] * N_STATE
     state[S_QW] = 1.0
+    state[S_HEADING_VAR] = UNKNOWN_HEADING_VAR
     return state
 
 
@@ -850,6 +887,211 @@ def update(state, params, gx, gy, gz, ax, ay, az, dt_s):
     return step(state, params, gx, gy, gz, ax, ay, az, dt_s)
 
 
+@_jitable
+def _wrap(angle_rad):
+    """Wrap an angle into [-pi, pi)."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@_jitable
+def _turn_pair(state, i, j, c, s):
+    """Turn the earth-frame pair (state[i], state[j]) about the vertical by (cos, sin)."""
+    x, y = state[i], state[j]
+    state[i] = c * x - s * y
+    state[j] = s * x + c * y
+
+
+@_jitable
+def _turn_earth_state(state, c, s):
+    """Turn what the state holds in the earth frame about the vertical by (cos, sin).
+
+    The accelerometer's earth-frame low-pass, the tilt loop's shadow (its
+    rows are the earth's x and y) and the first tilt error, with its
+    covariance: turned with the estimate, they stay what they were for it,
+    and the tilt loop and the offset estimator never see a heading change.
+    """
+    _turn_pair(state, S_ACCEL_EARTH, S_ACCEL_EARTH + 1, c, s)
+    for col in range(3):
+        _turn_pair(state, S_SHADOW_X + col, S_SHADOW_X + 3 + col, c, s)
+        _turn_pair(state, S_SHADOW_PHI + col, S_SHADOW_PHI + 3 + col, c, s)
+    _turn_pair(state, S_SHADOW_MX, S_SHADOW_MX + 1, c, s)
+    _turn_pair(state, S_SHADOW_MPHI, S_SHADOW_MPHI + 1, c, s)
+    _turn_pair(state, S_TILT0, S_TILT0 + 1, c, s)
+    for j in range(_N_EST):
+        _turn_pair(state, S_OFF_COV + _N_EST * 3 + j, S_OFF_COV + _N_EST * 4 + j, c, s)
+    for i in range(_N_EST):
+        _turn_pair(state, S_OFF_COV + _N_EST * i + 3, S_OFF_COV + _N_EST * i + 4, c, s)
+
+
+@_jitable
+def _turn_heading(state, angle_rad):
+    """Turn the estimate about the earth's vertical by ``angle_rad``, tilt kept."""
+    c, s = math.cos(0.5 * angle_rad), math.sin(0.5 * angle_rad)
+    w, x, y, z = state[S_QW], state[S_QX], state[S_QY], state[S_QZ]
+    # q <- [c, 0, 0, s] ⊗ q
+    state[S_QW] = c * w - s * z
+    state[S_QX] = c * x - s * y
+    state[S_QY] = c * y + s * x
+    state[S_QZ] = c * z + s * w
+    _turn_earth_state(state, math.cos(angle_rad), math.sin(angle_rad))
+
+
+@_jitable
+def _field_in_earth(state, mx, my, mz):
+    """Norm, dip (positive down) and azimuth (from north to east) of a field sample, rad.
+
+    The field is rotated into the earth frame with the current estimate;
+    its dip depends on the estimate's tilt alone.
+    """
+    fx, fy, fz = _to_world(_rotation(state), mx, my, mz)
+    horizontal = math.sqrt(fx * fx + fy * fy)
+    return (math.sqrt(horizontal * horizontal + fz * fz), math.atan2(-fz, horizontal),
+            math.atan2(fx, fy))
+
+
+@_jitable
+def _start_heading(state, params, norm, dip, azimuth):
+    """Take the first field sample: reference, and the heading or its zero."""
+    if params[P_MAG_INITIAL] != 0.0:
+        _turn_heading(state, azimuth)
+        state[S_MAG_NORTH] = 0.0
+    else:
+        # Yaw stays 0 here: the field's azimuth now is the heading's zero.
+        state[S_MAG_NORTH] = azimuth
+    state[S_MAG_ERR] = 0.0
+    state[S_MAG_NORM_REF] = state[S_MAG_CAND_NORM] = norm
+    state[S_MAG_DIP_REF] = state[S_MAG_CAND_DIP] = dip
+    state[S_MAG_REF_TIME] = 0.0
+    state[S_MAG_CAND_TIME] = state[S_MAG_CAND_TURN] = 0.0
+    state[S_HEADING_VAR] = params[P_MAG_HEADING_NOISE] ** 2
+    state[S_MAG_STATE] = MAG_USED
+
+
+@_jitable
+def _near(params, norm, dip, norm_ref, dip_ref):
+    """Tell whether a field's norm and dip are within the tolerances of a reference's."""
+    return (abs(norm - norm_ref) <= params[P_MAG_NORM_TOL] * norm_ref
+            and abs(dip - dip_ref) <= params[P_MAG_DIP_TOL])
+
+
+@_jitable
+def _field_sample(state, params, mx, my, mz, turn_rad):
+    """Judge a field sample against the learnt reference; set the heading error if trusted.
+
+    The reference (norm, dip) follows trusted samples with the time
+    constant ``P_MAG_REF_TAU`` (a running mean over a shorter history).  A
+    field that stays away from it is a disturbance, and the heading runs
+    on the gyro; a field that stays near one new norm and dip for
+    ``P_MAG_NEW_TIME`` while the sensor turns by ``_MAG_NEW_TURN_RAD`` is
+    a new place's field and becomes the reference.
+    """
+    elapsed = state[S_MAG_SINCE]
+    state[S_MAG_SINCE] = 0.0
+    norm, dip, azimuth = _field_in_earth(state, mx, my, mz)
+    if state[S_MAG_STATE] == MAG_NONE:
+        _start_heading(state, params, norm, dip, azimuth)
+        return
+    if _near(params, norm, dip, state[S_MAG_CAND_NORM], state[S_MAG_CAND_DIP]):
+        state[S_MAG_CAND_TIME] += elapsed
+        state[S_MAG_CAND_TURN] += turn_rad
+    else:
+        state[S_MAG_CAND_NORM] = norm
+        state[S_MAG_CAND_DIP] = dip
+        state[S_MAG_CAND_TIME] = state[S_MAG_CAND_TURN] = 0.0
+    if _near(params, norm, dip, state[S_MAG_NORM_REF], state[S_MAG_DIP_REF]):
+        state[S_MAG_STATE] = MAG_USED
+        state[S_MAG_REF_TIME] = min(state[S_MAG_REF_TIME] + elapsed, params[P_MAG_REF_TAU])
+        weight = elapsed / state[S_MAG_REF_TIME] if state[S_MAG_REF_TIME] > 0.0 else 1.0
+        state[S_MAG_NORM_REF] += weight * (norm - state[S_MAG_NORM_REF])
+        state[S_MAG_DIP_REF] += weight * (dip - state[S_MAG_DIP_REF])
+        # The candidate starts from the trusted field: a disturbance is a jump away from it.
+        state[S_MAG_CAND_NORM] = state[S_MAG_NORM_REF]
+        state[S_MAG_CAND_DIP] = state[S_MAG_DIP_REF]
+    elif (state[S_MAG_CAND_TIME] >= params[P_MAG_NEW_TIME]
+          and state[S_MAG_CAND_TURN] >= _MAG_NEW_TURN_RAD):
+        state[S_MAG_STATE] = MAG_NEW_FIELD
+        state[S_MAG_NORM_REF] = norm
+        state[S_MAG_DIP_REF] = dip
+        state[S_MAG_REF_TIME] = 0.0
+    else:
+        state[S_MAG_STATE] = MAG_DISTURBED
+        state[S_MAG_ERR] = 0.0
+        return
+    state[S_MAG_ERR] = _wrap(azimuth - state[S_MAG_NORTH])
+
+
+@_jitable
+def _heading_correction(state, params, dt_s):
+    """Apply the held heading error through the PI correction; update the heading's variance.
+
+    The field's horizontal part, in the earth frame, points ``S_MAG_ERR``
+    east of the north the estimate predicts.  Turning the estimate about
+    the earth's vertical by that angle aligns them and moves nothing else:
+    gravity's direction in the body frame stays where it was, so the tilt
+    loop never sees the field.  The rate ``kappa * err`` about the
+    vertical, rotated into the body frame, joins the correction of Eq. 15;
+    what it corrects is taken off the held error, so that a field slower
+    than the IMU is followed at the same pace.
+    """
+    part = params[P_MAG_GAIN] * dt_s
+    if part > 1.0:
+        part = 1.0
+    applied = part * state[S_MAG_ERR]
+    state[S_MAG_ERR] -= applied
+    # The turn is small: cos and sin to second order.
+    _turn_earth_state(state, 1.0 - 0.5 * applied * applied, applied)
+    r = _rotation(state)
+    rate = applied / dt_s
+    cx, cy, cz = rate * r[6], rate * r[7], rate * r[8]
+    if params[P_ESTIMATOR] == PI and params[P_ACCEL_TAU] > 0.0:
+        # The pipelined correction (see step) waits in S_CORR for the next step.
+        state[S_CORR] += cx
+        state[S_CORR + 1] += cy
+        state[S_CORR + 2] += cz
+    else:
+        _integrate(state, cx * dt_s, cy * dt_s, cz * dt_s, params[P_DCM_PATH])
+    floor = params[P_MAG_HEADING_NOISE] ** 2
+    if state[S_MAG_STATE] == MAG_DISTURBED:
+        # Gyro only: the heading walks with the gyro's noise and drifts
+        # with the error of the offset's vertical part.
+        c = S_OFF_COV
+        ux, uy, uz = r[6], r[7], r[8]
+        drift_var = (ux * (state[c] * ux + state[c + 1] * uy + state[c + 2] * uz)
+                     + uy * (state[c + 5] * ux + state[c + 6] * uy + state[c + 7] * uz)
+                     + uz * (state[c + 10] * ux + state[c + 11] * uy + state[c + 12] * uz))
+        sigma = math.sqrt(state[S_HEADING_VAR]) + math.sqrt(max(drift_var, 0.0)) * dt_s
+        state[S_HEADING_VAR] = min(sigma * sigma + params[P_GYRO_NOISE] ** 2 * dt_s,
+                                   UNKNOWN_HEADING_VAR)
+    else:
+        state[S_HEADING_VAR] = floor + (state[S_HEADING_VAR] - floor) * (1.0 - 2.0 * part)
+
+
+@_jitable
+def update_mag(state, params, gx, gy, gz, ax, ay, az, mx, my, mz, dt_s):
+    """:func:`update`, then the heading term with a field sample ``m`` (body frame, any unit).
+
+    A field with a non-finite component, or of norm 0, is no sample: the
+    heading term then goes on with the error of the previous one.  Before
+    the first field sample this is :func:`update`, bit for bit.
+    """
+    outcome = update(state, params, gx, gy, gz, ax, ay, az, dt_s)
+    if (outcome != USED and outcome != NO_GRAVITY and outcome != ACCEL_SATURATED) \
+            or state[S_INITIALIZED] == 0.0 or params[P_ESTIMATOR] == ACCEL:
+        return outcome
+    norm2 = mx * mx + my * my + mz * mz
+    if math.isfinite(norm2) and norm2 > 0.0:
+        if state[S_MAG_STATE] != MAG_NONE:
+            state[S_MAG_SINCE] += dt_s
+        _field_sample(state, params, mx, my, mz,
+                      math.sqrt(gx * gx + gy * gy + gz * gz) * dt_s)
+    elif state[S_MAG_STATE] == MAG_NONE:
+        return outcome
+    else:
+        state[S_MAG_SINCE] += dt_s
+    _heading_correction(state, params, dt_s)
+    return outcome
+
+
 def settings_changed(state):
     """Drop what the state derived from the parameters: low-pass gains, pending correction."""
     state[S_DECAY_DT] = 0.0
@@ -868,5 +1110,21 @@ def run(state, params, gyro_rad_s, accel_m_s2, dt_s, out_wxyz, out_outcome):
         g = gyro_rad_s[k]
         a = accel_m_s2[k]
         out_outcome[k] = update(state, params, g[0], g[1], g[2], a[0], a[1], a[2], dt_s[k])
+        for i in range(4):
+            out_wxyz[k, i] = state[i]
+
+
+def run_mag(state, params, gyro_rad_s, accel_m_s2, field, dt_s, out_wxyz, out_outcome):
+    """Run :func:`update_mag` over sequences of samples, as :func:`run` does.
+
+    ``field`` holds N triples in the body frame; a row with a NaN is no
+    field sample at that IMU sample.
+    """
+    for k in range(len(dt_s)):
+        g = gyro_rad_s[k]
+        a = accel_m_s2[k]
+        m = field[k]
+        out_outcome[k] = update_mag(state, params, g[0], g[1], g[2], a[0], a[1], a[2],
+                                    m[0], m[1], m[2], dt_s[k])
         for i in range(4):
             out_wxyz[k, i] = state[i]

@@ -19,7 +19,15 @@ Orientation errors follow the BROAD benchmark (Laidig et al., Data 6(7):72,
 *inclination* error is ``2 acos(sqrt(w^2 + z^2))``, the *heading* error
 ``2 atan(|z / w|)`` and the *total* error ``2 acos(|w|)``.  Drift and noise
 are the quantities of the paper's Tables 1 and 2.
+
+BROAD takes its truth's north for magnetic north; where a recording has a
+magnetometer, :func:`truth_north_on_field` turns the truth about the
+vertical so that the measured field points north, which scores a 9-axis
+filter's heading rather than the offset between the two norths.
 """
+
+import math
+
 
 import numpy as np
 
@@ -126,6 +134,58 @@ def noise_rmse_rad(time_s, angle_rad):
     return np.sqrt(np.mean(residual ** 2, axis=0))
 
 
+def field_north_offset_rad(q_true, mag):
+    """Azimuth of the measured field in the truth's frame, east of the truth's north, rad.
+
+    The circular mean over the samples of ``atan2(f_x, f_y)`` with
+    ``f = q_true ⊗ m ⊗ conj(q_true)`` the field rotated into the truth's
+    ENU frame.
+
+    Parameters
+    ----------
+    q_true : numpy.ndarray, shape (N, 4)
+    mag : numpy.ndarray, shape (N, 3)
+        Field samples, body frame, any unit; rows with a NaN are skipped.
+
+    Returns
+    -------
+    float
+        NaN when no sample has both.
+
+    """
+    keep = np.all(np.isfinite(q_true), axis=1) & np.all(np.isfinite(mag), axis=1)
+    if not np.any(keep):
+        return float('nan')
+    f = quaternion.rotate(q_true[keep], mag[keep])
+    azimuth = np.arctan2(f[:, 0], f[:, 1])
+    return float(np.arctan2(np.mean(np.sin(azimuth)), np.mean(np.cos(azimuth))))
+
+
+def truth_north_on_field(recording):
+    """Return the recording's truth turned about the vertical so that its field points north.
+
+    The angle is :func:`field_north_offset_rad` over the scored samples
+    (``Recording.scored``), one for the whole recording.
+
+    Returns
+    -------
+    truth_wxyz : numpy.ndarray, shape (N, 4)
+    offset_rad : float
+        The angle the truth was turned by.
+
+    """
+    mask = recording.scored()
+    offset = field_north_offset_rad(recording.truth_wxyz[mask], recording.mag_t[mask])
+    if math.isnan(offset):
+        return recording.truth_wxyz, offset
+    turn = np.array([math.cos(0.5 * offset), 0.0, 0.0, math.sin(0.5 * offset)])
+    return quaternion.multiply(turn, recording.truth_wxyz), offset
+
+
+def _rmse_deg(error_rad, q_est, q_true):
+    return float(np.degrees(rmse(error_rad(q_est, q_true))))
+
+
 def score(q_est, recording):
     """BROAD scores of an estimate against a recording's truth.
 
@@ -139,19 +199,37 @@ def score(q_est, recording):
     -------
     dict
         ``samples`` scored and ``inclination_rmse_deg``,
-        ``heading_rmse_deg``, ``total_rmse_deg`` (NaN without truth).
+        ``heading_rmse_deg``, ``total_rmse_deg`` (NaN without truth), by
+        BROAD's rule.  With a magnetometer (``recording.mag_t``) also
+        ``field_north_heading_rmse_deg`` and ``field_north_total_rmse_deg``
+        against :func:`truth_north_on_field`, and the angle it turned the
+        truth by, ``field_north_offset_deg`` (inclination is the same
+        either way).
 
     """
     mask = recording.scored()
+    has_mag = recording.mag_t is not None
+    nan = float('nan')
     if not np.any(mask):
-        nan = float('nan')
-        return {'samples': 0, 'inclination_rmse_deg': nan, 'heading_rmse_deg': nan,
-                'total_rmse_deg': nan}
+        result = {'samples': 0, 'inclination_rmse_deg': nan, 'heading_rmse_deg': nan,
+                  'total_rmse_deg': nan}
+        if has_mag:
+            result.update(field_north_heading_rmse_deg=nan, field_north_total_rmse_deg=nan,
+                          field_north_offset_deg=nan)
+        return result
     q_est = np.asarray(q_est)[mask]
     q_true = recording.truth_wxyz[mask]
-    return {
+    result = {
         'samples': int(mask.sum()),
-        'inclination_rmse_deg': float(np.degrees(rmse(inclination_error_rad(q_est, q_true)))),
-        'heading_rmse_deg': float(np.degrees(rmse(heading_error_rad(q_est, q_true)))),
-        'total_rmse_deg': float(np.degrees(rmse(total_error_rad(q_est, q_true)))),
+        'inclination_rmse_deg': _rmse_deg(inclination_error_rad, q_est, q_true),
+        'heading_rmse_deg': _rmse_deg(heading_error_rad, q_est, q_true),
+        'total_rmse_deg': _rmse_deg(total_error_rad, q_est, q_true),
     }
+    if has_mag:
+        truth, offset = truth_north_on_field(recording)
+        result.update(field_north_heading_rmse_deg=_rmse_deg(heading_error_rad, q_est,
+                                                             truth[mask]),
+                      field_north_total_rmse_deg=_rmse_deg(total_error_rad, q_est,
+                                                           truth[mask]),
+                      field_north_offset_deg=float(np.degrees(offset)))
+    return result

@@ -42,8 +42,9 @@ TRUTH_ERRORS = ('roll', 'pitch', 'yaw', 'inclination', 'heading')
 
 
 def estimate(rec, settings):
-    """Run a fresh filter over a recording; return the (N, 4) orientations."""
-    return fusion.DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+    """Run a fresh filter over a recording (with its magnetometer, if any); return (N, 4)."""
+    return fusion.DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s,
+                                                   mag=rec.mag_t)
 
 
 def estimates_by_estimator(rec, settings, estimators=tuple(fusion.Estimator)):
