@@ -268,10 +268,10 @@ class FilterSettings:
         1.0, 'a longer gap between samples is not integrated, s', 0.0, 3600.0,
         low_inclusive=False)
     mag_gain: float = _setting(
-        0.1, 'heading: gain of the magnetic heading error in the correction (Eq. 15 plus '
+        0.09, 'heading: gain of the magnetic heading error in the correction (Eq. 15 plus '
         'the heading term), 1/s; 0 = the field is watched but never corrects', 0.0, 1e3)
     mag_norm_tolerance: float = _setting(
-        0.1, 'heading: a field whose norm is further than this fraction from the learnt '
+        0.15, 'heading: a field whose norm is further than this fraction from the learnt '
         'norm is a disturbance', 0.0, 10.0, low_inclusive=False)
     mag_dip_tolerance_rad: float = _setting(
         math.radians(10.0), 'heading: a field whose dip is further than this from the '
