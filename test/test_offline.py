@@ -377,3 +377,30 @@ def test_every_command_prints_one_json_document_with_json(tmp_path, swing_trials
     by_estimator = json.loads(capsys.readouterr().out)['estimators']
     assert set(by_estimator) == {e.value for e in fusion.Estimator}
     assert by_estimator['pi'] == payloads['evaluate']
+
+
+def test_evaluate_scores_the_heading_both_ways_where_there_is_a_field(tmp_path, capsys):
+    """With mx, my, mz: total and heading by BROAD's rule and with the truth's north on the field.
+
+    The simulated field's north is 30 deg east of the truth's: BROAD's rule scores that offset,
+    the other scoring scores the filter.
+    """
+    field = simulator.MagneticField(declination_rad=math.radians(30.0))
+    rec = simulator.simulate(simulator.SwingMotion(repetitions=1), 100.0, 40.0, seed=5,
+                             field=field)
+    source = tmp_path / 'nine.csv'
+    recording_csv.write_csv(rec, source)
+    assert cli.main(['evaluate', str(source), '--json']) == 0
+    (result,) = json.loads(capsys.readouterr().out)['files']
+    assert 28.0 < result['heading_rmse_deg'] < 32.0
+    assert result['total_rmse_deg'] >= result['heading_rmse_deg']
+    assert result['field_north_heading_rmse_deg'] < 1.5
+    assert result['field_north_total_rmse_deg'] < 1.5
+    assert cli.main(['evaluate', str(source)]) == 0
+    assert 'total N=field' in capsys.readouterr().out
+    # A recording without the columns keeps the 6-axis report.
+    rec.mag_t = None
+    recording_csv.write_csv(rec, tmp_path / 'six.csv')
+    assert cli.main(['evaluate', str(tmp_path / 'six.csv'), '--json']) == 0
+    (six,) = json.loads(capsys.readouterr().out)['files']
+    assert 'field_north_total_rmse_deg' not in six and 'total_rmse_deg' in six

@@ -19,7 +19,7 @@ import gzip
 import numpy as np
 import pytest
 
-from imu_dcm_fusion.core import recording, simulator
+from imu_dcm_fusion.core import quaternion, recording, simulator
 from imu_dcm_fusion.offline import recording_csv
 from imu_dcm_fusion.offline.recording_csv import RecordingError
 
@@ -55,6 +55,30 @@ def test_temperature_column_of_a_hand_written_file(tmp_path):
     path.write_text('temperature_c,time,gx,gy,gz,ax,ay,az\n'
                     '24.5,0.0,0,0,0,0,0,9.8\n24.75,0.01,0,0,0,0,0,9.8\n')
     np.testing.assert_array_equal(recording_csv.read_csv(path).temperature_c, [24.5, 24.75])
+
+
+@pytest.mark.parametrize('name', ['field.csv', 'field.csv.gz'])
+def test_magnetometer_columns_round_trip_with_empty_rows(tmp_path, name):
+    field = simulator.MagneticField()
+    rec = simulator.simulate(simulator.SwingMotion(repetitions=1), 100.0, 5.0, seed=4,
+                             field=field)
+    rec.mag_t[1::4] = np.nan  # a slower magnetometer: no new sample there
+    path = tmp_path / name
+    recording_csv.write_csv(rec, path)
+    back = recording_csv.read_csv(path)
+    assert back.mag_t.shape == (len(rec), 3)
+    np.testing.assert_array_equal(back.mag_t, rec.mag_t)
+    # The field in the body frame, rotated by the truth, is the earth's field.
+    keep = np.isfinite(back.mag_t[:, 0])
+    earth = quaternion.rotate(rec.truth_wxyz[keep], back.mag_t[keep])
+    np.testing.assert_allclose(earth, np.broadcast_to(field.earth_field_t(), earth.shape),
+                               atol=6 * field.noise_t)
+
+
+def test_a_file_without_magnetometer_columns_has_no_field(tmp_path):
+    path = tmp_path / 'six.csv'
+    path.write_text('time,gx,gy,gz,ax,ay,az,mx\n0.0,0,0,0,0,0,9.8,1e-5\n')
+    assert recording_csv.read_csv(path).mag_t is None
 
 
 def test_optional_columns_may_be_absent_and_in_any_order(tmp_path):
