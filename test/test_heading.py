@@ -91,8 +91,8 @@ def test_zero_start_holds_yaw_zero_where_it_started_against_a_gyro_drift():
     assert abs(quaternion.to_euler(q9[:1])[0, 2]) < 1e-9
     relative9 = heading_error_deg(q9, rec.truth_wxyz) + math.degrees(START_YAW_RAD)
     relative6 = heading_error_deg(q6, rec.truth_wxyz) + math.degrees(START_YAW_RAD)
-    # 0.5 deg/s through a gain of 0.1/s leaves at most 5 deg; 6D drifts on.
-    assert np.max(np.abs(relative9)) < 6.0
+    # A proportional loop leaves at most offset / gain (5.6 deg); 6D drifts on.
+    assert np.max(np.abs(relative9)) < 0.5 / settings.mag_gain + 1.0
     assert np.max(np.abs(relative6)) > 15.0
 
 
