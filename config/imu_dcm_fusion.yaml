@@ -157,6 +157,26 @@
     # A longer gap between samples is not integrated, s; the node's one gap rule: the sample
     # after a gap re-anchors the time base and integration resumes from it. Range 0 to 3600.
     max_dt_s: 1.0
+    # Heading: gain of the magnetic heading error in the correction (Eq. 15 plus the heading
+    # term), 1/s; 0 = the field is watched but never corrects. Range 0 to 1000.
+    mag_gain: 0.09
+    # Heading: a field whose norm is further than this fraction from the learnt norm is a
+    # disturbance. Range 0 to 10.
+    mag_norm_tolerance: 0.15
+    # Heading: a field whose dip is further than this from the learnt dip is a disturbance,
+    # rad. Range 0 to 3.14.
+    mag_dip_tolerance_rad: 0.17453292519943295
+    # Heading: time constant of the learnt field norm and dip, s. Range 0 to 100000.
+    mag_reference_time_constant_s: 30.0
+    # Heading: a disturbance whose norm and dip stay steady this long while the sensor turns
+    # is a new place, and its field the new reference, s. Range 0 to 100000.
+    mag_new_field_time_s: 20.0
+    # Heading: standard deviation of the heading while the field is trusted, rad (orientation
+    # covariance's yaw). Range 0 to 3.14.
+    mag_heading_sigma_rad: 0.03490658503988659
+    # Heading: at the first field sample, 'magnetic' (yaw from the field) or 'zero' (yaw 0
+    # there, held by the field).
+    initial_heading: magnetic
     # The MPU-6050 (sources mpu6050 and sim), all read-only.
     mpu6050:
       # I2C bus number (/dev/i2c-<bus>); the Raspberry Pi header is 1.
