@@ -37,6 +37,7 @@ import numpy as np
 
 from imu_dcm_fusion.calibration import calibrate, calibration_settings, magnetometer
 from imu_dcm_fusion.core import fusion, input_checks, joint, metrics, sensor_model, simulator
+from imu_dcm_fusion.core.settings_error import SettingsError
 from imu_dcm_fusion.offline import bag, joint_angles, params_file, recording_csv, report, tuning
 
 
@@ -119,7 +120,7 @@ def params_from_file(args):
 
     Raises
     ------
-    ValueError
+    SettingsError
         If the file is not a parameter file or a value is malformed.
 
     """
@@ -135,13 +136,13 @@ def params_from_file(args):
         with open(path, encoding='utf-8') as stream:
             tree = yaml.safe_load(stream)
     except yaml.YAMLError as error:
-        raise ValueError(f'{path}: not YAML: {error}') from None
+        raise SettingsError(f'{path}: not YAML: {error}') from None
     values = {}
     for _, section in params_file.node_sections(tree):
         values.update(section)
     if not values:
-        raise ValueError(f'{path}: no "ros__parameters" section (a ROS 2 parameter file '
-                         'starts "/**:" then "  ros__parameters:")')
+        raise SettingsError(f'{path}: no "ros__parameters" section (a ROS 2 parameter file '
+                            'starts "/**:" then "  ros__parameters:")')
     setting_names = {field.name for field in fusion.FilterSettings.fields()}
     settings = {name: value for name, value in values.items() if name in setting_names}
     for name in values:
@@ -150,8 +151,8 @@ def params_from_file(args):
     try:
         model = sensor_model.from_params(values)
         fusion.FilterSettings().replace(**settings)
-    except ValueError as error:
-        raise ValueError(f'{path}: {error}') from None
+    except SettingsError as error:
+        raise SettingsError(f'{path}: {error}') from None
     setattr(args, '_params_from_file', (settings, model))
     return settings, model
 
@@ -590,7 +591,7 @@ def run_calibrate(args):
         gravity_m_s2=args.gravity,
         accel_full_scale_m_s2=args.accel_range_g * calibration_settings.STANDARD_GRAVITY_M_S2)
     if args.live == bool(args.files):
-        raise ValueError('calibrate takes recordings or --live, one of the two')
+        raise SettingsError('calibrate takes recordings or --live, one of the two')
     base = params_from_file(args)[1] if args.params_file else None
     result = mag = None
     if args.live:
@@ -727,11 +728,18 @@ def build_parser():
     return parser
 
 
+# What bad input raises: a message and exit code 2.  Anything else is a
+# defect and keeps its traceback (exit 1).  OSError: a file named on the
+# command line that cannot be opened or written.
+INPUT_ERRORS = (recording_csv.RecordingError, calibration_settings.CalibrationError,
+                SettingsError, OSError)
+
+
 def main(argv=None):
     """Run a command; errors in the input give a message and exit code 2."""
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
-    except (recording_csv.RecordingError, ValueError, OSError) as error:
+    except INPUT_ERRORS as error:
         print(f'error: {error}', file=sys.stderr)
         return 2

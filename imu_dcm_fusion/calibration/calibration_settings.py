@@ -22,6 +22,8 @@ to do, wherever the data cannot give a calibration.
 import dataclasses
 import math
 
+from imu_dcm_fusion.core.settings_error import SettingsError
+
 STANDARD_GRAVITY_M_S2 = 9.80665
 MG_M_S2 = STANDARD_GRAVITY_M_S2 / 1000.0
 
@@ -41,7 +43,7 @@ class CalibrationError(ValueError):
 def _positive(name, value):
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not math.isfinite(value) or value <= 0:
-        raise ValueError(f'{name} must be a positive number, got {value!r}')
+        raise SettingsError(f'{name} must be a positive number, got {value!r}')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -126,12 +128,12 @@ class CalibrationSettings:
             if field.name == 'min_poses':
                 if isinstance(self.min_poses, bool) or not isinstance(self.min_poses, int) \
                         or self.min_poses < 6:
-                    raise ValueError(f'min_poses must be an integer of at least 6 (six '
-                                     f'parameters need six poses), got {self.min_poses!r}')
+                    raise SettingsError(f'min_poses must be an integer of at least 6 (six '
+                                        f'parameters need six poses), got {self.min_poses!r}')
             elif field.name != 'rest_trim_s':
                 _positive(field.name, getattr(self, field.name))
         if not 0 <= self.rest_trim_s < 60:
-            raise ValueError(f'rest_trim_s must be in [0, 60), got {self.rest_trim_s!r}')
+            raise SettingsError(f'rest_trim_s must be in [0, 60), got {self.rest_trim_s!r}')
 
     def replace(self, **changes):
         """Return a copy with some fields changed, validated again."""

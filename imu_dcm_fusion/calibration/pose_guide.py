@@ -34,6 +34,7 @@ import numpy as np
 
 from imu_dcm_fusion.calibration import calibrate, calibration_settings
 from imu_dcm_fusion.core import recording, simulator
+from imu_dcm_fusion.core.settings_error import SettingsError
 
 TARGETS = tuple(
     (name, np.asarray(axis, dtype=float)) for name, axis in calibration_settings.HALF_AXES[4:]
@@ -106,16 +107,16 @@ class PoseGuide:
     def __init__(self, settings=calibration_settings.CalibrationSettings(), poses=6, hold_s=None):
         if isinstance(poses, bool) or not isinstance(poses, int) \
                 or not settings.min_poses <= poses <= len(TARGETS):
-            raise ValueError(f'poses must be an integer from {settings.min_poses} to '
-                             f'{len(TARGETS)}, got {poses!r}')
+            raise SettingsError(f'poses must be an integer from {settings.min_poses} to '
+                                f'{len(TARGETS)}, got {poses!r}')
         shortest_s = (settings.rest_min_s + 2 * settings.rest_trim_s + settings.rest_window_s
                       + 0.5)
         if hold_s is None:
             hold_s = shortest_s
         if isinstance(hold_s, bool) or not isinstance(hold_s, (int, float)) \
                 or not math.isfinite(hold_s) or hold_s < shortest_s - 0.5:
-            raise ValueError(f'hold_s must be at least {shortest_s - 0.5:g} s (the shortest '
-                             f'rest the fit keeps, with its window and trims), got {hold_s!r}')
+            raise SettingsError(f'hold_s must be at least {shortest_s - 0.5:g} s (the shortest '
+                                f'rest the fit keeps, with its window and trims), got {hold_s!r}')
         self.settings = settings
         self.poses = poses
         self.hold_s = float(hold_s)

@@ -56,6 +56,7 @@ from typing import NamedTuple
 import numpy as np
 
 from imu_dcm_fusion.core import kernel
+from imu_dcm_fusion.core.settings_error import SettingsError
 
 
 class Estimator(str, enum.Enum):
@@ -132,13 +133,13 @@ _PATH_CODES = {DcmPath.IMP: kernel.IMP, DcmPath.COMP: kernel.COMP}
 
 def _check_number(name, value, low, high, low_inclusive=True):
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f'{name} must be a number, got {value!r}')
+        raise SettingsError(f'{name} must be a number, got {value!r}')
     if not math.isfinite(value):
-        raise ValueError(f'{name} must be finite, got {value!r}')
+        raise SettingsError(f'{name} must be finite, got {value!r}')
     too_low = value < low if low_inclusive else value <= low
     if too_low or value > high:
         bracket = '[' if low_inclusive else '('
-        raise ValueError(f'{name} must be in {bracket}{low}, {high}], got {value!r}')
+        raise SettingsError(f'{name} must be in {bracket}{low}, {high}], got {value!r}')
 
 
 def _check_choice(name, value, kind):
@@ -146,7 +147,7 @@ def _check_choice(name, value, kind):
         return kind(value)
     except ValueError:
         choices = ', '.join(repr(member.value) for member in kind)
-        raise ValueError(f'{name} must be one of {choices}, got {value!r}') from None
+        raise SettingsError(f'{name} must be one of {choices}, got {value!r}') from None
 
 
 def _setting(default, description, low=None, high=None, low_inclusive=True):
@@ -169,7 +170,7 @@ class FilterSettings:
 
     Raises
     ------
-    ValueError
+    SettingsError
         On construction, naming the field, if any value is out of range.
 
     """
@@ -297,7 +298,7 @@ class FilterSettings:
                 _check_number(field.name, value, *field.metadata['range'])
             elif field.type is bool or isinstance(field.default, bool):
                 if not isinstance(value, bool):
-                    raise ValueError(f'{field.name} must be true or false, got {value!r}')
+                    raise SettingsError(f'{field.name} must be true or false, got {value!r}')
             else:
                 object.__setattr__(self, field.name, _check_choice(field.name, value,
                                                                    type(field.default)))

@@ -56,6 +56,8 @@ import math
 
 import numpy as np
 
+from imu_dcm_fusion.core.settings_error import SettingsError
+
 PREFIX = 'calibration.'
 PARAMETERS = {
     'calibration.accel_bias_m_s2': 'accelerometer zero-g offset b, sensor frame, m/s^2 (3)',
@@ -92,7 +94,7 @@ def _vector(name, value, length=3):
     except (TypeError, ValueError):
         array = None
     if array is None or array.shape != (length,) or not np.all(np.isfinite(array)):
-        raise ValueError(f'{name} must be {length} finite numbers, got {value!r}')
+        raise SettingsError(f'{name} must be {length} finite numbers, got {value!r}')
     return array
 
 
@@ -131,7 +133,7 @@ class SensorModel:
 
     Raises
     ------
-    ValueError
+    SettingsError
         Naming the field that is malformed or out of range.
 
     """
@@ -159,29 +161,29 @@ class SensorModel:
         }
         matrix = fields['accel_matrix']
         if np.max(np.abs(matrix - np.eye(3))) > MAX_MATRIX_DEVIATION:
-            raise ValueError(f'accel_matrix must be within {MAX_MATRIX_DEVIATION} of the '
-                             f'identity in every entry, got {matrix.tolist()}')
+            raise SettingsError(f'accel_matrix must be within {MAX_MATRIX_DEVIATION} of the '
+                                f'identity in every entry, got {matrix.tolist()}')
         if np.any(fields['gyro_scale'] < 0.5) or np.any(fields['gyro_scale'] > 2.0):
-            raise ValueError(f'gyro_scale must be within 0.5 and 2, got '
-                             f'{fields["gyro_scale"].tolist()}')
+            raise SettingsError(f'gyro_scale must be within 0.5 and 2, got '
+                                f'{fields["gyro_scale"].tolist()}')
         if np.max(np.abs(fields['mag_offset_t'])) > MAX_MAG_OFFSET_T:
-            raise ValueError(f'mag_offset_t must be in tesla, within {MAX_MAG_OFFSET_T} T on '
-                             f'each axis, got {fields["mag_offset_t"].tolist()}')
+            raise SettingsError(f'mag_offset_t must be in tesla, within {MAX_MAG_OFFSET_T} T on '
+                                f'each axis, got {fields["mag_offset_t"].tolist()}')
         soft = fields['mag_matrix']
         if np.max(np.abs(soft - soft.T)) > MAG_SYMMETRY_TOLERANCE:
-            raise ValueError(f'mag_matrix must be symmetric, got {soft.tolist()}')
+            raise SettingsError(f'mag_matrix must be symmetric, got {soft.tolist()}')
         # Held exactly symmetric: its eigenvalues are then real.
         soft = fields['mag_matrix'] = (soft + soft.T) / 2.0
         scales = np.linalg.eigvalsh(soft)
         if np.any(np.abs(scales - 1.0) > MAX_MAG_MATRIX_DEVIATION):
-            raise ValueError(f'mag_matrix must have its eigenvalues within '
-                             f'{MAX_MAG_MATRIX_DEVIATION} of 1, got {soft.tolist()} '
-                             f'(eigenvalues {np.round(scales, 4).tolist()})')
+            raise SettingsError(f'mag_matrix must have its eigenvalues within '
+                                f'{MAX_MAG_MATRIX_DEVIATION} of 1, got {soft.tolist()} '
+                                f'(eigenvalues {np.round(scales, 4).tolist()})')
         reference = self.gyro_reference_temperature_c
         if isinstance(reference, bool) or not isinstance(reference, (int, float)) \
                 or not math.isfinite(reference):
-            raise ValueError(f'gyro_reference_temperature_c must be a finite number, '
-                             f'got {reference!r}')
+            raise SettingsError(f'gyro_reference_temperature_c must be a finite number, '
+                                f'got {reference!r}')
         fields['gyro_reference_temperature_c'] = float(reference)
         for name, value in fields.items():
             if isinstance(value, np.ndarray):
@@ -314,7 +316,7 @@ def from_params(params, base=IDENTITY):
 
     Raises
     ------
-    ValueError
+    SettingsError
         If a value is malformed, naming the parameter.
 
     """
@@ -325,4 +327,4 @@ def from_params(params, base=IDENTITY):
     try:
         return base.replace(**changes)
     except ValueError as error:
-        raise ValueError(f'calibration parameters: {error}') from None
+        raise SettingsError(f'calibration parameters: {error}') from None

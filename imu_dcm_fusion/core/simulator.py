@@ -36,6 +36,7 @@ import numpy as np
 
 from imu_dcm_fusion.core import quaternion
 from imu_dcm_fusion.core.recording import Recording
+from imu_dcm_fusion.core.settings_error import SettingsError
 
 STANDARD_GRAVITY_M_S2 = 9.80665
 
@@ -771,7 +772,7 @@ def simulate(motion, rate_hz, duration_s, errors=SensorErrors(), seed=0, field=N
 
     """
     if rate_hz <= 0 or duration_s <= 0:
-        raise ValueError('rate_hz and duration_s must be positive')
+        raise SettingsError('rate_hz and duration_s must be positive')
     dt_s = 1.0 / rate_hz
     t = np.arange(int(round(duration_s * rate_hz))) * dt_s
     q, gyro, accel = ideal_imu(motion, t, dt_s)

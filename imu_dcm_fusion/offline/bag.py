@@ -56,6 +56,7 @@ from typing import Optional
 import numpy as np
 
 from imu_dcm_fusion.core import quaternion, recording
+from imu_dcm_fusion.core.settings_error import SettingsError
 from imu_dcm_fusion.offline import recording_csv
 
 DEFAULT_TOPIC = '/imu/data_raw'
@@ -326,7 +327,7 @@ def write_bag(path, rec, q_wxyz=None, storage='mcap', topic=DEFAULT_TOPIC,
     from rosbags.typesys import Stores, get_typestore
 
     if storage not in STORAGES:
-        raise ValueError(f'storage must be one of {", ".join(STORAGES)}, got {storage!r}')
+        raise SettingsError(f'storage must be one of {", ".join(STORAGES)}, got {storage!r}')
     path = Path(path)
     topic = topic_name(topic)
     typestore = get_typestore(Stores.ROS2_JAZZY)

@@ -36,6 +36,7 @@ import dataclasses
 import numpy as np
 
 from imu_dcm_fusion.core import fusion, metrics, quaternion
+from imu_dcm_fusion.core.settings_error import SettingsError
 
 AXES = ('roll', 'pitch', 'yaw')
 TRUTH_ERRORS = ('roll', 'pitch', 'yaw', 'inclination', 'heading')
@@ -71,14 +72,14 @@ def window(rec, window_s=None):
 
     Raises
     ------
-    ValueError
+    SettingsError
         If ``window_s`` is not positive.
 
     """
     if window_s is None:
         return rec
     if not window_s > 0.0:
-        raise ValueError(f'window must be positive, got {window_s!r} s')
+        raise SettingsError(f'window must be positive, got {window_s!r} s')
     keep = rec.time_s <= rec.time_s[0] + window_s
     cut = {field.name: getattr(rec, field.name)[keep] for field in dataclasses.fields(rec)
            if isinstance(getattr(rec, field.name), np.ndarray)

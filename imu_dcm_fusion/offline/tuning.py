@@ -38,6 +38,7 @@ import numpy as np
 import yaml
 
 from imu_dcm_fusion.core import fusion, metrics
+from imu_dcm_fusion.core.settings_error import SettingsError
 from imu_dcm_fusion.offline.report import drift_noise_deg, estimate, settings_dict
 
 DEFAULT_RANGES = ('kp=0.01:10', 'ki=0:1')
@@ -68,7 +69,7 @@ class ParamRange(NamedTuple):
 
         Raises
         ------
-        ValueError
+        SettingsError
             If the text, the name or the bounds are invalid; a field's own
             limits are checked by building settings at both bounds.
 
@@ -77,14 +78,14 @@ class ParamRange(NamedTuple):
         low_text, _, high_text = bounds.partition(':')
         name = name.strip().replace('-', '_')
         if name not in tunable_fields():
-            raise ValueError(f'cannot tune {name!r}; numeric settings: '
-                             f'{", ".join(tunable_fields())}')
+            raise SettingsError(f'cannot tune {name!r}; numeric settings: '
+                                f'{", ".join(tunable_fields())}')
         try:
             low, high = float(low_text), float(high_text)
         except ValueError:
-            raise ValueError(f'expected NAME=LOW:HIGH, got {text!r}') from None
+            raise SettingsError(f'expected NAME=LOW:HIGH, got {text!r}') from None
         if not 0.0 <= low < high or not math.isfinite(high):
-            raise ValueError(f'{name}: need 0 <= LOW < HIGH, got {low!r}:{high!r}')
+            raise SettingsError(f'{name}: need 0 <= LOW < HIGH, got {low!r}:{high!r}')
         for bound in (low, high):
             fusion.FilterSettings().replace(**{name: bound})
         return cls(name, low, high)
@@ -250,12 +251,12 @@ def tune(recordings, base=None, ranges=None, folds=None, points=None, progress=N
     """
     recordings = list(recordings)
     if not recordings:
-        raise ValueError('tune needs at least one recording')
+        raise SettingsError('tune needs at least one recording')
     base = base or fusion.FilterSettings()
     ranges = list(ranges or [ParamRange.parse(text) for text in DEFAULT_RANGES])
     folds = min(5, len(recordings)) if folds is None else folds
     if not 1 <= folds <= len(recordings):
-        raise ValueError(f'folds must be in [1, {len(recordings)}], got {folds}')
+        raise SettingsError(f'folds must be in [1, {len(recordings)}], got {folds}')
     objective = Objective(recordings, base, ranges, progress)
     everything = range(len(recordings))
     fold_results, heldout = [], np.full(len(recordings), np.nan)

@@ -26,10 +26,11 @@ import math
 import sys
 import time
 
-from imu_dcm_fusion.calibration import field_guide, pose_guide
+from imu_dcm_fusion.calibration import calibration_settings, field_guide, pose_guide
+from imu_dcm_fusion.core.settings_error import SettingsError
 
 
-class NoSamplesError(ValueError):
+class NoSamplesError(calibration_settings.CalibrationError):
     """Nothing arrived on the topic, or not enough to finish before the timeout."""
 
 
@@ -85,7 +86,7 @@ def spin(topic, message_type, take, finished, timeout_s, node_name='imu_dcm_fusi
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     except ImportError as error:
-        raise ValueError(f'calibrate --live needs rclpy (source ROS 2 first): {error}') from None
+        raise SettingsError(f'calibrate --live needs rclpy (source ROS 2 first): {error}') from None
     received = [0]
 
     def count(msg):
@@ -118,8 +119,8 @@ def _message_type(name):
     try:
         from sensor_msgs import msg
     except ImportError as error:
-        raise ValueError(f'calibrate --live needs sensor_msgs (source ROS 2 first): '
-                         f'{error}') from None
+        raise SettingsError(f'calibrate --live needs sensor_msgs (source ROS 2 first): '
+                            f'{error}') from None
     return getattr(msg, name)
 
 
@@ -139,7 +140,7 @@ def collect(guide, topic, timeout_s, show, node_name='imu_dcm_fusion_calibrate')
     ------
     NoSamplesError
         No message at all, or too few poses, within ``timeout_s``.
-    ValueError
+    SettingsError
         rclpy is not there (ROS 2 not sourced).
 
     """
@@ -183,7 +184,7 @@ def run_field(topic, timeout_s, running_model, show=None):
 
     """
     if not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s) and timeout_s > 0):
-        raise ValueError(f'--timeout must be a positive number of seconds, got {timeout_s!r}')
+        raise SettingsError(f'--timeout must be a positive number of seconds, got {timeout_s!r}')
     guide = field_guide.FieldGuide()
     show = show or Prompter()
 
@@ -210,12 +211,12 @@ def run(settings, poses, topic, timeout_s, hold_s=None, show=None):
 
     Raises
     ------
-    NoSamplesError, calibrate.CalibrationError, ValueError
+    NoSamplesError, calibrate.CalibrationError, SettingsError
         Before anything is written.
 
     """
     if not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s) and timeout_s > 0):
-        raise ValueError(f'--timeout must be a positive number of seconds, got {timeout_s!r}')
+        raise SettingsError(f'--timeout must be a positive number of seconds, got {timeout_s!r}')
     guide = pose_guide.PoseGuide(settings, poses=poses, hold_s=hold_s)
     collect(guide, topic, timeout_s, show or Prompter())
     if guide.rejected:
