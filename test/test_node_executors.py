@@ -16,9 +16,11 @@
 
 The remapping test starts the installed node; the executor tests build the
 node in this process and spin it the ways a program embedding it would:
-``rclpy.spin(node)`` and a ``MultiThreadedExecutor`` shared with another
-node.  The source is the emulated MPU-6050 at rest, so the truth is level
-and the sample rate is the emulated chip's (checked from the stamps).
+``rclpy.spin(node)``, a ``MultiThreadedExecutor`` shared with another
+node, and :func:`~imu_dcm_fusion.ros.node.main`'s loop on its
+``EventsExecutor`` and on the ``SingleThreadedExecutor`` it falls back to.
+The source is the emulated MPU-6050 at rest, so the truth is level and the
+sample rate is the emulated chip's (checked from the stamps).
 """
 
 import math
@@ -161,6 +163,52 @@ def test_main_loop_stops_cleanly_when_shutdown_races_a_publishing_callback(domai
         node.destroy_node()
         context.try_shutdown()
     assert not rclpy.ok(context=context)
+
+
+@pytest.mark.parametrize('executor_name', ['fastest', 'SingleThreadedExecutor'])
+def test_the_main_loop_streams_and_calibrates_on_either_executor(domain_id, executor_name):
+    """main()'s loop on its default (the EventsExecutor where rclpy has one) and its fallback."""
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import Imu
+    from std_srvs.srv import Trigger
+    from imu_dcm_fusion.ros import node as node_module, rclpy_adapter
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    context = rclpy.Context()
+    rclpy.init(context=context, args=['embedded'] + SIM_ARGS, domain_id=domain_id)
+    node = node_module.ImuDcmFusionNode(context=context, argv=[])
+    executor = (rclpy_adapter.fastest_executor(context) if executor_name == 'fastest'
+                else SingleThreadedExecutor(context=context))
+    failures = []
+
+    def run():
+        try:
+            node_module.spin(node, executor)
+        except Exception as error:
+            failures.append(error)
+    spinner = threading.Thread(target=run, daemon=True)
+    spinner.start()
+    # The peer has its own context and executor: the loop under test runs the node alone.
+    peer_context = rclpy.Context()
+    rclpy.init(context=peer_context, domain_id=domain_id)
+    peer = rclpy.create_node('peer', context=peer_context)
+    received = []
+    peer.create_subscription(Imu, 'imu/data', received.append, 1000)
+    calibrate = peer.create_client(Trigger, '/imu_dcm_fusion/calibrate')
+    peer_executor = SingleThreadedExecutor(context=peer_context)
+    peer_executor.add_node(peer)
+    peer_spinner = threading.Thread(target=peer_executor.spin, daemon=True)
+    peer_spinner.start()
+    try:
+        response = call_calibrate(peer, calibrate)
+        assert response.success and 'gyro offset' in response.message, response.message
+        harness.wait_for(lambda: len(received) >= 200, 20.0, f'imu/data on {executor_name}')
+        check_stream(received)
+    finally:
+        context.try_shutdown()
+        spinner.join(timeout=10.0)
+        node.destroy_node()
+        stop_spinning(peer_executor, peer_spinner, peer_context, peer)
+    assert not spinner.is_alive() and not failures, failures
 
 
 def test_the_node_shares_a_multithreaded_executor_with_another_node(domain_id):

@@ -56,9 +56,10 @@ def rcl_overrides(argv, name, namespace):
     rclpy.init(context=context, args=argv, domain_id=0)
     try:
         node = rclpy.create_node(name, namespace=namespace, context=context,
-                                 start_parameter_services=False, enable_rosout=False)
+                                 start_parameter_services=False, enable_rosout=False,
+                                 automatically_declare_parameters_from_overrides=True)
         try:
-            return set(node._parameter_overrides) - {'use_sim_time'}
+            return support.overridden_names(node)
         finally:
             node.destroy_node()
     finally:

@@ -182,7 +182,9 @@ class JointAnglesNode(Node):
     """
 
     def __init__(self, node_name=NODE_NAME, argv=None, **kwargs):
-        super().__init__(node_name, **kwargs)
+        # Overrides declared as they come: declare_parameters finds the unknown ones.
+        super().__init__(node_name, automatically_declare_parameters_from_overrides=True,
+                         **kwargs)
         self._argv = argv
         values, self._ignored_parameters = support.declare_parameters(
             self, all_specs(), argv, 'config/joint_angles.yaml')

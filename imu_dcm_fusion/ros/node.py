@@ -14,100 +14,13 @@
 
 """The ``imu_dcm_fusion`` node: samples in, the filter's orientation out.
 
-Sources (parameter ``source``, read-only):
-
-``sim``
-    An emulated MPU-6050 (:mod:`imu_dcm_fusion.device.emulator`) in real time,
-    read through the very driver path of ``mpu6050``: the node works out of
-    the box without hardware.  The default.  Its gyro has a zero-rate
-    offset (``sim.gyro_offset_deg_s``) for the calibration to remove.
-    ``sim.fault_*`` parameters inject the faults of a long cable (bus
-    errors, a device that drops off the bus) and of a USB-I2C adapter
-    pulled out at run time.
-``mpu6050``
-    The chip over I2C (:mod:`imu_dcm_fusion.device.mpu6050`); ``mpu6050.*``
-    parameters configure it.  A bus whose adapter vanished is re-opened
-    by the driver's back-off.
-``topic``
-    ``sensor_msgs/Imu`` on ``imu/data_raw``; ``dt`` from the header stamps.
-
-Topics (relative, remappable): ``imu/data`` (``sensor_msgs/Imu``, sensor
-frame, REP 145), ``imu/rpy`` (``geometry_msgs/Vector3Stamped``, roll,
-pitch, yaw in rad, Eq. 16: the sensor's, or the body's when
-``body_frame_id`` is set), ``body/imu/data`` (with ``body_frame_id``: the
-body's orientation, rates and specific force through the ``mounting.*``
-rotation, :mod:`imu_dcm_fusion.core.mounting`), ``imu/linear_acceleration``
-(``publish_linear_acceleration``: ``geometry_msgs/AccelWithCovarianceStamped``,
-the specific force minus gravity in the sensor frame), ``imu/data_raw``
-(published by the device sources, REP 145), ``imu/temperature``
-(``sensor_msgs/Temperature``, the chip's die temperature about once a
-second, device sources), and ``/diagnostics``.
-Services (``std_srvs/Trigger``): ``~/calibrate``, ``~/reset`` and
-``~/level`` (learns the mounting's roll and pitch while the robot stands
-level and still, into the ``mounting.*`` parameters).
-
-QoS: the subscription asks for the weakest policies (BEST_EFFORT,
-VOLATILE, KEEP_LAST ``input_queue_depth``), so a RELIABLE and a
-BEST_EFFORT publisher, volatile or transient-local, both match: a QoS
-mismatch can never silence the input.  Publishers are RELIABLE, VOLATILE,
-KEEP_LAST 10 (REP 2003), which reliable and best-effort subscribers both
-match; a subscriber asking for more (TRANSIENT_LOCAL, say) is counted on
-``/diagnostics`` with the policy that failed.
-
-Input rules (each refused sample is counted by reason on ``/diagnostics``
-with a throttled warning, never integrated; ``inputs = accepted + rejected
-total`` always holds): bytes that are not a CDR ``sensor_msgs/Imu`` (the
-subscription is raw, see :mod:`imu_dcm_fusion.ros.cdr`); a ``frame_id`` other
-than ``expected_frame_id`` (when set: by default any frame_id is taken and
-the outputs carry the input's, unless ``frame_id`` is set); a stamp with
-``nanosec >= 1e9``; a stamp more than ``future_stamp_tolerance_s`` ahead of
-the node's clock plus the publisher clock's offset (topic mode; the offset
-of a publisher clock consistently ahead or behind is learnt from a short
-run of consistent stamps, :class:`~imu_dcm_fusion.ros.node_support.PublisherClock`,
-with one WARN naming it);
-NaN or Inf in a rate or acceleration; readings beyond the filter's
-``max_gyro_rad_s`` / ``max_accel_m_s2``; a duplicate or out-of-order stamp;
-a step above the filter's ``max_dt_s`` (a gap: the sample re-anchors the
-time base and integration resumes from it).  A jump back by more than
-``time_jump_back_s`` resets the filter (counted as a time reset).  Accepted
-with a caveat, and counted: an accelerometer without a gravity direction
-(free fall) or at full scale (the gyro alone is integrated until gravity
-returns); a gyro at full scale (device sources); a non-finite input
-covariance (published as unknown, all zeros); a zero stamp (a publisher
-that never sets them: the receive time is used, one WARN).  The input's ``orientation``
-and its covariance are not read.  Inputs that never arrived (DDS drops
-what a full queue cannot hold without a word) are estimated from the steps
-between stamps (:class:`~imu_dcm_fusion.core.input_checks.MissingInputEstimate`)
-and reported, and so are inputs that look like other units than REP 103's
-(:class:`~imu_dcm_fusion.core.input_checks.UnitsCheck`: an accelerometer in g or
-milli-g, a gyro in deg/s); they are used as they come, never rescaled by
-guess.
-
-Exit codes: 0 clean shutdown; 1 an unexpected error (Python's code for an
-uncaught exception, with its traceback); 2 bad parameters or command line
-(a broken ``--params-file``, an unknown name given to this node, a wrong
-type, a value out of range), named with where it came from (an unknown name
-in a ``/**`` section, which serves every node, is a warning); 3 no MPU-6050
-answering on the bus (unless ``wait_for_device``: then the node waits for
-it); 4 a device that answers with the wrong WHO_AM_I.
-
-Covariances (REP 145): orientation is diagonal with ``tilt_stddev_rad``
-squared on roll and pitch and ``pi^2 / 3`` on yaw, the variance of a
-heading uniform on the circle, since gravity says nothing about heading.
-In ``topic`` mode the rate and acceleration covariances are those of the
-input; the device sources fill them from ``gyro_stddev_rad_s`` and
-``accel_stddev_m_s2``.  Nothing is published before the first gravity
-direction sets roll and pitch.
-
-Executors: one node, every callback in its default (mutually exclusive)
-callback group, so it runs under any executor: ``rclpy.spin(node)``, a
-``MultiThreadedExecutor`` shared with other nodes, or :func:`main`'s own
-loop (the default of ``ros2 run``: an ``EventsExecutor`` driven by
-``spin_once``, the cheapest per message).  The device is read on a timer
-every ``poll_period_s``, all FIFO frames at once.  ``~/calibrate``, which
-answers when its window ends, is a :class:`DeferredService`: its requests
-are taken on a timer and answered from the filter step, so no thread
-waits and no second node is needed.
+Samples come from an emulated MPU-6050 (``source: sim``, the default), the
+chip over I2C (``mpu6050``) or ``sensor_msgs/Imu`` on ``imu/data_raw``
+(``topic``); the orientation goes out on ``imu/data`` and ``imu/rpy``, the
+node's health on ``/diagnostics``.  Its topics, services, QoS, input
+rules, exit codes, covariances and executors are described in
+docs/node.md; each parameter's text is its spec
+(:mod:`imu_dcm_fusion.ros.node_params`).
 """
 
 import functools
@@ -119,8 +32,6 @@ from geometry_msgs.msg import AccelWithCovarianceStamped, Vector3Stamped
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile
@@ -132,11 +43,10 @@ from std_srvs.srv import Trigger
 from imu_dcm_fusion.calibration import offset_store
 from imu_dcm_fusion.core import fusion, mounting, sensor_model
 from imu_dcm_fusion.ros import node_support as support
-from imu_dcm_fusion.ros import pipeline, sources, stamps
-# The exit codes are the node's interface to scripts (see the module's docstring).
+from imu_dcm_fusion.ros import pipeline, rclpy_adapter, sources, stamps
+# The exit codes are the node's interface to scripts (docs/node.md).
 from imu_dcm_fusion.ros.sources import (  # noqa: F401
     EXIT_BAD_PARAMETERS, EXIT_INTERNAL, EXIT_NO_DEVICE, EXIT_OK, EXIT_WRONG_DEVICE, StartupError)
-from imu_dcm_fusion.ros.deferred_service import DeferredService
 from imu_dcm_fusion.ros.node_params import MOUNTING_PARAMETERS, NODE_SPECS, SOURCES
 from imu_dcm_fusion.ros.step_compiler import StepCompiler
 
@@ -169,11 +79,13 @@ class ImuDcmFusionNode(Node):
     """
 
     def __init__(self, node_name='imu_dcm_fusion', argv=None, **kwargs):
-        super().__init__(node_name, **kwargs)
+        # Every override rcl hands the node is declared as it comes, so that the
+        # names nobody declares show in list_parameters (see _declare).
+        super().__init__(node_name, automatically_declare_parameters_from_overrides=True,
+                         **kwargs)
         self._argv = argv
         self._filter_fields = [s.name for s in self._filter_specs()]
-        values = self._declare(NODE_SPECS + tuple(self._filter_specs())
-                               + tuple(self._device_specs()))
+        values = self._declare(self.parameter_specs())
         try:
             settings = sources.settings_from_values(fusion.FilterSettings, values)
         except ValueError as error:
@@ -237,9 +149,10 @@ class ImuDcmFusionNode(Node):
             self._open_device(values)
 
         self.create_service(Trigger, '~/reset', self._on_reset)
-        self._calibrate_service = DeferredService(self, Trigger, '~/calibrate',
-                                                  self._on_calibrate)
-        self._level_service = DeferredService(self, Trigger, '~/level', self._on_level)
+        self._calibrate_service = rclpy_adapter.DeferredService(
+            self, Trigger, '~/calibrate', self._on_calibrate)
+        self._level_service = rclpy_adapter.DeferredService(
+            self, Trigger, '~/level', self._on_level)
         self._step_compiler = StepCompiler() if values['compiled_step'] else None
         self._filter_step = 'compiling' if self._step_compiler else 'python'
         self.create_timer(SERVICE_POLL_S, self._on_tick)
@@ -268,6 +181,15 @@ class ImuDcmFusionNode(Node):
                 matched=on_matched)).publish
 
     # -- parameters ------------------------------------------------------------------
+
+    @classmethod
+    def parameter_specs(cls):
+        """Return the spec of every parameter the node declares, its own, the filter's, the chip's.
+
+        The README table and the config file's comments are made from these
+        (:mod:`imu_dcm_fusion.ros.param_docs`).
+        """
+        return NODE_SPECS + tuple(cls._filter_specs()) + tuple(cls._device_specs())
 
     @staticmethod
     def _filter_specs():
@@ -461,20 +383,32 @@ class ImuDcmFusionNode(Node):
         return super().destroy_node()
 
 
-def spin(node):
-    """Run the node until shutdown: :func:`main`'s loop, an EventsExecutor driven by ``spin_once``.
+def spin(node, executor=None):
+    """Run the node until shutdown: :func:`main`'s loop, ``spin_once`` on the fastest executor.
 
-    ``EventsExecutor.spin()`` busy-waits and ignores SIGINT in this rclpy,
-    while ``spin_once`` with a timeout sleeps until the next event.  Any
-    other executor runs the node as well (see the module's docstring).
+    ``executor`` defaults to
+    :func:`~imu_dcm_fusion.ros.rclpy_adapter.fastest_executor` (the
+    ``EventsExecutor``, or the ``SingleThreadedExecutor`` where rclpy has
+    none).  ``spin_once`` with a timeout: ``EventsExecutor.spin()``
+    busy-waits and ignores SIGINT in rclpy 7.1, while ``spin_once`` sleeps
+    until the next event.  Any other executor runs the node as well
+    (docs/node.md).
+
+    Parameters
+    ----------
+    node : ImuDcmFusionNode
+    executor : rclpy.executors.Executor or None
+        Shut down on return.
+
     """
-    executor = EventsExecutor(context=node.context)
+    if executor is None:
+        executor = rclpy_adapter.fastest_executor(node.context)
     executor.add_node(node)
     try:
         while rclpy.ok(context=node.context):
             try:
                 executor.spin_once(timeout_sec=IDLE_SPIN_S)
-            except _rclpy.RCLError:
+            except Exception:  # rcl's RCLError is not public
                 if rclpy.ok(context=node.context):
                     raise
                 # Ctrl-C shut the context down while a callback was publishing: a
@@ -484,7 +418,7 @@ def spin(node):
         executor.shutdown()
 
 
-def run(make_node, logger_name, args=None):
+def run(make_node, logger_name, args=None, executor_type=None):
     """Start rclpy, make a node and :func:`spin` it until shutdown; return the exit code.
 
     The entry points of the package's nodes.  A :class:`StartupError`
@@ -499,6 +433,8 @@ def run(make_node, logger_name, args=None):
         The logger of the errors before and instead of the node.
     args : list of str or None
         The command line; None: ``sys.argv``.
+    executor_type : type or None
+        An rclpy executor class to spin the node with; None: :func:`spin`'s.
 
     """
     try:
@@ -510,7 +446,7 @@ def run(make_node, logger_name, args=None):
     code = EXIT_OK
     try:
         node = make_node(sys.argv if args is None else args)
-        spin(node)
+        spin(node, None if executor_type is None else executor_type(context=node.context))
     except StartupError as error:
         rclpy.logging.get_logger(logger_name).error(str(error))
         code = error.exit_code
@@ -523,9 +459,12 @@ def run(make_node, logger_name, args=None):
     return code
 
 
-def main(args=None):
-    """Entry point of ``ros2 run imu_dcm_fusion imu_dcm_fusion_node``; return the exit code."""
-    return run(lambda argv: ImuDcmFusionNode(argv=argv), 'imu_dcm_fusion', args)
+def main(args=None, executor_type=None):
+    """Entry point of ``ros2 run imu_dcm_fusion imu_dcm_fusion_node``; return the exit code.
+
+    ``executor_type``: an rclpy executor class instead of :func:`spin`'s.
+    """
+    return run(lambda argv: ImuDcmFusionNode(argv=argv), 'imu_dcm_fusion', args, executor_type)
 
 
 if __name__ == '__main__':

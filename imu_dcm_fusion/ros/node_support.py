@@ -26,6 +26,8 @@ import re
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
+from rclpy.time_source import USE_SIM_TIME_NAME
+from rclpy.type_description_service import START_TYPE_DESCRIPTION_SERVICE_PARAM
 
 from imu_dcm_fusion.offline import params_file
 from imu_dcm_fusion.ros.sources import EXIT_BAD_PARAMETERS, StartupError
@@ -162,6 +164,31 @@ def dataclass_specs(cls, prefix='', read_only=False):
                                value_range=value_range[:2] if value_range else None,
                                choices=choices))
     return specs
+
+
+# The parameters rclpy's Node declares itself (TimeSource, TypeDescriptionService).
+RCLPY_OWN_PARAMETERS = frozenset((USE_SIM_TIME_NAME, START_TYPE_DESCRIPTION_SERVICE_PARAM))
+
+
+def overridden_names(node):
+    """Return the names of the parameter overrides rcl handed ``node``.
+
+    The node must have been made with
+    ``automatically_declare_parameters_from_overrides``: each override is
+    then a declared parameter, and the rest of the declared ones are
+    rclpy's own (:data:`RCLPY_OWN_PARAMETERS`, excluded).  rcl has applied
+    its own rules: ``--ros-args`` sections, ``-p``, section wildcards.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+
+    Returns
+    -------
+    set of str
+
+    """
+    return set(node.list_parameters([], 0).names) - RCLPY_OWN_PARAMETERS
 
 
 def ros_args(argv):
@@ -355,7 +382,8 @@ def declare_parameters(node, specs, argv, config_name):
 
     rcl silently keeps overrides of names never declared, so a typo in a
     parameter file would leave the default in force without a word: such
-    a name is an error, unless it reaches the node only through a section
+    a name (found with :func:`overridden_names`: the node must be made with
+    ``automatically_declare_parameters_from_overrides``) is an error, unless it reaches the node only through a section
     for all nodes (``/**``), which may hold other nodes' names (a warning).
     Values of the wrong type in the node's parameter-file sections are
     errors too (see :func:`params_file_type_errors`).
@@ -383,25 +411,30 @@ def declare_parameters(node, specs, argv, config_name):
 
     """
     fqn = node.get_fully_qualified_name()
+    overridden = overridden_names(node)
     errors = params_file_type_errors(argv, specs, fqn)
     if errors:
         raise StartupError('bad parameter ' + '; '.join(errors), EXIT_BAD_PARAMETERS)
     values = {}
     for spec in specs:
         # One at a time, so that the error names the parameter and its file.
+        if spec.name in overridden:
+            node.undeclare_parameter(spec.name)  # declared without its descriptor
         try:
             values[spec.name] = node.declare_parameter(
                 spec.name, spec.default, spec.descriptor()).value
         except Exception as error:  # rclpy raises one of several types for a bad override
             raise StartupError(f'bad parameter {spec.name}{origin_note(spec.name, argv, fqn)}: '
                                f'{error}', EXIT_BAD_PARAMETERS) from None
-    unknown = sorted(n for n in node._parameter_overrides if not node.has_parameter(n))
+    unknown = sorted(overridden - {spec.name for spec in specs})
     shared = [n for n in unknown if set_only_for_all_nodes(n, argv, fqn)]
     unknown = [n for n in unknown if n not in shared]
     if unknown:
         raise StartupError('unknown parameter ' + ', '.join(
             f'{name!r}{origin_note(name, argv, fqn)}' for name in unknown)
             + f' (see {config_name} for the names)', EXIT_BAD_PARAMETERS)
+    for name in shared:
+        node.undeclare_parameter(name)  # as if never given: another node's
     if shared:
         node.get_logger().warn(
             'ignored parameter ' + ', '.join(f'{name!r}{origin_note(name, argv, fqn)}'

@@ -12,13 +12,49 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""A service answered later: its requests are taken on a timer and replied to when ready."""
+"""All the node takes from rclpy beyond its stable public API, in one place.
+
+Two things, each for a reason the public API cannot meet in rclpy 7.1
+(Jazzy); ``test/test_rclpy_adapter.py`` runs both against the installed
+rclpy, so the first release that changes them fails there, not in the field:
+
+- :class:`DeferredService`, a service whose reply is sent later, built on
+  the rcl service handle (``rclpy.impl``, private).  The public way, a
+  coroutine callback awaiting a future, works under rclpy's own executors
+  but not under the ``EventsExecutor``, which sends what the callback
+  returns at once (a coroutine: ``TypeError``).
+- :func:`fastest_executor`, the ``EventsExecutor`` of ``rclpy.experimental``
+  (about half the node's CPU per message of the ``SingleThreadedExecutor``:
+  docs/benchmarks.md), or the stable ``SingleThreadedExecutor`` where this
+  rclpy has none.
+"""
 
 import functools
 
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import qos_profile_services_default
 from rclpy.service import Service
+from rclpy.type_support import check_is_valid_srv_type
+
+
+def fastest_executor(context):
+    """Return the ``EventsExecutor`` for ``context``, or a ``SingleThreadedExecutor`` without it.
+
+    Parameters
+    ----------
+    context : rclpy.context.Context
+
+    Returns
+    -------
+    rclpy.executors.Executor
+
+    """
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:
+        return SingleThreadedExecutor(context=context)
+    return EventsExecutor(context=context)
 
 
 class DeferredService:
@@ -44,6 +80,7 @@ class DeferredService:
     """
 
     def __init__(self, node, srv_type, name, on_request):
+        check_is_valid_srv_type(srv_type)  # loads its type support, as create_service does
         self._srv_type = srv_type
         with node.handle:
             impl = _rclpy.Service(node.handle, srv_type, name,
