@@ -24,7 +24,6 @@ import pytest
 from conftest import REPO_ROOT, require_data
 import node_harness as harness
 from imu_dcm_fusion.offline import recording_csv
-from imu_dcm_fusion.ros import node_params
 
 rclpy = pytest.importorskip('rclpy')
 
@@ -308,6 +307,40 @@ def test_bad_parameter_at_start_exits_with_one_clear_error(start_node):
     assert 'bad parameter kp (from -p kp:=-2.0)' in node.log(), node.log()
 
 
+def test_each_parameters_text_in_the_config_and_readme_is_its_spec():
+    """The comment above each key of the config file and the README table come from the specs."""
+    from imu_dcm_fusion.core import fusion
+    from imu_dcm_fusion.ros import node as node_module, param_docs
+    specs = node_module.ImuDcmFusionNode.parameter_specs()
+    config = (REPO_ROOT / 'config' / 'imu_dcm_fusion.yaml').read_text()
+    drift = param_docs.config_drift(config, specs)
+    assert not drift, ('config/imu_dcm_fusion.yaml drifted from the specs (python3 -m '
+                       'imu_dcm_fusion.ros.param_docs README.md config/imu_dcm_fusion.yaml '
+                       'writes it again):\n' + '\n'.join(drift))
+    readme = (REPO_ROOT / 'README.md').read_text()
+    filter_names = {field.name for field in fusion.FilterSettings.fields()}
+    drift = param_docs.readme_drift(readme, specs, filter_names)
+    assert not drift, drift
+
+
+def test_a_drifted_text_is_caught():
+    """Change one spec's text, or one comment, and the parity check names the parameter."""
+    import dataclasses
+    from imu_dcm_fusion.ros import node as node_module, param_docs
+    specs = node_module.ImuDcmFusionNode.parameter_specs()
+    config = (REPO_ROOT / 'config' / 'imu_dcm_fusion.yaml').read_text()
+    changed = [dataclasses.replace(s, description=s.description + ' Changed.')
+               if s.name == 'compiled_step' else s for s in specs]
+    assert [m.split(':')[0] for m in param_docs.config_drift(config, changed)] == ['compiled_step']
+    edited = config.replace('into numba\'s cache', 'on a thread', 1)
+    assert [m.split(':')[0] for m in param_docs.config_drift(edited, specs)] == ['compiled_step']
+    added = specs + (dataclasses.replace(specs[0], name='mag.new_parameter'),)
+    assert param_docs.config_drift(config, added) == ['mag.new_parameter: missing from the '
+                                                      'config file']
+    assert 'mag.new_parameter' in param_docs.readme_drift(
+        (REPO_ROOT / 'README.md').read_text(), added, set())
+
+
 def test_config_and_launch_files():
     import yaml
     config = yaml.safe_load((REPO_ROOT / 'config' / 'imu_dcm_fusion.yaml').read_text())
@@ -319,16 +352,10 @@ def test_config_and_launch_files():
         else:
             flat[key] = value
     from imu_dcm_fusion.ros import node as node_module
-    specs = (node_params.NODE_SPECS + tuple(node_module.ImuDcmFusionNode._filter_specs())
-             + tuple(node_module.ImuDcmFusionNode._device_specs()))
+    specs = node_module.ImuDcmFusionNode.parameter_specs()  # every parameter the node declares
     assert set(flat) == {s.name for s in specs}
     for spec in specs:
         assert flat[spec.name] == spec.default and type(flat[spec.name]) is type(spec.default)
-    source = (REPO_ROOT / 'config' / 'imu_dcm_fusion.yaml').read_text().splitlines()
-    for k, line in enumerate(source):
-        if line.strip() and not line.strip().startswith('#') and k > 0 and 'ros__parameters' \
-                not in line and line.strip() != '/**:':
-            assert source[k - 1].strip().startswith('#') or line.rstrip().endswith(':'), line
 
     launch = REPO_ROOT / 'launch' / 'imu_dcm_fusion.launch.py'
     tree = ast.parse(launch.read_text())

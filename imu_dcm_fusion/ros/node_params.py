@@ -38,7 +38,9 @@ MPU6050_GYRO_STDDEV_RAD_S = math.radians(0.05)
 MPU6050_ACCEL_STDDEV_M_S2 = 400e-6 * 9.80665 * math.sqrt(100.0)
 
 NODE_SPECS = (
-    ParamSpec('source', 'sim', 'Where samples come from (restart to change).',
+    ParamSpec('source', 'sim', 'Where samples come from: sim (an emulated MPU-6050, no hardware '
+              'needed), mpu6050 (the chip over I2C) or topic (sensor_msgs/Imu on '
+              'imu/data_raw).',
               read_only=True, choices=SOURCES),
     ParamSpec('frame_id', '', 'frame_id of the published messages; empty: the input\'s '
               '(topic mode) or imu_link (device sources).', read_only=True),
@@ -100,9 +102,10 @@ NODE_SPECS = (
     ParamSpec('diagnostics_period_s', 1.0, 'Period of /diagnostics.', read_only=True,
               value_range=(0.1, 60.0)),
     ParamSpec('compiled_step', True, 'Run the filter step compiled by numba, where numba is '
-              'installed: compiled on a thread at start (seconds the first time, then loaded '
-              'from numba\'s cache) while the Python step runs; the same results for a '
-              'fraction of the CPU.  false: the Python step only, without importing numba.',
+              'installed: compiled at start in a child process into numba\'s cache (seconds '
+              'the first time, then loaded from it) while the Python step runs; the same '
+              'results for a fraction of the CPU; /diagnostics says which step runs.  false: '
+              'the Python step only, without importing numba.',
               read_only=True),
     ParamSpec('sim.motion', 'swing', 'Source sim: the emulated motion (swing: +-90 deg about '
               'x, y, z after 5 s at rest; poses: 5 s still in each of the six faces up, '
@@ -159,7 +162,7 @@ NODE_SPECS = (
               'name; empty disables.', read_only=True),
 ) + tuple(
     # The sensor model every sample goes through before the filter, as `calibrate` writes it.
-    ParamSpec(name, default, sensor_model.PARAMETERS[name] + ' (restart to change).',
-              read_only=True)
+    ParamSpec(name, default, sensor_model.PARAMETERS[name][:1].upper()
+              + sensor_model.PARAMETERS[name][1:] + '.', read_only=True)
     for name, default in sensor_model.to_params(sensor_model.IDENTITY).items())
 MOUNTING_PARAMETERS = ('mounting.roll_deg', 'mounting.pitch_deg', 'mounting.yaw_deg')
