@@ -29,7 +29,7 @@ from imu_dcm_fusion.offline import recording_csv, report
 
 @pytest.fixture(scope='module')
 def static_csv(tmp_path_factory):
-    """A short simulated recording at rest, as the simulate command writes it."""
+    """Write a short simulated recording at rest with the simulate command."""
     path = tmp_path_factory.mktemp('cli') / 'static.csv'
     assert cli.main(['simulate', str(path), '--motion', 'static', '--duration', '5']) == 0
     return path
