@@ -113,6 +113,43 @@ def test_the_events_executor_still_cannot_run_a_coroutine_service(context):
         node.destroy_node()
 
 
+@pytest.mark.parametrize('executor_name', ['SingleThreadedExecutor', 'MultiThreadedExecutor'])
+def test_rclpys_own_executors_run_the_public_way(context, executor_name):
+    """An async callback awaiting a future a timer completes: what replaces the adapter."""
+    from rclpy.callback_groups import ReentrantCallbackGroup
+    from rclpy.task import Future
+    from std_srvs.srv import Trigger
+    node = rclpy.create_node('awaiting', context=context)
+    waiting, ticks = [], [0]
+
+    async def answer(request, response):
+        future = Future()
+        waiting.append(future)
+        response.message = await future
+        response.success = True
+        return response
+    # A pending coroutine holds its callback group: the timer must not share it.
+    node.create_service(Trigger, '~/later', answer, callback_group=ReentrantCallbackGroup())
+
+    def tick():
+        ticks[0] += 1
+        if ticks[0] % ANSWER_AFTER_TICKS == 0:
+            while waiting:
+                waiting.pop().set_result(f'answered at tick {ticks[0]}')
+    node.create_timer(0.02, tick)
+    client = node.create_client(Trigger, '/awaiting/later')
+    executor = executors()[executor_name](context)
+    executor.add_node(node)
+    try:
+        spin_until(executor, client.service_is_ready)
+        future = client.call_async(Trigger.Request())
+        spin_until(executor, future.done)
+        assert future.result().success and future.result().message.startswith('answered at')
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+
+
 def test_without_the_events_executor_the_stable_one_runs(context, monkeypatch):
     from rclpy.executors import SingleThreadedExecutor
     from imu_dcm_fusion.ros import rclpy_adapter
