@@ -20,8 +20,10 @@ Usage::
     python benchmarks/bench_node.py callback
 
 Builds the package with colcon into a temporary workspace, then for each
-input rate runs (a) a bare relay on rclpy's default executor and (b) the
-node with ``source:=topic``, each in its own process, fed from this process
+input rate runs (a) a bare relay on rclpy's default executor, (b) the
+node with ``source:=topic`` and (c) the same node on the
+``SingleThreadedExecutor`` its ``main()`` falls back to where rclpy has no
+``EventsExecutor``, each in its own process, fed from this process
 with ``sensor_msgs/Imu`` at the rate.  Reported per run: CPU of the
 process under test (``/proc/PID/stat`` user + system time over the
 measurement window, as a share of one core), messages lost, and the
@@ -52,6 +54,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'test'))
 import node_harness as harness  # noqa: E402
 
 WARMUP_S = 2.0
+# The node's main() on the stable executor it falls back to without the EventsExecutor.
+NODE_ON_STABLE = 'node, SingleThreadedExecutor'
+STABLE_MAIN = ('import sys; from rclpy.executors import SingleThreadedExecutor; '
+               'from imu_dcm_fusion.ros import node; '
+               'sys.exit(node.main(executor_type=SingleThreadedExecutor))')
 CLOCK_TICKS_HZ = os.sysconf('SC_CLK_TCK')
 
 
@@ -244,6 +251,9 @@ def main(argv=None):
                         default='bench')
     parser.add_argument('--rates', type=float, nargs='+', default=[200.0, 1000.0])
     parser.add_argument('--seconds', type=float, default=10.0)
+    parser.add_argument('--python-step', action='store_true',
+                        help='run the node with compiled_step false: no compiling to wait for '
+                             '(minutes on a busy machine with a cold numba cache)')
     args = parser.parse_args(argv)
     if args.mode == 'relay':
         return run_relay()
@@ -255,14 +265,19 @@ def main(argv=None):
         install = harness.build_workspace(Path(tmp) / 'ws')
         env = harness.node_environment(install, domain_id)
         params = str(harness.share_dir(install) / 'config' / 'imu_dcm_fusion.yaml')
+        node_args = ['--ros-args', '--params-file', params, '-p', 'source:=topic']
+        if args.python_step:
+            node_args += ['-p', 'compiled_step:=false']
         commands = {
             'relay (default executor)': [sys.executable, __file__, 'relay'],
-            'imu_dcm_fusion node': [str(harness.executable(install)), '--ros-args',
-                                    '--params-file', params, '-p', 'source:=topic'],
+            'imu_dcm_fusion node': [str(harness.executable(install))] + node_args,
+            NODE_ON_STABLE: [sys.executable, '-c', STABLE_MAIN] + node_args,
         }
-        settled_by = {'relay (default executor)': None,
-                      'imu_dcm_fusion node': lambda values: values.get(
-                          'filter step', 'compiling') != 'compiling'}
+
+        def settled(values):
+            return values.get('filter step', 'compiling') != 'compiling'
+        settled_by = {'relay (default executor)': None, 'imu_dcm_fusion node': settled,
+                      NODE_ON_STABLE: settled}
         print(f'{"rate Hz":>8} {"process":<26} {"CPU %":>6} {"lost":>10} '
               f'{"p50 ms":>7} {"p99 ms":>7}')
         results = {}
@@ -279,10 +294,10 @@ def main(argv=None):
                 print(f'{rate_hz:8.0f} {name:<26} {100 * r["cpu"]:6.1f} '
                       f'{r["lost"]:>4}/{r["sent"]:<5} {r["p50_ms"]:7.3f} {r["p99_ms"]:7.3f}'
                       + ('' if code == 0 else f'  (exit code {code})'), flush=True)
-            node_r = results[rate_hz, 'imu_dcm_fusion node']
             relay_r = results[rate_hz, 'relay (default executor)']
-            print(f'{"":8} node CPU / relay CPU = {node_r["cpu"] / relay_r["cpu"]:.2f}',
-                  flush=True)
+            for name in ('imu_dcm_fusion node', NODE_ON_STABLE):
+                ratio = results[rate_hz, name]['cpu'] / relay_r['cpu']
+                print(f'{"":8} {name} CPU / relay CPU = {ratio:.2f}', flush=True)
     return 0
 
 
