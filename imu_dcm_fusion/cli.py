@@ -732,7 +732,7 @@ def build_parser():
 # defect and keeps its traceback (exit 1).  OSError: a file named on the
 # command line that cannot be opened or written.
 INPUT_ERRORS = (recording_csv.RecordingError, calibration_settings.CalibrationError,
-                SettingsError, OSError)
+                magnetometer.MagCalibrationError, SettingsError, OSError)
 
 
 def main(argv=None):

@@ -65,6 +65,8 @@ import math
 
 import numpy as np
 
+from imu_dcm_fusion.core.settings_error import SettingsError
+
 COVERAGE_CELLS = 32
 """Cells of the direction sphere for the visited share (centres on a Fibonacci lattice)."""
 
@@ -135,19 +137,19 @@ class MagCalibrationSettings:
         for name in ('min_samples', 'max_iterations'):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 10:
-                raise ValueError(f'{name} must be an integer of at least 10, got {value!r}')
+                raise SettingsError(f'{name} must be an integer of at least 10, got {value!r}')
         if isinstance(self.min_spread, bool) or not isinstance(self.min_spread, (int, float)) \
                 or not 0.0 <= self.min_spread <= 1.0:
-            raise ValueError(f'min_spread must be a number in [0, 1], got {self.min_spread!r}')
+            raise SettingsError(f'min_spread must be a number in [0, 1], got {self.min_spread!r}')
         for name in ('max_direction_std_rad', 'huber_k', 'max_matrix_deviation',
                      'max_outliers', 'max_residual'):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) \
                     or not math.isfinite(value) or value <= 0:
-                raise ValueError(f'{name} must be a positive number, got {value!r}')
+                raise SettingsError(f'{name} must be a positive number, got {value!r}')
         if self.max_matrix_deviation >= 1.0:
-            raise ValueError(f'max_matrix_deviation must be below 1 (S positive definite), '
-                             f'got {self.max_matrix_deviation!r}')
+            raise SettingsError(f'max_matrix_deviation must be below 1 (S positive definite), '
+                                f'got {self.max_matrix_deviation!r}')
 
     def replace(self, **changes):
         """Return a copy with some fields changed, validated again."""

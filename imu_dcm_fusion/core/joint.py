@@ -48,6 +48,7 @@ import numpy as np
 
 from imu_dcm_fusion.core import hinge_axis, quaternion
 from imu_dcm_fusion.core.relative_heading import RelativeHeading
+from imu_dcm_fusion.core.settings_error import SettingsError
 
 JOINT_TYPES = ('hinge',)
 """Joint models: a hinge (one rotation axis: knee, elbow flexion, finger, a robot joint)."""
@@ -71,10 +72,10 @@ def _unit_axis(name, axis):
     try:
         v = np.array([float(c) for c in axis])
     except (TypeError, ValueError):
-        raise ValueError(f'{name} must be 3 numbers or None, got {axis!r}') from None
+        raise SettingsError(f'{name} must be 3 numbers or None, got {axis!r}') from None
     norm = float(np.linalg.norm(v)) if v.shape == (3,) else 0.0
     if not math.isfinite(norm) or norm < 1e-6:
-        raise ValueError(f'{name} must be a finite non-zero 3-vector, got {axis!r}')
+        raise SettingsError(f'{name} must be a finite non-zero 3-vector, got {axis!r}')
     return tuple(v / norm)
 
 
@@ -143,11 +144,12 @@ class JointSettings:
     def __post_init__(self):
         """Validate every field; normalise the axes."""
         if self.joint_type not in JOINT_TYPES:
-            raise ValueError(f'joint_type must be one of {JOINT_TYPES}, got {self.joint_type!r}')
+            raise SettingsError(f'joint_type must be one of {JOINT_TYPES}, '
+                                f'got {self.joint_type!r}')
         if self.output not in OUTPUTS:
-            raise ValueError(f'output must be one of {OUTPUTS}, got {self.output!r}')
+            raise SettingsError(f'output must be one of {OUTPUTS}, got {self.output!r}')
         if (self.axis_prox is None) != (self.axis_dist is None):
-            raise ValueError('axis_prox and axis_dist must be given together or not at all')
+            raise SettingsError('axis_prox and axis_dist must be given together or not at all')
         if self.axis_prox is not None:
             object.__setattr__(self, 'axis_prox', _unit_axis('axis_prox', self.axis_prox))
             object.__setattr__(self, 'axis_dist', _unit_axis('axis_dist', self.axis_dist))
@@ -157,11 +159,11 @@ class JointSettings:
             value = getattr(self, field.name)
             low, high = field.metadata['range']
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f'{field.name} must be a number, got {value!r}')
+                raise SettingsError(f'{field.name} must be a number, got {value!r}')
             if not (math.isfinite(value) and low <= value <= high):
-                raise ValueError(f'{field.name} must be in [{low}, {high}], got {value!r}')
+                raise SettingsError(f'{field.name} must be in [{low}, {high}], got {value!r}')
         if self.axis_min_motion_s > self.axis_window_s:
-            raise ValueError('axis_min_motion_s must not exceed axis_window_s')
+            raise SettingsError('axis_min_motion_s must not exceed axis_window_s')
 
     def replace(self, **changes):
         """Return a copy with some fields changed, validated again."""

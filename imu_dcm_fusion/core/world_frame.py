@@ -37,6 +37,7 @@ import math
 import numpy as np
 
 from imu_dcm_fusion.core import quaternion
+from imu_dcm_fusion.core.settings_error import SettingsError
 
 
 class WorldFrame(enum.Enum):
@@ -70,8 +71,8 @@ def parse(name):
     try:
         return WorldFrame(str(name).lower())
     except ValueError:
-        raise ValueError(f'world_frame must be one of '
-                         f'{", ".join(f.value for f in WorldFrame)}, got {name!r}') from None
+        raise SettingsError(f'world_frame must be one of '
+                            f'{", ".join(f.value for f in WorldFrame)}, got {name!r}') from None
 
 
 def output_rotation(frame=WorldFrame.ENU, declination_rad=0.0):
@@ -91,8 +92,8 @@ def output_rotation(frame=WorldFrame.ENU, declination_rad=0.0):
     """
     if isinstance(declination_rad, bool) or not isinstance(declination_rad, (int, float)) \
             or not math.isfinite(declination_rad) or abs(declination_rad) > math.pi:
-        raise ValueError(f'declination must be a finite angle within +-180 deg, got '
-                         f'{declination_rad!r} rad')
+        raise SettingsError(f'declination must be a finite angle within +-180 deg, got '
+                            f'{declination_rad!r} rad')
     return quaternion.multiply(FROM_ENU[frame], quaternion.axis_quaternion(2, -declination_rad))
 
 

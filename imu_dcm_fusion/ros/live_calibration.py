@@ -77,7 +77,7 @@ def spin(topic, message_type, take, finished, timeout_s, node_name='imu_dcm_fusi
 
     Raises
     ------
-    ValueError
+    SettingsError
         rclpy is not there (ROS 2 not sourced).
 
     """
@@ -86,7 +86,8 @@ def spin(topic, message_type, take, finished, timeout_s, node_name='imu_dcm_fusi
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     except ImportError as error:
-        raise SettingsError(f'calibrate --live needs rclpy (source ROS 2 first): {error}') from None
+        raise SettingsError(f'calibrate --live needs rclpy (source ROS 2 first): '
+                            f'{error}') from None
     received = [0]
 
     def count(msg):
@@ -179,7 +180,7 @@ def run_field(topic, timeout_s, running_model, show=None):
 
     Raises
     ------
-    NoSamplesError, magnetometer.MagCalibrationError, ValueError
+    NoSamplesError, magnetometer.MagCalibrationError, SettingsError
         Before anything is written.
 
     """

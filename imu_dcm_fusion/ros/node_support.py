@@ -382,9 +382,10 @@ def declare_parameters(node, specs, argv, config_name):
 
     rcl silently keeps overrides of names never declared, so a typo in a
     parameter file would leave the default in force without a word: such
-    a name (found with :func:`overridden_names`: the node must be made with
-    ``automatically_declare_parameters_from_overrides``) is an error, unless it reaches the node only through a section
-    for all nodes (``/**``), which may hold other nodes' names (a warning).
+    a name (found with :func:`overridden_names`: the node must be made
+    with ``automatically_declare_parameters_from_overrides``) is an error,
+    unless it reaches the node only through a section for all nodes
+    (``/**``), which may hold other nodes' names (a warning).
     Values of the wrong type in the node's parameter-file sections are
     errors too (see :func:`params_file_type_errors`).
 
