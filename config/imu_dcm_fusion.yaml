@@ -163,25 +163,25 @@
     max_accel_m_s2: 1000.0
     # A longer gap between samples is not integrated, s. Range 0 to 3600. Live.
     max_dt_s: 1.0
-    # Heading: gain of the magnetic heading error in the correction (Eq. 15 plus the heading
-    # term), 1/s; 0 = the field is watched but never corrects. Range 0 to 1000.
+    # Heading: gain of the magnetic heading error in the correction (Eq. 15 plus the heading term),
+    # 1/s; 0 = the field is watched but never corrects. Range 0 to 1000. Live.
     mag_gain: 0.09
     # Heading: a field whose norm is further than this fraction from the learnt norm is a
-    # disturbance. Range 0 to 10.
+    # disturbance. Range 0 to 10. Live.
     mag_norm_tolerance: 0.15
-    # Heading: a field whose dip is further than this from the learnt dip is a disturbance,
-    # rad. Range 0 to 3.14.
+    # Heading: a field whose dip is further than this from the learnt dip is a disturbance, rad.
+    # Range 0 to 3.14159. Live.
     mag_dip_tolerance_rad: 0.17453292519943295
-    # Heading: time constant of the learnt field norm and dip, s. Range 0 to 100000.
+    # Heading: time constant of the learnt field norm and dip, s. Range 0 to 100000. Live.
     mag_reference_time_constant_s: 30.0
-    # Heading: a disturbance whose norm and dip stay steady this long while the sensor turns
-    # is a new place, and its field the new reference, s. Range 0 to 100000.
+    # Heading: a disturbance whose norm and dip stay steady this long while the sensor turns is a
+    # new place, and its field the new reference, s. Range 0 to 100000. Live.
     mag_new_field_time_s: 20.0
     # Heading: standard deviation of the heading while the field is trusted, rad (orientation
-    # covariance's yaw). Range 0 to 3.14.
+    # covariance's yaw). Range 0 to 3.14159. Live.
     mag_heading_sigma_rad: 0.03490658503988659
-    # Heading: at the first field sample, 'magnetic' (yaw from the field) or 'zero' (yaw 0
-    # there, held by the field).
+    # Heading: at the first field sample, 'magnetic' (yaw from the field) or 'zero' (yaw 0 there,
+    # held by the field). One of: 'magnetic', 'zero'. Live.
     initial_heading: magnetic
     # The MPU-6050 (sources mpu6050 and sim), all read-only.
     mpu6050:
