@@ -103,3 +103,30 @@ def test_servo_settings_are_validated(kwargs, words):
 def test_nominal_period_must_be_positive():
     with pytest.raises(ValueError, match='nominal_period_s'):
         StampClock(0.0)
+
+
+def test_an_anchor_behind_the_stamps_given_out_continues_them_and_slews_the_lead_out():
+    # A chip 2 % fast: while the loop pulls in, the stamps run ahead of the host.
+    nominal, true_period = 0.005, 0.005 / 1.02
+    clock = StampClock(nominal)
+    stamps, truth = run(clock, true_period, 10.0)
+    lead_s = stamps[-1] - truth[-1]
+    assert lead_s > 2 * nominal  # the precondition: the anchor would step back
+    last_index = len(stamps) - 1
+    # The FIFO restarts right after the newest sample (an I2C error mid-read).
+    t_anchor_s = truth[-1] + 0.001
+    assert clock.anchor(t_anchor_s, last_index + 1, (last_index, stamps[-1])) is True
+    assert clock.stamp_s(last_index + 1) > stamps[-1] + (1 - clock.settings.max_slew) * nominal
+    # Polled on from there, the stamps keep increasing and come back to the truth.
+    after, truth_after = run(clock, true_period, 60.0, t0_s=truth[-1], first_index=last_index + 1)
+    assert after[0] > stamps[-1]
+    assert np.all(np.diff(after) > 0)
+    assert abs(after[-1] - truth_after[-1]) < 0.2 * lead_s
+
+
+def test_an_anchor_after_the_stamps_given_out_is_not_a_slew():
+    clock = StampClock(0.005)
+    stamps, truth = run(clock, 0.005, 5.0)
+    last_index = len(stamps) - 1
+    assert clock.anchor(truth[-1] + 0.4, last_index + 80, (last_index, stamps[-1])) is False
+    assert clock.stamp_s(last_index + 80) == pytest.approx(truth[-1] + 0.4 + 0.0025, abs=1e-4)

@@ -109,19 +109,52 @@ class StampClock:
         self.offset_s = 0.0
         self.anchor(0.0, 0)
 
-    def anchor(self, t_anchor_s, next_index):
-        """Stamp sample ``next_index`` at ``t_anchor_s + step / 2``; the only stamp jump.
+    def anchor(self, t_anchor_s, next_index, after=None):
+        """Stamp sample ``next_index`` at ``t_anchor_s + step / 2``, never before ``after``.
 
         For a FIFO (re)started at ``t_anchor_s``: the next sample's true
-        instant lies in ``(t_anchor_s, t_anchor_s + period]``.
+        instant lies in ``(t_anchor_s, t_anchor_s + period]``.  Stamps that
+        ran ahead of the host clock (a chip's fast oscillator while the loop
+        pulls in, see docs/driver.md) would make that a step back in time;
+        so when it would bring the next sample closer to the last one given
+        out than the servo ever steps (``1 - max_slew`` of the period
+        estimate), the stamps continue from that one instead, a period
+        estimate per index, and the servo slews the phase error out as any
+        other (at most ``max_slew`` of a period per sample).
+
+        Parameters
+        ----------
+        t_anchor_s : float
+        next_index : int
+        after : tuple of (int, float) or None
+            The index and stamp of the last sample given out, on this
+            clock's time base; None: no sample yet.
+
+        Returns
+        -------
+        bool
+            True when the anchor would have moved the stamps back and the
+            clock slews instead.
+
         """
         # The phase slew belonged to the old anchor; the period is the sensor's.
-        self._step_s = self.period_est_s
+        period_s = self.period_est_s
+        self._step_s = period_s
         self._ref_index = next_index - 1
-        self._ref_stamp_s = t_anchor_s - 0.5 * self.period_est_s
+        self._ref_stamp_s = t_anchor_s - 0.5 * period_s
         self._window_start_s = t_anchor_s
         self._window_index = next_index
         self._envelope_s = math.inf
+        if after is None:
+            return False
+        last_index, last_stamp_s = after
+        # Only the last stamp given out counts: samples lost since were never stamped.
+        if self.stamp_s(next_index) >= last_stamp_s + (1 - self.settings.max_slew) * period_s:
+            return False
+        # An index that restarted (a new stream) counts as the next one.
+        self._ref_index = next_index - max(1, next_index - last_index)
+        self._ref_stamp_s = last_stamp_s
+        return True
 
     def stamp_s(self, index):
         """Return the stamp of sample ``index`` (int or integer array)."""
@@ -131,7 +164,9 @@ class StampClock:
         """Feed the offset of one count; once a window, steer the step.
 
         Call after the samples up to ``newest_index`` were stamped: the
-        loop re-bases on the newest, so no stamp already given out moves.
+        loop re-bases on the newest, so no stamp already given out moves,
+        and the step stays above ``1 - max_rate_error - max_slew`` of the
+        nominal period, so stamps always increase.
 
         Parameters
         ----------

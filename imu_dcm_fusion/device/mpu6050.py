@@ -137,6 +137,8 @@ class Mpu6050:
         self._stamp_delay_s = 0.0
         self._last_temperature_c = math.nan
         self._clock = stamp_clock.StampClock(self.settings.sample_period_s, servo)
+        # (index, stamp) of the newest sample returned: no anchor goes back past it.
+        self._newest = None
         self._window_start_s = 0.0
         self._window_index = 0
 
@@ -370,14 +372,24 @@ class Mpu6050:
         self._needs_fifo_reset = False
 
     def _anchor(self, t_anchor_s, count_lost):
-        """Stamp the next sample ``t_anchor_s + period / 2``, skipping those lost since."""
+        """Stamp the next sample ``t_anchor_s + period / 2``, skipping those lost since.
+
+        Never earlier than the newest sample returned, whatever the chip
+        found (its filter delay) and the clock did (:meth:`StampClock.anchor`).
+        """
         if count_lost:
             elapsed_s = t_anchor_s - self._clock.stamp_s(self._next_index)
             lost = max(0, math.floor(elapsed_s / self._clock.period_est_s) + 1)
             self._next_index += lost
             self._pending_lost += lost
             self.counters.lost_samples += lost
-        self._clock.anchor(t_anchor_s, self._next_index)
+        after = None
+        if self._newest is not None:
+            # On the clock's time base: with the delay of the chip found now.
+            index, time_s = self._newest
+            after = (index, time_s + self._stamp_delay_s)
+        if self._clock.anchor(t_anchor_s, self._next_index, after):
+            self.counters.stamp_slews += 1
         self._window_start_s = t_anchor_s
         self._window_index = self._next_index
 
@@ -491,6 +503,7 @@ class Mpu6050:
         t_s = self._clock.stamp_s(index) - self._stamp_delay_s
         if frames:
             self._clock.track(t_count_s, index[-1])
+            self._newest = (int(index[-1]), float(t_s[-1]))
         self._next_index += frames
         self.counters.samples += frames
         s = self.settings

@@ -41,6 +41,10 @@ class Mpu6050Counters:
         Stuck or implausible FIFO detected.
     lost_samples : int
         Samples estimated lost (from elapsed time).
+    stamp_slews : int
+        Re-anchors that would have stamped a sample earlier than the last
+        one given out (stamps ahead of the host clock): the stamps went on
+        from the last one and the servo slewed the difference out.
 
     """
 
@@ -52,6 +56,7 @@ class Mpu6050Counters:
     fifo_resets: int = 0
     fifo_faults: int = 0
     lost_samples: int = 0
+    stamp_slews: int = 0
 
 
 @dataclasses.dataclass(frozen=True)
