@@ -140,7 +140,7 @@ def test_the_keeper_stores_the_raw_offset_at_its_temperature_and_seeds_it_back(t
 
     flow, keeper = pipeline_with_keeper()
     flow.take_batch([k * 0.01 for k in range(100)], [raw_gyro.tolist()] * 100,
-                    [[0.0, 0.0, G]] * 100, 0, [35.0] * 100)
+                    [[0.0, 0.0, G]] * 100, [k * 10_000_000 for k in range(100)], [35.0] * 100)
     assert keeper.report()['gyro offset origin'] == 'start calibration'
     stored, problem = offset_store.load(path, '/imu')
     assert problem is None and stored.temperature_c == 35.0

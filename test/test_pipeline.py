@@ -232,8 +232,8 @@ def test_device_samples_take_the_gyro_temperature_model_and_topic_samples_t_ref(
     raw = []
     rig.flow.outputs.raw = raw.append
     times_s = [k * 0.01 for k in range(50)]
-    rig.flow.take_batch(times_s, [raw_gyro] * 50, [FLAT] * 50, NOW_NS - 10 * NS,
-                        [35.0] * 50)
+    rig.flow.take_batch(times_s, [raw_gyro] * 50, [FLAT] * 50,
+                        [NOW_NS - 10 * NS + round(t * 1e9) for t in times_s], [35.0] * 50)
     codec = cdr.StampedFloat64Codec(cdr.IMU_FLOAT64_COUNT, 'imu_link')
     rate = codec.decode(rig.imu[-1])[3][cdr.IMU_ANGULAR_VELOCITY]
     assert rate == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)

@@ -309,8 +309,12 @@ class SamplePipeline:
         self._process(t_s, sec, nanosec, values[cdr.IMU_ANGULAR_VELOCITY],
                       values[cdr.IMU_LINEAR_ACCELERATION], gyro_cov, accel_cov)
 
-    def take_batch(self, time_s, gyro_rad_s, accel_m_s2, offset_ns, temperature_c=None):
-        """Take device samples: times (s) and 3-lists, stamped ``offset_ns`` later (ROS time).
+    def take_batch(self, time_s, gyro_rad_s, accel_m_s2, stamp_ns, temperature_c=None):
+        """Take device samples: device times (s), 3-lists and their ROS stamps (int ns).
+
+        The filter steps by the device times; the outputs carry ``stamp_ns``
+        (:class:`~imu_dcm_fusion.ros.stamps.DeviceTimeShift`), which the caller
+        keeps increasing.
 
         ``temperature_c``, the die temperature of each sample where known,
         drives the sensor model's gyro temperature term; ``imu/data_raw``
@@ -321,8 +325,9 @@ class SamplePipeline:
         gyro_cov, accel_cov = self.gyro_covariance, self.accel_covariance
         if temperature_c is None:
             temperature_c = [None] * len(time_s)
-        for t_s, gyro, accel, temp_c in zip(time_s, gyro_rad_s, accel_m_s2, temperature_c):
-            sec, nanosec = divmod(round(t_s * 1e9) + offset_ns, 1_000_000_000)
+        for t_s, t_ns, gyro, accel, temp_c in zip(time_s, stamp_ns, gyro_rad_s, accel_m_s2,
+                                                  temperature_c):
+            sec, nanosec = divmod(t_ns, 1_000_000_000)
             self.inputs.total += 1
             if raw is not None:
                 raw(self._imu_codec.encode(sec, nanosec, (

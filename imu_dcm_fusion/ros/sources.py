@@ -149,6 +149,7 @@ class DeviceSource:
             log.warn(f'no {self.chip} on {where} yet ({error}): waiting for it '
                      '(wait_for_device)')
         self.device = device
+        self.time_shift = stamps.DeviceTimeShift(device.clock_s, clock_ns)
         self._temperature_next_s = -math.inf
         self._reconnects = 0
         self._bus_reopens = 0
@@ -192,16 +193,17 @@ class DeviceSource:
                                 're-initialising with back-off')
             return
         # Device times are on the driver's monotonic clock; shift them onto ROS time.
-        offset_ns = self._clock_ns() - round(device.clock_s() * 1e9)
+        self.time_shift.measure()
+        stamp_ns = self.time_shift.stamps_ns(batch.time_s).tolist()
         flow = self._flow
         temperature_c = batch.temperature_c.tolist()
         flow.take_batch(batch.time_s.tolist(), batch.gyro_rad_s.tolist(),
-                        batch.accel_m_s2.tolist(), offset_ns, temperature_c)
+                        batch.accel_m_s2.tolist(), stamp_ns, temperature_c)
         last_s = float(batch.time_s[-1])
         publish = flow.outputs.temperature
         if publish is not None and last_s >= self._temperature_next_s:
             self._temperature_next_s = last_s + TEMPERATURE_PERIOD_S
-            sec, nanosec = divmod(round(last_s * 1e9) + offset_ns, 1_000_000_000)
+            sec, nanosec = divmod(stamp_ns[-1], 1_000_000_000)
             publish(sec, nanosec, flow.output_frame_id.decode('utf-8', 'replace'),
                     temperature_c[-1])
 
@@ -245,9 +247,16 @@ class DeviceSource:
                 self._log.info(f'sim: {restored}')
 
     def diagnostics(self):
-        """Return the driver's own figures; ``chip`` the family's name until the part answers."""
+        """Return the driver's own figures and the shift onto ROS time.
+
+        ``chip`` is the family's name until the part answers.
+        """
         info = self.device.diagnostics()
         info['chip'] = info.get('chip') or self.chip
+        shift = self.time_shift
+        info['ros time slews back'] = shift.slews_back
+        info['ros time steps forward'] = shift.steps_forward
+        info['ros time slew left (s)'] = f'{shift.slewing_s:.6f}'
         return info
 
     def close(self):

@@ -22,6 +22,10 @@ import collections
 import enum
 import math
 
+import numpy as np
+
+from imu_dcm_fusion.device import clock as stamp_clock
+
 # The variance of a heading uniform on [-pi, pi): what a 6-axis filter
 # honestly knows about yaw in ENU (REP 145 wants a value, not -1, since
 # orientation is provided).
@@ -309,3 +313,106 @@ class ReasonCounter(collections.Counter):
                  if n > self._reported[reason]}
         self._reported = collections.Counter(self)
         return fresh
+
+
+# A reading of the two clocks is bracketed by two device clock readings;
+# half the bracket bounds its error.  Wider ones (the thread preempted
+# between the reads: tens of ms on a loaded machine) are not used, and
+# this bound keeps a used one within half of the 1 kHz period.
+MAX_BRACKET_S = 1e-3
+# Readings taken at once to find the first shift: one of them is narrow
+# unless the host is starved throughout.
+FIRST_READINGS = 5
+# A lead of the node's clock beyond this is followed at once (NTP setting
+# the clock of a board without a real-time clock at boot): slewing it out
+# would take 100 s per second.
+STEP_FORWARD_S = 0.1
+
+
+class DeviceTimeShift:
+    """Put device stamps on the node's clock; the shift slews, and never steps back.
+
+    The device's stamps are on the driver's monotonic clock; ROS stamps are
+    on the node's clock (system time).  Reading one clock after the other
+    gives their difference, plus however long the thread was held between
+    the reads; used per poll as it came, that error moved a whole batch's
+    stamps back by up to tens of ms on a loaded machine.  So each reading
+    of the node's clock is bracketed by two of the device clock and kept
+    only when the bracket is within :data:`MAX_BRACKET_S`, and the shift
+    applied moves toward the last kept reading by at most ``max_slew`` of
+    the device time elapsed (the stamp servo's slew,
+    :data:`~imu_dcm_fusion.device.clock.MAX_SLEW`): stamps then always increase,
+    at least ``1 - max_slew`` of the device's own step apart, whatever the
+    node's clock does.  A node clock that moved back (an NTP step,
+    ``date -s``) is slewed out, counted in :attr:`slews_back`; one that
+    moved ahead by more than :data:`STEP_FORWARD_S` is followed at once,
+    counted in :attr:`steps_forward`.
+
+    Parameters
+    ----------
+    device_clock_s : callable
+        The driver's clock, s.
+    node_clock_ns : callable
+        The node's clock, integer ns.
+    max_slew : float
+
+    """
+
+    def __init__(self, device_clock_s, node_clock_ns, max_slew=stamp_clock.MAX_SLEW):
+        self._device_clock_s = device_clock_s
+        self._node_clock_ns = node_clock_ns
+        self.max_slew = max_slew
+        self.slews_back = 0
+        self.steps_forward = 0
+        self.target_ns = None  # the last kept reading
+        self._shift_ns = 0  # ns, applied at device time _at_s
+        self._at_s = -math.inf
+
+    def read(self):
+        """Return one bracketed reading: ``(node minus device clock in ns, bracket in s)``."""
+        before_s = self._device_clock_s()
+        node_ns = self._node_clock_ns()
+        after_s = self._device_clock_s()
+        return node_ns - round(0.5 * (before_s + after_s) * 1e9), after_s - before_s
+
+    def measure(self):
+        """Take a reading; keep it if its bracket is narrow (the first: the best of a few)."""
+        if self.target_ns is None:
+            offset_ns, _ = min((self.read() for _ in range(FIRST_READINGS)),
+                               key=lambda reading: reading[1])
+            self.target_ns = offset_ns
+            self._shift_ns = offset_ns
+            return
+        offset_ns, bracket_s = self.read()
+        if bracket_s > MAX_BRACKET_S:
+            return
+        if offset_ns < self.target_ns - MAX_BRACKET_S * 1e9:
+            self.slews_back += 1
+        self.target_ns = offset_ns
+
+    def stamps_ns(self, time_s):
+        """Return the node-clock stamps (int64 ns) of device times ``time_s`` (increasing).
+
+        Call :meth:`measure` first (once per batch).
+        """
+        time_s = np.asarray(time_s, dtype=float)
+        target_ns = self.target_ns
+        if target_ns > self._shift_ns + STEP_FORWARD_S * 1e9:
+            self.steps_forward += 1
+            self._shift_ns = target_ns
+        # The shift moves toward the target along the device time, at most
+        # max_slew of it: per sample, so a slew never bunches a batch.  In
+        # integer ns from the target: a float of ROS time resolves 256 ns.
+        lag_ns = self._shift_ns - target_ns
+        reach_ns = self.max_slew * 1e9 * np.maximum(time_s - self._at_s, 0.0)
+        lag_ns = np.sign(lag_ns) * np.maximum(abs(lag_ns) - reach_ns, 0.0)
+        stamps_ns = np.round(time_s * 1e9).astype(np.int64) + np.round(lag_ns).astype(np.int64)
+        if len(time_s):
+            self._shift_ns = target_ns + int(round(lag_ns[-1]))
+            self._at_s = float(time_s[-1])
+        return stamps_ns + target_ns
+
+    @property
+    def slewing_s(self):
+        """How far the applied shift still is from the target, s (positive: stamps ahead)."""
+        return 0.0 if self.target_ns is None else (self._shift_ns - self.target_ns) * 1e-9
