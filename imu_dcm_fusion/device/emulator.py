@@ -45,8 +45,10 @@ datasheet delays of the DLPF settings in effect), so a step appears late
 as on the chip.  White noise at the datasheet densities over the DLPF
 bandwidth, a gyro bias, and a sample clock off its nominal rate
 (``sample_clock_error``).  Not modelled: the filter's smoothing of the
-signal (only its delay), self test, the auxiliary I2C master, interrupt
-pins, the DMP, the offset registers.
+signal (only its delay), self test, the auxiliary I2C master (its bypass
+is: magnetometers attached with :meth:`Mpu6050Emulator.attach` behind the
+auxiliary bus answer on the host bus while INT_PIN_CFG BYPASS_EN is set and
+I2C_MST_EN clear), interrupt pins, the DMP, the offset registers.
 
 Faults: transient ``OSError`` (errno 121 EREMOTEIO or 5 EIO) with
 ``error_probability`` or :meth:`fail_next`; a FIFO read that fails may have
@@ -229,6 +231,7 @@ class Mpu6050Emulator:
         self._adapter_plugged = True
         self._adapter_generation = 0
         self._truth = []
+        self._parts = {}
         self._power_on_reset()
 
     @classmethod
@@ -236,6 +239,29 @@ class Mpu6050Emulator:
         """Return an emulator whose time follows ``time.monotonic()`` (no truth kept)."""
         kwargs.setdefault('record_truth', False)
         return cls(motion, clock_s=time.monotonic, **kwargs)
+
+    def attach(self, part, behind_aux=True):
+        """Put an emulated magnetometer (:mod:`imu_dcm_fusion.device.mag_emulator`) on the bus.
+
+        ``behind_aux``: on the chip's auxiliary bus (inside an MPU-9250, on a
+        GY-87), answering on the host bus only while the chip is in bypass;
+        else on the host bus itself (a GY-271 beside the board).  The part
+        shares this emulator's clock, faults and power; returns it.
+        """
+        part.time_s = self.time_s
+        self._parts[part.address] = (part, behind_aux)
+        return part
+
+    def _bypass(self):
+        return (self._regs[reg.INT_PIN_CFG] & reg.INT_PIN_CFG_BYPASS_EN
+                and not self._regs[reg.USER_CTRL] & reg.USER_CTRL_I2C_MST_EN)
+
+    def _part_at(self, i2c_addr):
+        """Return the attached part that answers at ``i2c_addr`` now, or None."""
+        part, behind_aux = self._parts.get(i2c_addr, (None, False))
+        if part is None or (behind_aux and not self._bypass()):
+            return None
+        return part
 
     # -- time ------------------------------------------------------------------------
 
@@ -414,6 +440,7 @@ class Mpu6050Emulator:
         """Put the device back, at power-on reset (asleep, FIFO empty)."""
         self._gone_errno = None
         self._power_on_reset()
+        self._power_off_parts()
 
     def unplug_adapter(self):
         """Pull the USB-I2C adapter: every handle fails with ENODEV, :meth:`open_bus` with ENOENT.
@@ -425,11 +452,13 @@ class Mpu6050Emulator:
         self._sync()
         self._adapter_plugged = False
         self._adapter_generation += 1
+        self._power_off_parts()
 
     def plug_adapter(self):
         """Plug the adapter back: only handles opened from now on work; older ones: EBADF."""
         self._adapter_plugged = True
         self._power_on_reset()
+        self._power_off_parts()
 
     def open_bus(self):
         """Open a new handle on the adapter, as ``smbus2.SMBus(n)`` does; the bus factory.
@@ -444,6 +473,11 @@ class Mpu6050Emulator:
             raise OSError(errno.ENOENT, os.strerror(errno.ENOENT))
         self.buses_opened += 1
         return EmulatedBus(self, self._adapter_generation)
+
+    def _power_off_parts(self):
+        """Put the magnetometers back at power-on reset: the board lost power."""
+        for part, _ in self._parts.values():
+            part.power_on_reset()
 
     def _adapter_errno(self, generation):
         """Return the errno of a call on a handle of ``generation``, or None if it works."""
@@ -472,7 +506,7 @@ class Mpu6050Emulator:
         self.calls += 1
         self._sync()
         code = None
-        if i2c_addr != self.address:
+        if i2c_addr != self.address and self._part_at(i2c_addr) is None:
             code = errno.EREMOTEIO
         elif self._gone_errno is not None:
             code = self._gone_errno
@@ -533,10 +567,12 @@ class Mpu6050Emulator:
         try:
             self._check_call(i2c_addr)
         except OSError:
-            if register == reg.FIFO_R_W:
+            if register == reg.FIFO_R_W and i2c_addr == self.address:
                 # A transfer broken midway has already clocked out some bytes.
                 self._read_fifo(int(self._fault_rng.integers(0, length + 1)))
             raise
+        if i2c_addr != self.address:
+            return self._part_at(i2c_addr).read(register, length)
         if register == reg.FIFO_R_W:
             return self._read_fifo(length)
         values = [self._read_register((register + i) & 0x7F) for i in range(length)]
@@ -547,6 +583,9 @@ class Mpu6050Emulator:
     def _write_byte(self, generation, i2c_addr, register, value):
         self._check_adapter(generation)
         self._check_call(i2c_addr)
+        if i2c_addr != self.address:
+            self._part_at(i2c_addr).write(register, value)
+            return
         value &= 0xFF
         if register in READ_ONLY:
             return

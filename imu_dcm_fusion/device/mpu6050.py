@@ -101,6 +101,10 @@ class Mpu6050:
         ``bus`` is kept whatever fails.
     servo : clock.ServoSettings or None
         The stamp clock's servo.
+    aux_bypass : bool
+        Join the chip's auxiliary I2C bus to the host bus (INT_PIN_CFG
+        BYPASS_EN, at every configuration): a magnetometer behind it (the
+        AK8963 of an MPU-9250, a GY-87's HMC5883L) then answers on ``bus``.
 
     Attributes
     ----------
@@ -113,10 +117,12 @@ class Mpu6050:
     """
 
     def __init__(self, bus, settings=None, clock_s=time.monotonic, sleep_s=time.sleep,
-                 errors_before_reinit=3, backoff=None, bus_factory=None, servo=None):
+                 errors_before_reinit=3, backoff=None, bus_factory=None, servo=None,
+                 aux_bypass=False):
         """Wrap the bus; nothing is sent until :meth:`configure`."""
         self.bus = bus
         self.bus_factory = bus_factory
+        self.aux_bypass = aux_bypass
         self.settings = settings if settings is not None else Mpu6050Settings()
         self.clock_s = clock_s
         self.sleep_s = sleep_s
@@ -300,6 +306,10 @@ class Mpu6050:
             self._write(register, value)
         if chip.accel_dlpf_register == reg.ACCEL_CONFIG2 or chip.write_accel_config2:
             self._write(reg.ACCEL_CONFIG2, self.settings.dlpf_cfg)
+        if self.aux_bypass:
+            # The reset cleared it; USER_CTRL's I2C_MST_EN stays 0 (the FIFO
+            # writes never set it), as bypass needs (docs/driver.md).
+            self._write(reg.INT_PIN_CFG, reg.INT_PIN_CFG_BYPASS_EN)
         # A device that acknowledges but drops writes would otherwise stream
         # at the wrong scale; one burst read checks the four registers every
         # part has (ACCEL_CONFIG2 is not checked: a clone may lack it).

@@ -39,6 +39,7 @@ GYRO_CONFIG = 0x1B
 ACCEL_CONFIG = 0x1C
 ACCEL_CONFIG2 = 0x1D  # MPU-6500 family only (RM-MPU-6500 register 29)
 FIFO_EN = 0x23
+INT_PIN_CFG = 0x37
 INT_STATUS = 0x3A
 ACCEL_XOUT_H = 0x3B
 TEMP_OUT_H = 0x41
@@ -55,7 +56,7 @@ REGISTER_NAMES = {
     ACCEL_CONFIG: 'ACCEL_CONFIG', ACCEL_CONFIG2: 'ACCEL_CONFIG2', FIFO_EN: 'FIFO_EN',
     INT_STATUS: 'INT_STATUS', ACCEL_XOUT_H: 'ACCEL_XOUT_H', TEMP_OUT_H: 'TEMP_OUT_H',
     USER_CTRL: 'USER_CTRL', PWR_MGMT_1: 'PWR_MGMT_1', FIFO_COUNTH: 'FIFO_COUNTH',
-    FIFO_R_W: 'FIFO_R_W', WHO_AM_I: 'WHO_AM_I',
+    FIFO_R_W: 'FIFO_R_W', WHO_AM_I: 'WHO_AM_I', INT_PIN_CFG: 'INT_PIN_CFG',
 }
 
 # Bit fields.
@@ -63,6 +64,11 @@ PWR_MGMT_1_DEVICE_RESET = 0x80
 PWR_MGMT_1_SLEEP = 0x40
 PWR_MGMT_1_CLKSEL_PLL_GYRO_X = 0x01
 USER_CTRL_FIFO_EN = 0x40
+# The auxiliary I2C bus: its master off (USER_CTRL I2C_MST_EN) and
+# INT_PIN_CFG BYPASS_EN on join it to the host bus (RM-MPU-6000A registers
+# 55 and 106; RM-MPU-9250A keeps them).
+USER_CTRL_I2C_MST_EN = 0x20
+INT_PIN_CFG_BYPASS_EN = 0x02
 USER_CTRL_FIFO_RESET = 0x04
 FIFO_EN_TEMP = 0x80
 FIFO_EN_XG = 0x40
@@ -172,6 +178,9 @@ class ChipProfile:
     datasheet : bool
         False for IDs no datasheet gives (clones): the figures are a
         reasoned guess, see docs/driver.md.
+    magnetometer : str
+        The magnetometer inside the package (a profile of
+        :mod:`imu_dcm_fusion.device.mag_registers`), '' for none.
 
     """
 
@@ -189,6 +198,7 @@ class ChipProfile:
     write_accel_config2: bool = False
     divider_dlpf_cfgs: Tuple[int, ...] = tuple(range(8))
     datasheet: bool = True
+    magnetometer: str = ''
 
     def __str__(self):
         """Return the part name (what the node logs)."""
@@ -229,12 +239,12 @@ _MPU6500_LAYOUT = dict(fifo_bytes=512, temp_lsb_per_c=333.87, temp_offset_c=21.0
                        divider_dlpf_cfgs=tuple(range(1, 7)))
 
 # The MPU-9250 and MPU-9255 are an MPU-6500 die with an AK8963 magnetometer
-# beside it; the magnetometer is not used here.
+# beside it in the package, behind the auxiliary bus (PS-MPU-9250A section 1.3).
 PROFILES = {p.name: p for p in (
     ChipProfile('mpu6050', 'MPU-6050/MPU-6000', (0x68,), **_MPU6050_LAYOUT),
     ChipProfile('mpu6500', 'MPU-6500', (0x70,), **_MPU6500_LAYOUT),
-    ChipProfile('mpu9250', 'MPU-9250', (0x71,), **_MPU6500_LAYOUT),
-    ChipProfile('mpu9255', 'MPU-9255', (0x73,), **_MPU6500_LAYOUT),
+    ChipProfile('mpu9250', 'MPU-9250', (0x71,), **_MPU6500_LAYOUT, magnetometer='ak8963'),
+    ChipProfile('mpu9255', 'MPU-9255', (0x73,), **_MPU6500_LAYOUT, magnetometer='ak8963'),
     ChipProfile('mpu6515', 'MPU-6515', (0x74,), **_MPU6500_LAYOUT),
     # Sold as MPU-6050; 0x98 is the ICM-20689's WHO_AM_I (Linux inv_mpu6050).
     # The FIFO size is unknown: the count check uses the largest plausible
