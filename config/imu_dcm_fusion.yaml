@@ -205,6 +205,11 @@
       # you vouch for.  It is driven with the ``chip`` profile, or the MPU-6050's with ``auto``.
       # Read-only.
       accept_who_am_i: ''
+    # The magnetometer (docs/driver.md, "Magnetometers"): auto (device sources: the AK8963
+    # inside an MPU-9250/9255, else an AK8963, HMC5883L or QMC5883L answering with the chip's
+    # auxiliary bus in bypass, else 6-axis; topic mode: subscribe imu/mag), none (6-axis), or
+    # ak8963, hmc5883l, qmc5883l: that part must answer (exit code 3 if not).  Read-only.
+    magnetometer: auto
     # Source sim.
     sim:
       # Source sim: the emulated motion (swing: +-90 deg about x, y, z after 5 s at rest; poses: 5
@@ -248,6 +253,13 @@
       # roll, pitch, yaw, deg, as mounting.* (the truth for body_frame_id, mounting.* and ~/level
       # to find; on its segment for the hinge motions). Read-only.
       mounting_rpy_deg: [0.0, 0.0, 0.0]
+      # The emulated magnetometer: auto (the AK8963 inside an emulated MPU-9250/9255, none
+      # beside another chip), none (an MPU-9250 without its AK8963, as boards carrying an
+      # MPU-6500 die), ak8963 (sim.chip mpu9250 or mpu9255), hmc5883l (a GY-87: behind the
+      # auxiliary bus) or qmc5883l (a GY-271 on the host bus).  Read-only.
+      magnetometer: auto
+      # The emulated board's hard iron: an offset added to the field, IMU axes, uT.  Read-only.
+      mag_hard_iron_ut: [0.0, 0.0, 0.0]
       # Source sim: chance that an I2C transfer fails (EIO or EREMOTEIO), from the start of
       # streaming. Range 0 to 1. Live.
       fault_error_probability: 0.0

@@ -37,7 +37,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile
 from rclpy.qos import ReliabilityPolicy
 from rcl_interfaces.msg import SetParametersResult
-from sensor_msgs.msg import Imu, Temperature
+from sensor_msgs.msg import Imu, MagneticField, Temperature
 from std_srvs.srv import Trigger
 
 from imu_dcm_fusion.calibration import offset_store
@@ -145,6 +145,13 @@ class ImuDcmFusionNode(Node):
                 Imu, 'imu/data_raw', self.pipeline.take_cdr, qos, raw=True,
                 event_callbacks=SubscriptionEventCallbacks(incompatible_qos=functools.partial(
                     self._on_incompatible_qos, 'imu/data_raw')))
+            if values['magnetometer'] != 'none':
+                # Its own subscription, at its own rate: the IMU stream never waits for it.
+                self.create_subscription(
+                    MagneticField, 'imu/mag', self.pipeline.field.take_cdr, qos, raw=True,
+                    event_callbacks=SubscriptionEventCallbacks(
+                        incompatible_qos=functools.partial(self._on_incompatible_qos,
+                                                           'imu/mag')))
         else:
             self._open_device(values)
 
@@ -283,6 +290,13 @@ class ImuDcmFusionNode(Node):
             temperature_pub.publish(msg)
 
         self._outputs.temperature = publish_temperature
+        if self._device.magnetometer is not None or self._device.waiting:
+            field = self.pipeline.field
+            field.publish = self.create_publisher(MagneticField, 'imu/mag',
+                                                  QoSProfile(depth=10)).publish
+            if values['publish_raw']:
+                field.publish_raw = self.create_publisher(MagneticField, 'imu/mag_raw',
+                                                          QoSProfile(depth=10)).publish
 
     def _on_incompatible_qos(self, topic, info):
         self.pipeline.incompatible_qos[topic] += 1

@@ -25,6 +25,7 @@ import math
 from imu_dcm_fusion.calibration import offset_store
 from imu_dcm_fusion.core import sensor_model
 from imu_dcm_fusion.device import registers
+from imu_dcm_fusion.device.magnetometer import MAGNETOMETERS
 from imu_dcm_fusion.ros.node_support import ParamSpec
 
 
@@ -107,6 +108,11 @@ NODE_SPECS = (
               'results for a fraction of the CPU; /diagnostics says which step runs.  false: '
               'the Python step only, without importing numba.',
               read_only=True),
+    ParamSpec('magnetometer', 'auto', 'The magnetometer: auto (device sources: the part inside '
+              'the chip, the MPU-9250\'s AK8963, else an AK8963, HMC5883L or QMC5883L that '
+              'answers with the chip\'s auxiliary bus in bypass; topic mode: imu/mag), none '
+              '(6-axis), or a part that must answer: ak8963, hmc5883l, qmc5883l.',
+              read_only=True, choices=MAGNETOMETERS),
     ParamSpec('sim.motion', 'swing', 'Source sim: the emulated motion (swing: +-90 deg about '
               'x, y, z after 5 s at rest; poses: 5 s still in each of the six faces up, '
               'four corners, the faces again, 2 s turns between: for calibrate --live; '
@@ -138,6 +144,13 @@ NODE_SPECS = (
     ParamSpec('sim.who_am_i', -1, 'Source sim: what the emulated chip\'s WHO_AM_I reads; '
               '-1: the part\'s own (an unknown ID tests the wrong-device exit).',
               read_only=True, value_range=(-1, 255)),
+    ParamSpec('sim.magnetometer', 'auto', 'Source sim: the emulated magnetometer: auto (the '
+              'AK8963 inside an emulated MPU-9250 or MPU-9255, none beside another chip), '
+              'none (an MPU-9250 without one, as boards with an MPU-6500 die), ak8963, '
+              'hmc5883l (a GY-87: behind the auxiliary bus), qmc5883l (a GY-271 on the host '
+              'bus).', read_only=True, choices=MAGNETOMETERS),
+    ParamSpec('sim.mag_hard_iron_ut', [0.0, 0.0, 0.0], 'Source sim: the emulated board\'s hard '
+              'iron, the offset added to the field, IMU axes, uT.', read_only=True),
     ParamSpec('sim.fault_error_probability', 0.0, 'Source sim: chance that an I2C transfer '
               'fails (EIO or EREMOTEIO), from the start of streaming.',
               value_range=(0.0, 1.0)),

@@ -31,6 +31,7 @@ from imu_dcm_fusion.core import mounting as mount
 from imu_dcm_fusion.core import input_checks
 from imu_dcm_fusion.core.fusion import Calibration, GYRO_ONLY_REASONS
 from imu_dcm_fusion.ros import cdr
+from imu_dcm_fusion.ros.field_input import FieldInput
 from imu_dcm_fusion.ros.stamps import (
     diagonal_covariance, overload_reason, PublisherClock, RateMeter, ReasonCounter, StampGate,
     UNKNOWN_YAW_VARIANCE_RAD2, Verdict)
@@ -208,6 +209,8 @@ class SamplePipeline:
         self._input_frame_id = None  # bytes of the latest input's
         self.input_frame_ids = set()
         self._imu_codec, self._rpy_codec = self._codecs_for(self.output_frame_id)
+        # The magnetometer's samples, at their own rate (take_cdr, take_device).
+        self.field = FieldInput(self.warn, lambda: self.output_frame_id.decode('utf-8', 'replace'))
         self.set_covariances(tilt_stddev_rad, gyro_stddev_rad_s, accel_stddev_m_s2)
 
     # -- settings --------------------------------------------------------------------
@@ -393,7 +396,8 @@ class SamplePipeline:
             return
         if self._calibration_inbox:
             self._begin_calibrations()
-        estimate = self.filter.update(gyro, accel, dt_s)
+        # The newest field, once, or None: an IMU sample never waits for one.
+        estimate = self._filter_step(gyro, accel, dt_s, self.field.take())
         status = estimate.status
         if status.rejected:
             if status.rejected not in GYRO_ONLY_REASONS:
@@ -433,6 +437,15 @@ class SamplePipeline:
         if outputs.linear_acceleration is not None and readers['imu/linear_acceleration']:
             self._publish_linear_acceleration(sec, nanosec, q_ws, accel, accel_cov)
         self.published.total += 1
+
+    def _filter_step(self, gyro, accel, dt_s, field_t):
+        """Run the filter on one IMU sample and the newest magnetic field (or None).
+
+        HAND-OFF to the filter's heading term: until DcmFilter takes a
+        field (``update(gyro, accel, dt_s, mag=field_t)``) the step is
+        6-axis and the field is published only.
+        """
+        return self.filter.update(gyro, accel, dt_s)
 
     def _publish_body(self, sec, nanosec, q_ws, rate, accel, gyro_cov, accel_cov):
         """Publish the body's orientation, rates and specific force; ``imu/rpy`` as the body's."""
@@ -655,6 +668,8 @@ class SamplePipeline:
             if fresh:
                 problems.append((WARN, f'{title}: ' + ', '.join(
                     f'{reason} x{n}' for reason, n in sorted(fresh.items()))))
+        field_problems, field_values = self.field.report(elapsed_s)
+        problems.extend((WARN, text) for text in field_problems)
         values = {
             'estimator': settings.estimator.value,
             'kp': settings.kp,
@@ -681,6 +696,7 @@ class SamplePipeline:
             values['inputs missing (estimated)'] = self.missing.missing
             values['publisher clock offset (s)'] = f'{offset_s:.3f}'
             values['input frame_id'] = ', '.join(sorted(map(repr, self.input_frame_ids)))
+        values.update(field_values)
         values.update({f'rejected: {reason}': n for reason, n in sorted(self.rejected.items())})
         values.update({f'caveat: {reason}': n for reason, n in sorted(self.caveats.items())})
         values.update({f'incompatible QoS: {topic}': n

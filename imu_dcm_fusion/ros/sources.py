@@ -26,7 +26,7 @@ import dataclasses
 import math
 import time
 
-from imu_dcm_fusion.device import i2c_faults, mpu6050_settings
+from imu_dcm_fusion.device import i2c_faults, magnetometer, mpu6050_settings
 from imu_dcm_fusion.ros import stamps
 
 EXIT_OK = 0
@@ -37,6 +37,9 @@ EXIT_WRONG_DEVICE = 4
 
 # imu/temperature: the die warms over minutes, once a second follows it.
 TEMPERATURE_PERIOD_S = 1.0
+# sim.magnetometer: the parts behind the chip's auxiliary bus (inside an
+# MPU-9250, a GY-87's HMC5883L) and beside it on the host bus (a GY-271).
+SIM_MAGNETOMETER_BEHIND_AUX = {'ak8963': True, 'hmc5883l': True, 'qmc5883l': False}
 SIM_FAULTS = ('sim.fault_error_probability', 'sim.fault_disconnected',
               'sim.fault_adapter_unplugged')
 
@@ -89,6 +92,8 @@ class DeviceSource:
         Where it is (bus and address, or the emulated motion).
     accel_limit_m_s2 : float
         The accelerometer's clipping level from its configured range.
+    magnetometer : imu_dcm_fusion.device.magnetometer.Magnetometer or None
+        The magnetometer found (parameter ``magnetometer``), None: 6-axis.
 
     Raises
     ------
@@ -113,6 +118,10 @@ class DeviceSource:
         self._flow, self._log, self._clock_ns = flow, log, clock_ns
         self.recalibrate_on_reconnect = values['recalibrate_on_reconnect']
         self.emulator = None
+        self.magnetometer = None
+        self._magnetometer_choice = values['magnetometer']
+        self._magnetometer_note = 'none (magnetometer: none)'
+        bypass = self._magnetometer_choice != 'none'
         where = f'I2C bus {settings.bus} at 0x{settings.address:02x}'
         try:
             if source == 'sim':
@@ -121,11 +130,12 @@ class DeviceSource:
                 # re-opening path as the real chip.
                 device = mpu6050.Mpu6050(self.emulator, settings,
                                          clock_s=self.emulator.time_s,
-                                         bus_factory=self.emulator.open_bus)
+                                         bus_factory=self.emulator.open_bus, aux_bypass=bypass)
                 self.chip = self.emulator.chip.part
                 where = f'an emulated {self.chip} ({values["sim.motion"]} motion)'
             else:
-                device = mpu6050.Mpu6050.open(settings, bus_missing_ok=values['wait_for_device'])
+                device = mpu6050.Mpu6050.open(settings, bus_missing_ok=values['wait_for_device'],
+                                              aux_bypass=bypass)
         except OSError as error:
             raise StartupError(f'no {self.chip} on {where}: {error}', EXIT_NO_DEVICE) from None
         self.where = where
@@ -159,6 +169,71 @@ class DeviceSource:
         if not self.waiting:
             self.chip = str(device.chip)
             log.info(f'reading {where} at {settings.sample_rate_hz} Hz: {self._found()}')
+            self._find_magnetometer()
+
+    def _find_magnetometer(self):
+        """Find the magnetometer of the ``magnetometer`` parameter; log what was found.
+
+        ``auto`` tries the part inside the chip (the MPU-9250's AK8963)
+        first, then the others; a chip that should hold one and does not
+        is said once (a warning and ``/diagnostics``) and runs 6-axis.  A
+        part named and absent is an error (exit code 3).
+        """
+        choice, device = self._magnetometer_choice, self.device
+        if choice == 'none':
+            return
+        built_in = device.chip.magnetometer
+        if choice == 'auto':  # the part inside the chip first
+            names = sorted(magnetometer.DRIVERS, key=lambda name: name != built_in)
+        else:
+            names = [choice]
+        found = magnetometer.find(lambda: device.bus, names, clock_s=device.clock_s)
+        if found is None:
+            looked = ', '.join(f'{magnetometer.DRIVERS[n].profile.part} at '
+                               f'0x{magnetometer.DRIVERS[n].profile.address:02X}' for n in names)
+            if choice != 'auto':
+                raise StartupError(f'magnetometer {choice}: nothing answers on {self.where} '
+                                   f'with bypass on ({looked}); wiring in docs/driver.md',
+                                   EXIT_NO_DEVICE)
+            if built_in:
+                profile = magnetometer.DRIVERS[built_in].profile
+                self._magnetometer_note = (
+                    f'none: this {device.chip} has no {profile.part} (an MPU-6500 die sold '
+                    f'as {device.chip}?): 6-axis, no heading')
+                self._log.warn(f'{device.chip} (WHO_AM_I 0x{device.who_am_i:02X}) but no '
+                               f'{profile.part} answers at 0x{profile.address:02X}: boards '
+                               f'sold as {device.chip} often carry an MPU-6500 die without one; '
+                               'running 6-axis (no imu/mag, no heading)')
+            else:
+                self._magnetometer_note = f'none found ({looked}): 6-axis'
+                self._log.info(f'no magnetometer answers ({looked}): 6-axis')
+            return
+        try:
+            found.start()
+        except magnetometer.MagnetometerError as error:
+            if choice != 'auto':
+                raise StartupError(f'magnetometer {found.profile.part} on {self.where}: '
+                                   f'{error}', EXIT_NO_DEVICE) from None
+            # Another part with the same ID (the MPU-9150's AK8975 reads WIA 0x48 too).
+            self._magnetometer_note = f'none: {error}: 6-axis'
+            self._log.warn(f'a magnetometer answers as the {found.profile.part} but does not '
+                           f'take its configuration ({error}): running 6-axis')
+            return
+        self.magnetometer = found
+        self._flow.field.noise_t = found.profile.noise_t
+        self._log.info(f'magnetometer {found.profile.part} at 0x{found.profile.address:02X} '
+                       f'(bypass), {found.profile.rate_hz:g} Hz: publishing imu/mag')
+
+    def _poll_magnetometer(self):
+        """Hand the magnetometer's new samples to the pipeline, stamped on ROS time."""
+        mag = self.magnetometer
+        if mag is None:
+            return
+        samples = mag.poll()
+        if samples:
+            offset_ns = self._clock_ns() - round(mag.clock_s() * 1e9)
+            for t_s, field_t in samples:
+                self._flow.field.take_device(round(t_s * 1e9) + offset_ns, field_t)
 
     def _found(self):
         """Say which part the driver found, for the log."""
@@ -185,6 +260,8 @@ class DeviceSource:
             self.chip = str(device.chip)
             self._log.info(f'{self.where} answered: reading it at '
                            f'{device.settings.sample_rate_hz} Hz: {self._found()}')
+            self._find_magnetometer()
+        self._poll_magnetometer()
         if not len(batch):
             if self._lost_s is None and device.diagnostics()['state'] == 'recovering':
                 self._lost_s = time.monotonic()
@@ -248,6 +325,10 @@ class DeviceSource:
         """Return the driver's own figures; ``chip`` the family's name until the part answers."""
         info = self.device.diagnostics()
         info['chip'] = info.get('chip') or self.chip
+        if self.magnetometer is not None:
+            info.update(self.magnetometer.diagnostics())
+        else:
+            info['magnetometer'] = self._magnetometer_note
         return info
 
     def close(self):
@@ -290,12 +371,35 @@ def _emulate(settings, values, origin):
         board = simulator.datasheet_board(np.random.default_rng(values['sim.board_seed']))
         accel_errors = {'accel_bias_m_s2': board.accel_bias_m_s2,
                         'accel_matrix': board.accel_matrix}
-    return emulator.Mpu6050Emulator.realtime(
+    emulated = emulator.Mpu6050Emulator.realtime(
         motion, address=settings.address, seed=values['sim.seed'],
         who_am_i=None if values['sim.who_am_i'] < 0 else values['sim.who_am_i'],
         chip=None if values['sim.chip'] == 'auto' else values['sim.chip'],
         gyro_bias_rad_s=[math.radians(v) for v in offset_deg_s],
         sample_clock_error=values['sim.sample_clock_error'], **accel_errors)
+    _attach_magnetometer(emulated, motion, values, origin)
+    return emulated
+
+
+def _attach_magnetometer(emulated, motion, values, origin):
+    """Put the magnetometer of ``sim.magnetometer`` on the emulated board."""
+    from imu_dcm_fusion.device import mag_emulator
+    choice = values['sim.magnetometer']
+    part = emulated.chip.magnetometer if choice == 'auto' else choice
+    if part in ('', 'none'):
+        return
+    if part == 'ak8963' and emulated.chip.magnetometer != 'ak8963':
+        raise StartupError(f'bad parameter sim.magnetometer{origin("sim.magnetometer")}: the '
+                           f'AK8963 sits inside an MPU-9250 or MPU-9255, not an '
+                           f'{emulated.chip.part} (set sim.chip mpu9250)', EXIT_BAD_PARAMETERS)
+    hard_iron_ut = list(values['sim.mag_hard_iron_ut'])
+    if len(hard_iron_ut) != 3 or not stamps.all_finite(hard_iron_ut):
+        raise StartupError(f'bad parameter sim.mag_hard_iron_ut'
+                           f'{origin("sim.mag_hard_iron_ut")}: need 3 finite values (x, y, z '
+                           f'in uT), got {hard_iron_ut}', EXIT_BAD_PARAMETERS)
+    emulated.attach(mag_emulator.PARTS[part](
+        motion, hard_iron_t=[v * 1e-6 for v in hard_iron_ut], seed=values['sim.seed']),
+        behind_aux=SIM_MAGNETOMETER_BEHIND_AUX[part])
 
 
 def emulated_motion(name):
