@@ -72,11 +72,13 @@ def test_each_emulated_part_streams_imu_mag_in_tesla_in_the_imu_frame(name):
     assert flow.report(1.0, 0.0)[2]['fields used'] > 0
 
 
-def test_the_hard_iron_of_the_emulated_board_is_in_the_published_field():
+def test_the_hard_and_soft_iron_of_the_emulated_board_are_in_the_published_field():
+    soft_iron = np.array([[1.05, 0.02, 0.0], [0.02, 0.97, -0.03], [0.0, -0.03, 1.01]])
     log, info, stamps_ns, field_t, flow = run((100, 60.0), sim__chip='mpu9250',
-                                              sim__mag_hard_iron_ut=[30.0, -20.0, 10.0])
+                                              sim__mag_hard_iron_ut=[30.0, -20.0, 10.0],
+                                              sim__mag_soft_iron=soft_iron.ravel().tolist())
     assert np.mean(field_t, axis=0) == pytest.approx(
-        earth_field_enu_t() + np.array([30e-6, -20e-6, 10e-6]), abs=0.3e-6)
+        soft_iron @ earth_field_enu_t() + np.array([30e-6, -20e-6, 10e-6]), abs=0.3e-6)
 
 
 def test_an_mpu9250_without_its_ak8963_runs_six_axis_and_says_so_once():

@@ -151,6 +151,9 @@ NODE_SPECS = (
               'bus).', read_only=True, choices=MAGNETOMETERS),
     ParamSpec('sim.mag_hard_iron_ut', [0.0, 0.0, 0.0], 'Source sim: the emulated board\'s hard '
               'iron, the offset added to the field, IMU axes, uT.', read_only=True),
+    ParamSpec('sim.mag_soft_iron', [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0], 'Source sim: '
+              'the emulated board\'s soft iron S, row by row: the part reads S f + b of the '
+              'field f (b: sim.mag_hard_iron_ut).', read_only=True),
     ParamSpec('sim.fault_error_probability', 0.0, 'Source sim: chance that an I2C transfer '
               'fails (EIO or EREMOTEIO), from the start of streaming.',
               value_range=(0.0, 1.0)),

@@ -397,8 +397,14 @@ def _attach_magnetometer(emulated, motion, values, origin):
         raise StartupError(f'bad parameter sim.mag_hard_iron_ut'
                            f'{origin("sim.mag_hard_iron_ut")}: need 3 finite values (x, y, z '
                            f'in uT), got {hard_iron_ut}', EXIT_BAD_PARAMETERS)
+    soft_iron = list(values['sim.mag_soft_iron'])
+    if len(soft_iron) != 9 or not stamps.all_finite(soft_iron):
+        raise StartupError(f'bad parameter sim.mag_soft_iron{origin("sim.mag_soft_iron")}: need '
+                           f'9 finite values (a 3x3 matrix row by row), got {soft_iron}',
+                           EXIT_BAD_PARAMETERS)
     emulated.attach(mag_emulator.PARTS[part](
-        motion, hard_iron_t=[v * 1e-6 for v in hard_iron_ut], seed=values['sim.seed']),
+        motion, hard_iron_t=[v * 1e-6 for v in hard_iron_ut],
+        soft_iron=[soft_iron[0:3], soft_iron[3:6], soft_iron[6:9]], seed=values['sim.seed']),
         behind_aux=SIM_MAGNETOMETER_BEHIND_AUX[part])
 
 
