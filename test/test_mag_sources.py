@@ -108,3 +108,25 @@ def test_a_part_named_and_absent_and_an_impossible_emulation_stop_the_start():
         sources.DeviceSource('sim', config_values(sim__magnetometer='ak8963'), flow, log,
                              time.time_ns, lambda name: '')
     assert error.value.exit_code == sources.EXIT_BAD_PARAMETERS
+
+
+def test_a_part_named_and_absent_when_the_chip_answers_late_runs_six_axis():
+    log = harness.ListLog()
+    flow = SamplePipeline(DcmFilter(FilterSettings()), Outputs(lambda data: None,
+                                                               lambda data: None),
+                          log, time.time_ns, frame_id='imu_link')
+    device = sources.DeviceSource('sim', config_values(
+        magnetometer='hmc5883l', wait_for_device=True, sim__fault_disconnected=True), flow, log,
+        time.time_ns, lambda name: '')
+    try:
+        assert device.waiting
+        device.apply_sim_faults({'sim.fault_disconnected': False})
+        deadline = time.monotonic() + 30.0
+        while device.waiting and time.monotonic() < deadline:
+            device.poll()
+            time.sleep(0.005)
+        assert not device.waiting
+        assert 'hmc5883l: nothing answers' in device.diagnostics()['magnetometer']
+    finally:
+        device.close()
+    assert any('running 6-axis' in line for line in log.lines)

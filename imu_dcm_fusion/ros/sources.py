@@ -260,7 +260,12 @@ class DeviceSource:
             self.chip = str(device.chip)
             self._log.info(f'{self.where} answered: reading it at '
                            f'{device.settings.sample_rate_hz} Hz: {self._found()}')
-            self._find_magnetometer()
+            try:
+                self._find_magnetometer()
+            except StartupError as error:
+                # Too late to refuse the start: the IMU runs, 6-axis.
+                self._magnetometer_note = f'none: {error}'
+                self._log.warn(f'{error}: running 6-axis')
         self._poll_magnetometer()
         if not len(batch):
             if self._lost_s is None and device.diagnostics()['state'] == 'recovering':
