@@ -21,6 +21,7 @@ once, each bad one be counted by reason.
 
 import math
 
+import numpy as np
 import pytest
 
 from imu_dcm_fusion.core.fusion import DcmFilter, FilterSettings
@@ -155,3 +156,20 @@ def test_device_fields_go_out_as_read_on_imu_mag_raw_and_calibrated_on_imu_mag()
     assert raw_values[:3] == pytest.approx(read_t)
     assert values[:3] == pytest.approx(FIELD_T)
     assert field.take() == pytest.approx(FIELD_T)
+
+
+def test_the_pipeline_calibrates_the_field_with_the_sensor_model():
+    from imu_dcm_fusion.core.sensor_model import SensorModel
+    offset_t = np.array([12e-6, -7e-6, 3e-6])
+    matrix = np.array([[1.05, 0.02, 0.0], [0.02, 0.96, 0.01], [0.0, 0.01, 1.0]])
+    published, raw = [], []
+    flow = SamplePipeline(DcmFilter(FilterSettings(calibration_time=0.0)),
+                          Outputs(lambda data: None, lambda data: None), harness.ListLog(),
+                          lambda: NOW_NS, frame_id='imu_link',
+                          sensor_model=SensorModel(mag_offset_t=offset_t, mag_matrix=matrix))
+    flow.field.publish, flow.field.publish_raw = published.append, raw.append
+    read_t = matrix @ np.array(FIELD_T) + offset_t  # what the board reads: S f + o
+    flow.field.take_device(NOW_NS, tuple(read_t))
+    codec = cdr.StampedFloat64Codec(MAGNETIC_FIELD_FLOAT64_COUNT, '')
+    assert codec.decode(raw[0])[3][:3] == pytest.approx(tuple(read_t))
+    assert codec.decode(published[0])[3][:3] == pytest.approx(FIELD_T, abs=1e-12)

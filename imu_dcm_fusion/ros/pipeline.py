@@ -209,8 +209,12 @@ class SamplePipeline:
         self._input_frame_id = None  # bytes of the latest input's
         self.input_frame_ids = set()
         self._imu_codec, self._rpy_codec = self._codecs_for(self.output_frame_id)
-        # The magnetometer's samples, at their own rate (take_cdr, take_device).
-        self.field = FieldInput(self.warn, lambda: self.output_frame_id.decode('utf-8', 'replace'))
+        # The magnetometer's samples, at their own rate (take_cdr, take_device),
+        # through the field calibration (calibration.mag_*) where there is one.
+        model = self.sensor_model
+        self.field = FieldInput(
+            self.warn, lambda: self.output_frame_id.decode('utf-8', 'replace'),
+            calibrate=model.mag if model is not None and model.has_mag_model else None)
         self.set_covariances(tilt_stddev_rad, gyro_stddev_rad_s, accel_stddev_m_s2)
 
     # -- settings --------------------------------------------------------------------
