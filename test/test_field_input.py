@@ -36,10 +36,10 @@ FLAT = (0.0, 0.0, 9.80665)
 FIELD_T = (0.0, 21e-6, -45e-6)
 
 
-def imu_cdr(t_ns):
+def imu_cdr(t_ns, gyro=(0.0, 0.0, 0.1)):
     sec, nanosec = divmod(t_ns, NS)
     return cdr.StampedFloat64Codec(cdr.IMU_FLOAT64_COUNT, 'imu_link').encode(
-        sec, nanosec, (0.0, 0.0, 0.0, 1.0, -1.0) + (0.0,) * 8 + (0.0, 0.0, 0.1) + (0.0,) * 9
+        sec, nanosec, (0.0, 0.0, 0.0, 1.0, -1.0) + (0.0,) * 8 + tuple(gyro) + (0.0,) * 9
         + FLAT + (0.0,) * 9)
 
 
@@ -60,8 +60,8 @@ def rig():
 def test_every_imu_sample_is_published_with_the_field_at_a_quarter_of_the_rate():
     flow, outputs = rig()
     taken = []
-    step = flow._filter_step
-    flow._filter_step = lambda *args: (taken.append(args[3]), step(*args))[1]
+    update = flow.filter.update
+    flow.filter.update = lambda *args, mag: (taken.append(mag), update(*args, mag=mag))[1]
     period_ns = 5_000_000  # 200 Hz; the field at 50 Hz, arriving between IMU samples
     for k in range(400):
         t_ns = NOW_NS - NS + k * period_ns
@@ -173,3 +173,43 @@ def test_the_pipeline_calibrates_the_field_with_the_sensor_model():
     codec = cdr.StampedFloat64Codec(MAGNETIC_FIELD_FLOAT64_COUNT, '')
     assert codec.decode(raw[0])[3][:3] == pytest.approx(tuple(read_t))
     assert codec.decode(published[0])[3][:3] == pytest.approx(FIELD_T, abs=1e-12)
+
+
+@pytest.mark.parametrize('heading_deg', [30.0, -120.0])
+def test_the_filter_heads_by_the_field_and_the_yaw_variance_says_so(heading_deg):
+    from scipy.spatial.transform import Rotation
+    flow, outputs = rig()
+    # A board at rest, flat, turned heading_deg about the vertical (ENU, north +y):
+    # it sees the world field turned back by as much.
+    turn = Rotation.from_euler('z', heading_deg, degrees=True)
+    field_t = tuple(turn.inv().apply((0.0, 21e-6, -45e-6)))
+    for k in range(4000):  # 20 s at 200 Hz, the field at 50 Hz
+        t_ns = NOW_NS - 30 * NS + k * 5_000_000
+        if k % 4 == 1:
+            flow.field.take_cdr(field_cdr(t_ns, field_t))
+        flow.take_cdr(imu_cdr(t_ns, gyro=(0.0, 0.0, 0.0)))
+    codec = cdr.StampedFloat64Codec(cdr.IMU_FLOAT64_COUNT, '')
+    values = codec.decode(outputs[-1])[3]
+    x, y, z, w = values[0:4]
+    yaw_deg = Rotation.from_quat([x, y, z, w]).as_euler('ZYX', degrees=True)[0]
+    assert abs((yaw_deg - heading_deg + 180.0) % 360.0 - 180.0) < 1.0
+    assert values[4 + 8] < 0.01 * math.pi ** 2 / 3  # yaw variance: a heading that holds
+    assert values[4] == values[4 + 4]  # roll and pitch as set
+
+
+def test_without_a_field_the_yaw_variance_is_that_of_an_unknown_heading():
+    flow, outputs = rig()
+    for k in range(200):
+        flow.take_cdr(imu_cdr(NOW_NS - NS + k * 5_000_000))
+    values = cdr.StampedFloat64Codec(cdr.IMU_FLOAT64_COUNT, '').decode(outputs[-1])[3]
+    assert values[4 + 8] == pytest.approx(math.pi ** 2 / 3)
+
+
+def test_a_field_before_the_first_imu_sample_goes_with_the_next():
+    # The first sample has no time step (dt 0): the field waits for the second.
+    flow, outputs = rig()
+    flow.field.take_cdr(field_cdr(NOW_NS - NS))
+    for k in range(10):
+        flow.take_cdr(imu_cdr(NOW_NS - NS + k * 5_000_000))
+    assert len(outputs) == 10
+    assert flow.report(1.0, 0.0)[2]['fields used'] == 1

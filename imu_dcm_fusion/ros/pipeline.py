@@ -222,8 +222,9 @@ class SamplePipeline:
     def set_covariances(self, tilt_stddev_rad, gyro_stddev_rad_s, accel_stddev_m_s2):
         """Set the reported orientation covariance and the device sources' rate and accel ones.
 
-        Orientation (REP 145): ``tilt_stddev_rad`` squared on roll and pitch,
-        the variance of a heading uniform on the circle on yaw.  The topic
+        Orientation (REP 145): ``tilt_stddev_rad`` squared on roll and pitch;
+        the yaw's is the filter's heading variance at each sample (that of a
+        heading uniform on the circle without a magnetic field).  The topic
         source passes the input's rate and acceleration covariances on.
         """
         self.orientation_covariance = diagonal_covariance(
@@ -400,8 +401,11 @@ class SamplePipeline:
             return
         if self._calibration_inbox:
             self._begin_calibrations()
-        # The newest field, once, or None: an IMU sample never waits for one.
-        estimate = self._filter_step(gyro, accel, dt_s, self.field.take())
+        # The newest field, once, or None: an IMU sample never waits for one.  A
+        # sample without a time step (the first, after a reset) leaves it for the
+        # next: the heading term divides by dt (kernel.update_mag).
+        field_t = self.field.take() if dt_s > 0.0 else None
+        estimate = self.filter.update(gyro, accel, dt_s, mag=field_t)
         status = estimate.status
         if status.rejected:
             if status.rejected not in GYRO_ONLY_REASONS:
@@ -429,36 +433,29 @@ class SamplePipeline:
         q_ws = estimate.quaternion_wxyz
         off = status.gyro_offset_rad_s
         rate = (gyro[0] - off[0], gyro[1] - off[1], gyro[2] - off[2])
+        # Yaw: what the heading is worth (pi^2 / 3 without a field, REP 145).
+        covariance = (*self.orientation_covariance[:8], status.heading_sigma_rad ** 2)
         if readers['imu/data']:
             w, x, y, z = q_ws
             outputs.imu(self._imu_codec.encode(sec, nanosec, (
-                x, y, z, w, *self.orientation_covariance, *rate, *gyro_cov,
-                *accel, *accel_cov)))
+                x, y, z, w, *covariance, *rate, *gyro_cov, *accel, *accel_cov)))
         if self.body_frame_id:
-            self._publish_body(sec, nanosec, q_ws, rate, accel, gyro_cov, accel_cov)
+            self._publish_body(sec, nanosec, q_ws, covariance, rate, accel, gyro_cov,
+                               accel_cov)
         elif readers['imu/rpy']:
             outputs.rpy(self._rpy_codec.encode(sec, nanosec, estimate.euler_rad))
         if outputs.linear_acceleration is not None and readers['imu/linear_acceleration']:
             self._publish_linear_acceleration(sec, nanosec, q_ws, accel, accel_cov)
         self.published.total += 1
 
-    def _filter_step(self, gyro, accel, dt_s, field_t):
-        """Run the filter on one IMU sample and the newest magnetic field (or None).
-
-        HAND-OFF to the filter's heading term: until DcmFilter takes a
-        field (``update(gyro, accel, dt_s, mag=field_t)``) the step is
-        6-axis and the field is published only.
-        """
-        return self.filter.update(gyro, accel, dt_s)
-
-    def _publish_body(self, sec, nanosec, q_ws, rate, accel, gyro_cov, accel_cov):
+    def _publish_body(self, sec, nanosec, q_ws, covariance, rate, accel, gyro_cov, accel_cov):
         """Publish the body's orientation, rates and specific force; ``imu/rpy`` as the body's."""
         mounting, outputs = self.mounting, self.outputs
         q_wb = mounting.body_orientation(q_ws)
         if outputs.body_imu is not None and outputs.readers['body/imu/data']:
             w, x, y, z = q_wb
             outputs.body_imu(self._body_imu_codec.encode(sec, nanosec, (
-                x, y, z, w, *self.orientation_covariance,
+                x, y, z, w, *covariance,
                 *mounting.to_body(rate), *mounting.covariance_to_body(gyro_cov),
                 *mounting.to_body(accel), *mounting.covariance_to_body(accel_cov))))
         if outputs.readers['imu/rpy']:
