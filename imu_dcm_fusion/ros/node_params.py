@@ -85,8 +85,8 @@ NODE_SPECS = (
               '/diagnostics meanwhile, instead of exiting with code 3.  A wrong WHO_AM_I at '
               'start still exits (code 4).', read_only=True),
     ParamSpec('tilt_stddev_rad', 0.05, 'Standard deviation reported for roll and pitch in '
-              'orientation_covariance (yaw gets pi^2/3: unobservable without a '
-              'magnetometer).', value_range=(0.0, math.pi)),
+              'orientation_covariance (yaw gets the filter\'s heading variance: pi^2/3, '
+              'unobservable, without a magnetometer).', value_range=(0.0, math.pi)),
     ParamSpec('gyro_stddev_rad_s', MPU6050_GYRO_STDDEV_RAD_S, 'Device sources: gyro noise '
               'for angular_velocity_covariance (datasheet value; topic mode copies the '
               'input covariance).', value_range=(0.0, 10.0)),
