@@ -57,8 +57,9 @@
     # trying with back-off, ERROR on /diagnostics meanwhile, instead of exiting with code 3.  A
     # wrong WHO_AM_I at start still exits (code 4). Read-only.
     wait_for_device: false
-    # Standard deviation reported for roll and pitch in orientation_covariance (yaw gets pi^2/3:
-    # unobservable without a magnetometer). Range 0 to 3.14159. Live.
+    # Standard deviation reported for roll and pitch in orientation_covariance (yaw gets the
+    # filter's heading variance: pi^2/3, unobservable, without a magnetometer). Range 0 to 3.14159.
+    # Live.
     tilt_stddev_rad: 0.05
     # Device sources: gyro noise for angular_velocity_covariance (datasheet value; topic mode
     # copies the input covariance). Range 0 to 10. Live.
@@ -205,10 +206,10 @@
       # you vouch for.  It is driven with the ``chip`` profile, or the MPU-6050's with ``auto``.
       # Read-only.
       accept_who_am_i: ''
-    # The magnetometer (docs/driver.md, "Magnetometers"): auto (device sources: the AK8963
-    # inside an MPU-9250/9255, else an AK8963, HMC5883L or QMC5883L answering with the chip's
-    # auxiliary bus in bypass, else 6-axis; topic mode: subscribe imu/mag), none (6-axis), or
-    # ak8963, hmc5883l, qmc5883l: that part must answer (exit code 3 if not).  Read-only.
+    # The magnetometer: auto (device sources: the part inside the chip, the MPU-9250's AK8963, else
+    # an AK8963, HMC5883L or QMC5883L that answers with the chip's auxiliary bus in bypass; topic
+    # mode: imu/mag), none (6-axis), or a part that must answer: ak8963, hmc5883l, qmc5883l. One
+    # of: 'auto', 'none', 'ak8963', 'hmc5883l', 'qmc5883l'. Read-only.
     magnetometer: auto
     # Source sim.
     sim:
@@ -253,12 +254,13 @@
       # roll, pitch, yaw, deg, as mounting.* (the truth for body_frame_id, mounting.* and ~/level
       # to find; on its segment for the hinge motions). Read-only.
       mounting_rpy_deg: [0.0, 0.0, 0.0]
-      # The emulated magnetometer: auto (the AK8963 inside an emulated MPU-9250/9255, none
-      # beside another chip), none (an MPU-9250 without its AK8963, as boards carrying an
-      # MPU-6500 die), ak8963 (sim.chip mpu9250 or mpu9255), hmc5883l (a GY-87: behind the
-      # auxiliary bus) or qmc5883l (a GY-271 on the host bus).  Read-only.
+      # Source sim: the emulated magnetometer: auto (the AK8963 inside an emulated MPU-9250 or
+      # MPU-9255, none beside another chip), none (an MPU-9250 without one, as boards with an
+      # MPU-6500 die), ak8963, hmc5883l (a GY-87: behind the auxiliary bus), qmc5883l (a GY-271 on
+      # the host bus). One of: 'auto', 'none', 'ak8963', 'hmc5883l', 'qmc5883l'. Read-only.
       magnetometer: auto
-      # The emulated board's hard iron: an offset added to the field, IMU axes, uT.  Read-only.
+      # Source sim: the emulated board's hard iron, the offset added to the field, IMU axes, uT.
+      # Read-only.
       mag_hard_iron_ut: [0.0, 0.0, 0.0]
       # Source sim: chance that an I2C transfer fails (EIO or EREMOTEIO), from the start of
       # streaming. Range 0 to 1. Live.
