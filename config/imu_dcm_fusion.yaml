@@ -262,6 +262,9 @@
       # Source sim: the emulated board's hard iron, the offset added to the field, IMU axes, uT.
       # Read-only.
       mag_hard_iron_ut: [0.0, 0.0, 0.0]
+      # Source sim: the emulated board's soft iron S, row by row: the part reads S f + b of the
+      # field f (b: sim.mag_hard_iron_ut). Read-only.
+      mag_soft_iron: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
       # Source sim: chance that an I2C transfer fails (EIO or EREMOTEIO), from the start of
       # streaming. Range 0 to 1. Live.
       fault_error_probability: 0.0
