@@ -31,6 +31,7 @@ from imu_dcm_fusion.core import mounting as mount
 from imu_dcm_fusion.core import input_checks
 from imu_dcm_fusion.core.fusion import Calibration, GYRO_ONLY_REASONS
 from imu_dcm_fusion.ros import cdr
+from imu_dcm_fusion.ros.field_input import FieldInput
 from imu_dcm_fusion.ros.stamps import (
     diagonal_covariance, overload_reason, PublisherClock, RateMeter, ReasonCounter, StampGate,
     UNKNOWN_YAW_VARIANCE_RAD2, Verdict)
@@ -208,6 +209,12 @@ class SamplePipeline:
         self._input_frame_id = None  # bytes of the latest input's
         self.input_frame_ids = set()
         self._imu_codec, self._rpy_codec = self._codecs_for(self.output_frame_id)
+        # The magnetometer's samples, at their own rate (take_cdr, take_device),
+        # through the field calibration (calibration.mag_*) where there is one.
+        model = self.sensor_model
+        self.field = FieldInput(
+            self.warn, lambda: self.output_frame_id.decode('utf-8', 'replace'),
+            calibrate=model.mag if model is not None and model.has_mag_model else None)
         self.set_covariances(tilt_stddev_rad, gyro_stddev_rad_s, accel_stddev_m_s2)
 
     # -- settings --------------------------------------------------------------------
@@ -215,8 +222,9 @@ class SamplePipeline:
     def set_covariances(self, tilt_stddev_rad, gyro_stddev_rad_s, accel_stddev_m_s2):
         """Set the reported orientation covariance and the device sources' rate and accel ones.
 
-        Orientation (REP 145): ``tilt_stddev_rad`` squared on roll and pitch,
-        the variance of a heading uniform on the circle on yaw.  The topic
+        Orientation (REP 145): ``tilt_stddev_rad`` squared on roll and pitch;
+        the yaw's is the filter's heading variance at each sample (that of a
+        heading uniform on the circle without a magnetic field).  The topic
         source passes the input's rate and acceleration covariances on.
         """
         self.orientation_covariance = diagonal_covariance(
@@ -398,7 +406,11 @@ class SamplePipeline:
             return
         if self._calibration_inbox:
             self._begin_calibrations()
-        estimate = self.filter.update(gyro, accel, dt_s)
+        # The newest field, once, or None: an IMU sample never waits for one.  A
+        # sample without a time step (the first, after a reset) leaves it for the
+        # next: the heading term divides by dt (kernel.update_mag).
+        field_t = self.field.take() if dt_s > 0.0 else None
+        estimate = self.filter.update(gyro, accel, dt_s, mag=field_t)
         status = estimate.status
         if status.rejected:
             if status.rejected not in GYRO_ONLY_REASONS:
@@ -426,27 +438,29 @@ class SamplePipeline:
         q_ws = estimate.quaternion_wxyz
         off = status.gyro_offset_rad_s
         rate = (gyro[0] - off[0], gyro[1] - off[1], gyro[2] - off[2])
+        # Yaw: what the heading is worth (pi^2 / 3 without a field, REP 145).
+        covariance = (*self.orientation_covariance[:8], status.heading_sigma_rad ** 2)
         if readers['imu/data']:
             w, x, y, z = q_ws
             outputs.imu(self._imu_codec.encode(sec, nanosec, (
-                x, y, z, w, *self.orientation_covariance, *rate, *gyro_cov,
-                *accel, *accel_cov)))
+                x, y, z, w, *covariance, *rate, *gyro_cov, *accel, *accel_cov)))
         if self.body_frame_id:
-            self._publish_body(sec, nanosec, q_ws, rate, accel, gyro_cov, accel_cov)
+            self._publish_body(sec, nanosec, q_ws, covariance, rate, accel, gyro_cov,
+                               accel_cov)
         elif readers['imu/rpy']:
             outputs.rpy(self._rpy_codec.encode(sec, nanosec, estimate.euler_rad))
         if outputs.linear_acceleration is not None and readers['imu/linear_acceleration']:
             self._publish_linear_acceleration(sec, nanosec, q_ws, accel, accel_cov)
         self.published.total += 1
 
-    def _publish_body(self, sec, nanosec, q_ws, rate, accel, gyro_cov, accel_cov):
+    def _publish_body(self, sec, nanosec, q_ws, covariance, rate, accel, gyro_cov, accel_cov):
         """Publish the body's orientation, rates and specific force; ``imu/rpy`` as the body's."""
         mounting, outputs = self.mounting, self.outputs
         q_wb = mounting.body_orientation(q_ws)
         if outputs.body_imu is not None and outputs.readers['body/imu/data']:
             w, x, y, z = q_wb
             outputs.body_imu(self._body_imu_codec.encode(sec, nanosec, (
-                x, y, z, w, *self.orientation_covariance,
+                x, y, z, w, *covariance,
                 *mounting.to_body(rate), *mounting.covariance_to_body(gyro_cov),
                 *mounting.to_body(accel), *mounting.covariance_to_body(accel_cov))))
         if outputs.readers['imu/rpy']:
@@ -660,6 +674,8 @@ class SamplePipeline:
             if fresh:
                 problems.append((WARN, f'{title}: ' + ', '.join(
                     f'{reason} x{n}' for reason, n in sorted(fresh.items()))))
+        field_problems, field_values = self.field.report(elapsed_s)
+        problems.extend((WARN, text) for text in field_problems)
         values = {
             'estimator': settings.estimator.value,
             'kp': settings.kp,
@@ -686,6 +702,7 @@ class SamplePipeline:
             values['inputs missing (estimated)'] = self.missing.missing
             values['publisher clock offset (s)'] = f'{offset_s:.3f}'
             values['input frame_id'] = ', '.join(sorted(map(repr, self.input_frame_ids)))
+        values.update(field_values)
         values.update({f'rejected: {reason}': n for reason, n in sorted(self.rejected.items())})
         values.update({f'caveat: {reason}': n for reason, n in sorted(self.caveats.items())})
         values.update({f'incompatible QoS: {topic}': n
