@@ -275,3 +275,15 @@ def test_the_kernel_sees_each_setting_once():
     assert params[kernel.P_MAG_NORM_TOL] == 0.3
     assert params[kernel.P_MAG_INITIAL] == 1.0
     assert fusion.FilterSettings(initial_heading='zero').to_params()[kernel.P_MAG_INITIAL] == 0.0
+
+
+def test_a_field_with_the_first_sample_of_a_start_or_reset_is_taken_without_error():
+    # The node's first sample, and the first after a reset, have dt 0.
+    f = fusion.DcmFilter()
+    field = (2e-5, 0.0, -4e-5)
+    for _ in range(2):
+        first = f.update((0.0, 0.0, 0.0), (0.0, 0.0, 9.81), 0.0, mag=field)
+        assert np.all(np.isfinite(first.quaternion_wxyz))
+        after = f.update((0.0, 0.0, 0.0), (0.0, 0.0, 9.81), 0.01, mag=field)
+        assert np.all(np.isfinite(after.quaternion_wxyz))
+        f.reset()

@@ -1033,6 +1033,8 @@ def _heading_correction(state, params, dt_s):
     what it corrects is taken off the held error, so that a field slower
     than the IMU is followed at the same pace.
     """
+    if dt_s <= 0.0:
+        return  # the first sample after a start or reset: no time to turn in
     part = params[P_MAG_GAIN] * dt_s
     if part > 1.0:
         part = 1.0
