@@ -88,8 +88,10 @@ def forbidden_imports(module, path):
                 problems.append(f'{where}: {module} ({wing}) imports {imported}, '
                                 'a module of the top, not of a wing')
             elif target is not None and target != wing and target not in ALLOWED[wing]:
+                may = (f'may import only {", ".join(sorted(ALLOWED[wing]))}' if ALLOWED[wing]
+                       else 'imports no other wing')
                 problems.append(f'{where}: {module} ({wing}) imports {imported} ({target}); '
-                                f'{wing} may import only {sorted(ALLOWED[wing]) or "no wing"}')
+                                f'{wing} {may}')
     return problems
 
 
