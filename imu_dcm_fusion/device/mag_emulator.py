@@ -42,7 +42,7 @@ import math
 
 import numpy as np
 
-from imu_dcm_fusion.core import quaternion
+from imu_dcm_fusion.core import quaternion, simulator
 from imu_dcm_fusion.core.simulator import StaticMotion
 from imu_dcm_fusion.device import mag_registers as mreg
 
@@ -54,10 +54,8 @@ def earth_field_enu_t(total_t=50e-6, dip_deg=65.0, declination_deg=0.0):
     downward field), its horizontal part ``declination_deg`` east of north.
     The defaults are mid-latitude Europe's (about 50 uT, dip 65 deg).
     """
-    dip, declination = math.radians(dip_deg), math.radians(declination_deg)
-    horizontal = total_t * math.cos(dip)
-    return np.array([horizontal * math.sin(declination), horizontal * math.cos(declination),
-                     -total_t * math.sin(dip)])
+    return simulator.MagneticField(norm_t=total_t, dip_rad=math.radians(dip_deg),
+                                   declination_rad=math.radians(declination_deg)).earth_field_t()
 
 
 class EmulatedMagnetometer:
