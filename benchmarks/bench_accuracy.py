@@ -84,11 +84,12 @@ from pathlib import Path
 
 import numpy as np
 
-from imu_dcm_fusion.core import fusion, metrics, quaternion, recording, simulator
+from imu_dcm_fusion.core import (
+    constants, filter_settings, fusion, metrics, motions, quaternion, recording, simulator)
 from imu_dcm_fusion.offline import recording_csv
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-G = simulator.STANDARD_GRAVITY_M_S2
+G = constants.STANDARD_GRAVITY_M_S2
 RATE_HZ = 200.0
 BIAS_RAD_S = (math.radians(3.0),) * 3
 LINEAR_ACCEL_M_S2 = 5.0
@@ -131,15 +132,15 @@ def broad_paths(quick):
 def simulated_trials():
     """Return the simulated trials: the benchmark's three and the two convention checks."""
     biased = simulator.SensorErrors(gyro_bias_rad_s=BIAS_RAD_S)
-    swing = simulator.SwingMotion()
-    swing_lin = simulator.SwingMotion(linear_accel_m_s2=LINEAR_ACCEL_M_S2)
-    tilted = simulator.StaticMotion(math.radians(30.0), math.radians(-20.0), math.radians(40.0))
-    check_swing = simulator.SwingMotion(repetitions=2)
+    swing = motions.SwingMotion()
+    swing_lin = motions.SwingMotion(linear_accel_m_s2=LINEAR_ACCEL_M_S2)
+    tilted = motions.StaticMotion(math.radians(30.0), math.radians(-20.0), math.radians(40.0))
+    check_swing = motions.SwingMotion(repetitions=2)
     return {
         'swing': simulator.simulate(swing, RATE_HZ, swing.duration_s, biased, seed=1),
         'swing_lin': simulator.simulate(swing_lin, RATE_HZ, swing_lin.duration_s, biased,
                                         seed=2),
-        'static': simulator.simulate(simulator.StaticMotion(), RATE_HZ,
+        'static': simulator.simulate(motions.StaticMotion(), RATE_HZ,
                                      STATIC_SKIP_S + STATIC_WINDOW_S + 0.5, biased, seed=3),
         'check_tilt': simulator.simulate(tilted, RATE_HZ, 20.0, seed=4),
         'check_swing': simulator.simulate(check_swing, RATE_HZ, check_swing.duration_s,
@@ -234,9 +235,9 @@ def run_spec(spec, rec):
     """Run the filter a row spec names over a recording; return q (N, 4)."""
     kind, options = spec
     if kind == 'ours':
-        return run_ours(rec, fusion.FilterSettings())
+        return run_ours(rec, filter_settings.FilterSettings())
     if kind == 'paper':
-        return run_ours(rec, fusion.FilterSettings.paper())
+        return run_ours(rec, filter_settings.FilterSettings.paper())
     if kind == 'vqf':
         return run_vqf(rec, **options)
     if kind == 'madgwick':

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from imu_dcm_fusion.core import fusion, simulator
+from imu_dcm_fusion.core import fusion, motions, simulator
 from imu_dcm_fusion.offline import bag
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -56,7 +56,7 @@ def load(path, samples):
     if path:
         rec = bag.read_recording(path)
     else:
-        motion = simulator.SwingMotion()
+        motion = motions.SwingMotion()
         rec = simulator.simulate(motion, 200.0, motion.duration_s, seed=0)
     tiles = -(-samples // len(rec))
     gyro = np.ascontiguousarray(np.tile(rec.gyro_rad_s, (tiles, 1))[:samples])

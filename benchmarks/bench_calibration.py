@@ -22,7 +22,7 @@ and datasheet noise at 200 Hz:
 1. a calibration recording: the board rests 4 s in each pose of a
    sequence, turned for 2 s between poses; ``calibrate.calibrate`` fits
    the sensor model from it;
-2. a held tilted trial (``simulator.TILTED``: six poses 15 to 50 deg from
+2. a held tilted trial (``motions.TILTED``: six poses 15 to 50 deg from
    level, 10 s each, 3 s turns) is scored by ``metrics.score`` (inclination
    RMSE over the turns, BROAD's rule) with the default filter: raw, with
    the fitted model applied (``sensor_model.apply``), and on an ideal board
@@ -44,23 +44,23 @@ import sys
 import numpy as np
 
 from imu_dcm_fusion.calibration import calibrate
-from imu_dcm_fusion.core import fusion, metrics, sensor_model, simulator
+from imu_dcm_fusion.core import filter_settings, metrics, motions, sensor_model, simulator
 from imu_dcm_fusion.offline import report
 
 RATE_HZ = 200.0
-TRIAL = simulator.PoseMotion.from_up(simulator.TILTED, simulator.TILTED_YAWS_RAD,
-                                     hold_s=10.0, move_s=3.0)
+TRIAL = motions.PoseMotion.from_up(motions.TILTED, motions.TILTED_YAWS_RAD,
+                                   hold_s=10.0, move_s=3.0)
 VARIANTS = (
-    ('faces + corners', simulator.FACES + simulator.CORNERS, True),
-    ('faces only', simulator.FACES, True),
-    ('faces + corners, general K', simulator.FACES + simulator.CORNERS, False),
-    ('faces only, general K', simulator.FACES, False),
+    ('faces + corners', motions.FACES + motions.CORNERS, True),
+    ('faces only', motions.FACES, True),
+    ('faces + corners, general K', motions.FACES + motions.CORNERS, False),
+    ('faces only, general K', motions.FACES, False),
 )
 
 
 def inclination_deg(rec):
     """Return the default filter's inclination RMSE on a recording, deg."""
-    return metrics.score(report.estimate(rec, fusion.FilterSettings()), rec)[
+    return metrics.score(report.estimate(rec, filter_settings.FilterSettings()), rec)[
         'inclination_rmse_deg']
 
 
@@ -72,7 +72,7 @@ def main(argv=None):
     print(f'{"variant":<28} {"board":>5} {"raw deg":>8} {"calib deg":>9} {"ideal deg":>9} '
           f'{"calib-ideal":>11}')
     for name, ups, symmetric in VARIANTS:
-        calibration_motion = simulator.PoseMotion.from_up(ups)
+        calibration_motion = motions.PoseMotion.from_up(ups)
         gaps = []
         for board in range(1, args.boards + 1):
             errors = simulator.datasheet_board(np.random.default_rng(board), symmetric=symmetric)

@@ -33,7 +33,8 @@ import argparse
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from imu_dcm_fusion.core.fusion import DcmFilter, FilterSettings
+from imu_dcm_fusion.core.filter_settings import FilterSettings
+from imu_dcm_fusion.core.fusion import DcmFilter
 
 
 def step_errors_rad(path, step_rad, trials, seed=0):

@@ -60,11 +60,12 @@ from pathlib import Path
 
 import numpy as np
 
-from imu_dcm_fusion.core import fusion, metrics, quaternion, simulator
+from imu_dcm_fusion.core import (
+    constants, filter_settings, fusion, metrics, motions, quaternion, simulator)
 from imu_dcm_fusion.offline import recording_csv
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-G = simulator.STANDARD_GRAVITY_M_S2
+G = constants.STANDARD_GRAVITY_M_S2
 RATE_HZ = 100.0
 MAGNET_TRIALS = ('28', '32', '35')
 # NWU -> ENU: a turn of +90 deg about up.
@@ -86,15 +87,15 @@ def simulated_recordings():
     disturbed = simulator.MagneticField(norm_t=48e-6, dip_rad=math.radians(65.0),
                                         disturbances=((25.0, 45.0, (25e-6, 0.0, 0.0)),))
     yaw = math.radians(40.0)
-    swing = simulator.MountedMotion(simulator.SwingMotion(repetitions=3),
-                                    (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)))
+    swing = motions.MountedMotion(motions.SwingMotion(repetitions=3),
+                                  (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)))
     offset = simulator.SensorErrors(gyro_bias_rad_s=(math.radians(1.0),) * 3)
     duration = swing.body.duration_s
     return {
         'sim swing': simulator.simulate(swing, RATE_HZ, duration, seed=1, field=field),
         'sim swing, disturbed': simulator.simulate(swing, RATE_HZ, duration, seed=2,
                                                    field=disturbed),
-        'sim wander, 1 deg/s offset': simulator.simulate(simulator.WanderMotion(), RATE_HZ,
+        'sim wander, 1 deg/s offset': simulator.simulate(motions.WanderMotion(), RATE_HZ,
                                                          120.0, offset, seed=3, field=field),
     }
 
@@ -193,7 +194,7 @@ def scan(broad):
           + ''.join(f'{"trial " + t:>9}' for t in MAGNET_TRIALS))
     for gain in (0.05, 0.07, 0.09, 0.11, 0.13, 0.15):
         for tolerance in (0.1, 0.15, 0.2):
-            settings = fusion.FilterSettings(mag_gain=gain, mag_norm_tolerance=tolerance)
+            settings = filter_settings.FilterSettings(mag_gain=gain, mag_norm_tolerance=tolerance)
             rows = {name: scores(run_ours(rec, settings), rec) for name, rec in broad.items()}
             broad_mean = np.mean([r[0] for r in rows.values()])
             north_mean = np.mean([r[3] for r in rows.values()])

@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from imu_dcm_fusion.calibration import magnetometer
-from imu_dcm_fusion.core import quaternion, simulator
+from imu_dcm_fusion.core import motions, quaternion, simulator
 from imu_dcm_fusion.offline import recording_csv
 
 DIP_RAD = math.radians(65.0)
@@ -57,8 +57,8 @@ LOOSE = magnetometer.MagCalibrationSettings(min_spread=0.0, max_direction_std_ra
 def tilted_session(board, rng, samples, tilt_deg, duration_s=60.0):
     """Turn about the vertical at 30 deg/s, rolling and pitching up to ``tilt_deg``."""
     t = np.linspace(0.0, duration_s, samples, endpoint=False)
-    motion = simulator.WanderMotion(tilt_amplitude_rad=math.radians(tilt_deg),
-                                    yaw_rate_rad_s=math.radians(30.0))
+    motion = motions.WanderMotion(tilt_amplitude_rad=math.radians(tilt_deg),
+                                  yaw_rate_rad_s=math.radians(30.0))
     body = quaternion.rotate(quaternion.conjugate(motion.orientation(t)), FIELD_WORLD_T)
     return simulator.magnetometer_readings(board, body, rng)
 

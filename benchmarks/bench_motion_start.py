@@ -63,7 +63,7 @@ from pathlib import Path
 import numpy as np
 
 from bench_accuracy import broad_paths
-from imu_dcm_fusion.core import fusion, metrics, recording
+from imu_dcm_fusion.core import filter_settings, fusion, metrics, recording
 from imu_dcm_fusion.offline import recording_csv, tuning
 
 DEV_OFFSET_DEG_S = (0.5, -0.3, 4.0)
@@ -170,7 +170,7 @@ ROWS = {
     'ours (defaults)': lambda rec: fusion.DcmFilter().update_batch(
         rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s),
     'ours, offset_in_motion=False': lambda rec: fusion.DcmFilter(
-        fusion.FilterSettings(offset_in_motion=False)).update_batch(
+        filter_settings.FilterSettings(offset_in_motion=False)).update_batch(
             rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s),
     'VQF online (defaults)': run_vqf,
     'VQF offline NON-CAUSAL reference': lambda rec: run_vqf(rec, offline=True),
@@ -215,7 +215,7 @@ def cross_validate():
     # Trial j of set k sits at k n + j: with n even, all its versions share a fold.
     recordings = [rec for name in CV_SETS for rec in DATA[name]]
     ranges = [tuning.ParamRange.parse(text) for text in CV_RANGES]
-    objective = tuning.Objective(recordings, fusion.FilterSettings(), ranges)
+    objective = tuning.Objective(recordings, filter_settings.FilterSettings(), ranges)
     everything = range(len(recordings))
     heldout = np.full(len(recordings), np.nan)
     for fold in range(2):

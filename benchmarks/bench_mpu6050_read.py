@@ -26,7 +26,7 @@ column is what matters on real I2C, where each call is a transaction.
 import argparse
 import time
 
-from imu_dcm_fusion.core.simulator import SwingMotion
+from imu_dcm_fusion.core.motions import SwingMotion
 from imu_dcm_fusion.device.emulator import Mpu6050Emulator
 from imu_dcm_fusion.device.mpu6050 import Mpu6050
 from imu_dcm_fusion.device.mpu6050_settings import Mpu6050Settings

@@ -31,7 +31,7 @@ import time
 import numpy as np
 
 from bench_batch import best_time_s, load
-from imu_dcm_fusion.core import fusion, simulator
+from imu_dcm_fusion.core import constants, fusion
 
 
 def ours(gyro, accel, dt_s):
@@ -53,7 +53,7 @@ def xio_fusion(gyro, accel, dt_s):
     f = imufusion.Ahrs()
     f.set_sample_period(dt_s)
     gyro_deg_s = np.degrees(gyro)
-    accel_g = accel / simulator.STANDARD_GRAVITY_M_S2
+    accel_g = accel / constants.STANDARD_GRAVITY_M_S2
     for g, a in zip(gyro_deg_s, accel_g):
         f.update_no_magnetometer(g, a)
         f.get_quaternion()

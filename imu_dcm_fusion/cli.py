@@ -20,7 +20,7 @@ sub-parser built by ``add_<name>(subparsers)``.  Every command takes
 (warnings and errors stay on stderr, a progress bar is not drawn); files it
 writes are named by their own options.  Inputs are recording CSVs
 or rosbag2 bags (see :mod:`imu_dcm_fusion.offline.bag`); the filter options are
-made from the fields of :class:`~imu_dcm_fusion.core.fusion.FilterSettings` (help
+made from the fields of :class:`~imu_dcm_fusion.core.filter_settings.FilterSettings` (help
 from each field's ``description`` metadata), so a new field is a new option
 without touching this file.
 """
@@ -36,7 +36,8 @@ import sys
 import numpy as np
 
 from imu_dcm_fusion.calibration import calibrate, calibration_settings, magnetometer
-from imu_dcm_fusion.core import fusion, input_checks, joint, metrics, sensor_model, simulator
+from imu_dcm_fusion.core import (
+    constants, filter_settings, input_checks, joint, metrics, motions, sensor_model, simulator)
 from imu_dcm_fusion.core.settings_error import SettingsError
 from imu_dcm_fusion.offline import bag, joint_angles, params_file, recording_csv, report, tuning
 
@@ -58,7 +59,7 @@ def add_filter_options(parser, skip=(), extra_estimators=()):
         compare the four).
 
     """
-    defaults = fusion.FilterSettings()
+    defaults = filter_settings.FilterSettings()
     group = parser.add_argument_group('filter settings')
     group.add_argument('--paper', action='store_true',
                        help="start from the paper's plain PI filter (Kp 0.1, Ki 0, raw "
@@ -93,12 +94,12 @@ def settings_from_args(args, estimator=None):
     given; ``estimator`` overrides ``--estimator``.
     """
     changes = {field.name: getattr(args, field.name)
-               for field in dataclasses.fields(fusion.FilterSettings)
+               for field in dataclasses.fields(filter_settings.FilterSettings)
                if hasattr(args, field.name)}
     if estimator is not None:
         changes['estimator'] = estimator
-    base = fusion.FilterSettings.paper() if getattr(args, 'paper', False) else \
-        fusion.FilterSettings()
+    base = filter_settings.FilterSettings.paper() if getattr(args, 'paper', False) else \
+        filter_settings.FilterSettings()
     file_settings, _ = params_from_file(args)
     return base.replace(**{**file_settings, **changes})
 
@@ -143,14 +144,14 @@ def params_from_file(args):
     if not values:
         raise SettingsError(f'{path}: no "ros__parameters" section (a ROS 2 parameter file '
                             'starts "/**:" then "  ros__parameters:")')
-    setting_names = {field.name for field in fusion.FilterSettings.fields()}
+    setting_names = {field.name for field in filter_settings.FilterSettings.fields()}
     settings = {name: value for name, value in values.items() if name in setting_names}
     for name in values:
         if name not in setting_names and name not in sensor_model.PARAMETERS:
             print(f'warning: {path}: unknown parameter {name!r} ignored', file=sys.stderr)
     try:
         model = sensor_model.from_params(values)
-        fusion.FilterSettings().replace(**settings)
+        filter_settings.FilterSettings().replace(**settings)
     except SettingsError as error:
         raise SettingsError(f'{path}: {error}') from None
     setattr(args, '_params_from_file', (settings, model))
@@ -268,17 +269,17 @@ def add_simulate(subparsers):
 def run_simulate(args):
     """Write the recording; return 0."""
     if args.motion == 'static':
-        motion = simulator.StaticMotion(roll_rad=0.1, pitch_rad=-0.05)
+        motion = motions.StaticMotion(roll_rad=0.1, pitch_rad=-0.05)
         duration = args.duration or 300.0
     elif args.motion == 'poses':
-        motion = simulator.PoseMotion.from_up(simulator.FACES + simulator.CORNERS)
+        motion = motions.PoseMotion.from_up(motions.FACES + motions.CORNERS)
         duration = args.duration or motion.duration_s
     elif args.motion == 'tilted':
-        motion = simulator.PoseMotion.from_up(simulator.TILTED, simulator.TILTED_YAWS_RAD,
-                                              hold_s=10.0, move_s=3.0)
+        motion = motions.PoseMotion.from_up(motions.TILTED, motions.TILTED_YAWS_RAD,
+                                            hold_s=10.0, move_s=3.0)
         duration = args.duration or motion.duration_s
     else:
-        motion = simulator.SwingMotion(linear_accel_m_s2=args.linear_accel)
+        motion = motions.SwingMotion(linear_accel_m_s2=args.linear_accel)
         duration = args.duration or motion.duration_s
     gyro_bias = tuple(np.radians(args.gyro_bias_deg_s))
     if args.board_seed is None:
@@ -322,7 +323,7 @@ EVALUATE_SCORES = (
 def run_evaluate(args):
     """Print per-file and mean RMSE (inclination, heading, total; with a field, N=field); 0."""
     if getattr(args, 'estimator', None) == 'all':
-        estimators = [e.value for e in fusion.Estimator]
+        estimators = [e.value for e in filter_settings.Estimator]
     else:
         estimators = [settings_from_args(args).estimator.value]
     settings = {name: settings_from_args(args, name) for name in estimators}
@@ -425,8 +426,9 @@ def add_plot(subparsers):
         'plot', help="Euler angles over time per estimator, like the paper's Figs. 2 and 4")
     parser.add_argument('input', help='recording CSV or rosbag2 bag')
     parser.add_argument('--out', required=True, help='image file (.png, .svg, .pdf)')
-    parser.add_argument('--estimators', nargs='+', default=[e.value for e in fusion.Estimator],
-                        choices=[e.value for e in fusion.Estimator],
+    estimators = [e.value for e in filter_settings.Estimator]
+    parser.add_argument('--estimators', nargs='+', default=estimators,
+                        choices=estimators,
                         help='estimators to draw (default: all four)')
     parser.add_argument('--title', help='figure title (default: the input)')
     add_json_option(parser)
@@ -550,7 +552,7 @@ def add_calibrate(subparsers):
     live.add_argument('--timeout', type=float, default=300.0, metavar='S',
                       help='give up (exit 2, no file) after S seconds (default %(default)s)')
     parser.add_argument('--gravity', type=float,
-                        default=calibration_settings.STANDARD_GRAVITY_M_S2, metavar='M_S2',
+                        default=constants.STANDARD_GRAVITY_M_S2, metavar='M_S2',
                         help='local gravity, m/s^2 (default %(default)s)')
     parser.add_argument('--accel-range-g', type=float, default=2.0, metavar='G',
                         help="the accelerometer's full scale in the recordings, g: rest samples "
@@ -589,7 +591,7 @@ def run_calibrate(args):
     """
     settings = calibration_settings.CalibrationSettings(
         gravity_m_s2=args.gravity,
-        accel_full_scale_m_s2=args.accel_range_g * calibration_settings.STANDARD_GRAVITY_M_S2)
+        accel_full_scale_m_s2=args.accel_range_g * constants.STANDARD_GRAVITY_M_S2)
     if args.live == bool(args.files):
         raise SettingsError('calibrate takes recordings or --live, one of the two')
     base = params_from_file(args)[1] if args.params_file else None

@@ -451,7 +451,8 @@ def fuzz_handler(count, seed=0):
     """
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import Imu
-    from imu_dcm_fusion.core.fusion import DcmFilter, FilterSettings
+    from imu_dcm_fusion.core.fusion import DcmFilter
+    from imu_dcm_fusion.core.filter_settings import FilterSettings
     from imu_dcm_fusion.ros.pipeline import Outputs, SamplePipeline
 
     checked = [0]

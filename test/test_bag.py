@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from imu_dcm_fusion import cli
-from imu_dcm_fusion.core import fusion, quaternion, recording, simulator
+from imu_dcm_fusion.core import filter_settings, motions, quaternion, recording, simulator
 from imu_dcm_fusion.offline import bag, recording_csv, report
 
 pytest.importorskip('rosbags')
@@ -32,7 +32,7 @@ PLUGINS = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 
 @pytest.fixture(scope='module')
 def swings():
-    motion = simulator.SwingMotion(repetitions=1, period_s=2.0, rest_s=2.0)
+    motion = motions.SwingMotion(repetitions=1, period_s=2.0, rest_s=2.0)
     errors = simulator.SensorErrors(gyro_bias_rad_s=(0.01, -0.02, 0.005))
     return simulator.simulate(motion, 100.0, motion.duration_s, errors, seed=3)
 
@@ -108,7 +108,7 @@ def test_replay_into_a_bag_publishes_orientation_and_euler(tmp_path, swings):
     assert cli.main(['replay', str(tmp_path / 'in'), str(tmp_path / 'out'),
                      '--storage', 'sqlite3', '--kp', '0.5']) == 0
     rec = bag.read_bag(tmp_path / 'in')
-    expected = report.estimate(rec, fusion.FilterSettings(kp=0.5))
+    expected = report.estimate(rec, filter_settings.FilterSettings(kp=0.5))
     from rosbags.rosbag2 import Reader
     with Reader(tmp_path / 'out') as reader:
         topics = {c.topic: c.msgtype for c in reader.connections}
@@ -194,8 +194,8 @@ def test_broad_trial_through_a_bag_replays_like_the_csv(tmp_path, broad_files):
     bag.write_bag(tmp_path / 'bag', rec)
     from_bag = bag.read_recording(tmp_path / 'bag')
     assert_same_samples(from_bag, rec)
-    np.testing.assert_array_equal(report.estimate(from_bag, fusion.FilterSettings()),
-                                  report.estimate(rec, fusion.FilterSettings()))
+    np.testing.assert_array_equal(report.estimate(from_bag, filter_settings.FilterSettings()),
+                                  report.estimate(rec, filter_settings.FilterSettings()))
 
 
 def write_temperature_topic(path, stamps_ns, values_c):

@@ -22,8 +22,9 @@ import sys
 import numpy as np
 import pytest
 
-from imu_dcm_fusion.core import metrics, quaternion, simulator
-from imu_dcm_fusion.core.fusion import Calibration, DcmFilter, FilterSettings
+from imu_dcm_fusion.core import metrics, motions, quaternion, simulator
+from imu_dcm_fusion.core.filter_settings import FilterSettings
+from imu_dcm_fusion.core.fusion import Calibration, DcmFilter
 
 RATE_HZ = 200.0
 BENCH = Path(__file__).resolve().parent.parent / 'benchmarks' / 'bench_motion_start.py'
@@ -90,7 +91,7 @@ def test_defaults_on_broad_as_recorded_are_no_worse(broad_recordings):
 
 
 def wander_trial(offset_deg_s, seed, linear_accel_m_s2=0.0, duration_s=300.0):
-    motion = simulator.WanderMotion(linear_accel_m_s2=linear_accel_m_s2)
+    motion = motions.WanderMotion(linear_accel_m_s2=linear_accel_m_s2)
     errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians(offset_deg_s)))
     return simulator.simulate(motion, RATE_HZ, duration_s, errors, seed=seed)
 
@@ -147,7 +148,7 @@ def test_batch_paths_agree_with_the_estimator_at_work():
 
 
 def still_trial(offset_deg_s, duration_s, roll_rad=0.0, pitch_rad=0.0, seed=5):
-    motion = simulator.StaticMotion(roll_rad=roll_rad, pitch_rad=pitch_rad)
+    motion = motions.StaticMotion(roll_rad=roll_rad, pitch_rad=pitch_rad)
     errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians(offset_deg_s)))
     return simulator.simulate(motion, RATE_HZ, duration_s, errors, seed=seed)
 
@@ -223,7 +224,7 @@ def test_slow_turn_about_a_horizontal_axis_is_not_a_rest():
 
 
 def test_a_stored_offset_is_used_and_kept_when_the_calibration_aborts():
-    motion = simulator.SwingMotion(rest_s=0.0, period_s=2.0)
+    motion = motions.SwingMotion(rest_s=0.0, period_s=2.0)
     offset = np.radians([2.0, -1.0, 3.0])
     rec = simulator.simulate(motion, RATE_HZ, 5.0,
                              simulator.SensorErrors(gyro_bias_rad_s=tuple(offset)), seed=8)

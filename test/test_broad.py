@@ -16,7 +16,7 @@
 
 import numpy as np
 
-from imu_dcm_fusion.core import fusion, metrics
+from imu_dcm_fusion.core import filter_settings, fusion, metrics
 
 
 def mean_inclination_rmse_deg(recordings, settings):
@@ -30,12 +30,13 @@ def mean_inclination_rmse_deg(recordings, settings):
 def test_default_settings_beat_vqf_online(broad_recordings):
     """VQF online scores 0.78 deg on these 14 trials; the defaults must stay at 0.70 or less."""
     assert len(broad_recordings) == 14
-    mean, scores = mean_inclination_rmse_deg(broad_recordings, fusion.FilterSettings())
+    mean, scores = mean_inclination_rmse_deg(broad_recordings, filter_settings.FilterSettings())
     assert mean <= 0.70, scores
     assert all(np.isfinite(scores))
 
 
 def test_the_papers_plain_filter_reaches_its_expected_accuracy(broad_recordings):
     """The plain PI filter (Kp = 0.1, Ki = 0, 1 s calibration) scores about 2.0 deg."""
-    mean, scores = mean_inclination_rmse_deg(broad_recordings, fusion.FilterSettings.paper())
+    paper = filter_settings.FilterSettings.paper()
+    mean, scores = mean_inclination_rmse_deg(broad_recordings, paper)
     assert mean <= 2.1, scores

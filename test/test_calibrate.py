@@ -24,18 +24,19 @@ import yaml
 
 from imu_dcm_fusion import cli
 from imu_dcm_fusion.calibration import calibrate, calibration_settings, rest_segments
-from imu_dcm_fusion.core import fusion, metrics, quaternion, recording, sensor_model, simulator
+from imu_dcm_fusion.core import (
+    constants, filter_settings, metrics, motions, quaternion, recording, sensor_model, simulator)
 from imu_dcm_fusion.offline import recording_csv, report
 
-G = simulator.STANDARD_GRAVITY_M_S2
+G = constants.STANDARD_GRAVITY_M_S2
 MG = G / 1000.0
 RATE_HZ = 200.0
-FACES = simulator.PoseMotion.from_up(simulator.FACES)
-FACES_AND_CORNERS = simulator.PoseMotion.from_up(simulator.FACES + simulator.CORNERS)
-ALL_CORNERS = simulator.PoseMotion.from_up(
-    simulator.FACES + simulator.CORNERS + tuple((-x, -y, -z) for x, y, z in simulator.CORNERS))
-TILTED = simulator.PoseMotion.from_up(simulator.TILTED, simulator.TILTED_YAWS_RAD,
-                                      hold_s=10.0, move_s=3.0)
+FACES = motions.PoseMotion.from_up(motions.FACES)
+FACES_AND_CORNERS = motions.PoseMotion.from_up(motions.FACES + motions.CORNERS)
+ALL_CORNERS = motions.PoseMotion.from_up(
+    motions.FACES + motions.CORNERS + tuple((-x, -y, -z) for x, y, z in motions.CORNERS))
+TILTED = motions.PoseMotion.from_up(motions.TILTED, motions.TILTED_YAWS_RAD,
+                                    hold_s=10.0, move_s=3.0)
 
 
 def board(seed, **changes):
@@ -97,7 +98,7 @@ def test_general_board_scores_within_0_1_deg_of_an_ideal_board(poses):
     ideal = simulate(TILTED, simulator.SensorErrors(gyro_bias_rad_s=errors.gyro_bias_rad_s), 117)
 
     def inclination(rec):
-        return metrics.score(report.estimate(rec, fusion.FilterSettings()), rec)[
+        return metrics.score(report.estimate(rec, filter_settings.FilterSettings()), rec)[
             'inclination_rmse_deg']
     assert inclination(trial) > 1.0
     assert inclination(sensor_model.apply(trial, model)) <= inclination(ideal) + 0.1
@@ -287,7 +288,7 @@ def _rotating(rate_rad_s=math.radians(30.0)):
 def test_bad_input_is_exit_code_2_with_advice_and_no_file(case, message, tmp_path, capsys):
     errors = board(15)
     if case == 'three faces':
-        rec = simulate(simulator.PoseMotion.from_up(simulator.FACES[:3]), errors)
+        rec = simulate(motions.PoseMotion.from_up(motions.FACES[:3]), errors)
     elif case == 'never still':
         rec = simulator.simulate(_rotating(), RATE_HZ, 60.0, errors)
     elif case == 'saturated':
@@ -309,7 +310,7 @@ def test_poses_on_one_side_only_are_refused():
     """Nine poses, all with z up: no bias of z can be told from its scale."""
     ups = [(math.sin(a) * math.cos(b), math.sin(a) * math.sin(b), math.cos(a))
            for a in (0.2, 0.5) for b in np.linspace(0, 2 * math.pi, 5)[:-1]] + [(0, 0, 1)]
-    rec = simulate(simulator.PoseMotion.from_up(ups), board(16))
+    rec = simulate(motions.PoseMotion.from_up(ups), board(16))
     with pytest.raises(calibration_settings.CalibrationError, match='do not cover the axes'):
         calibrate.calibrate([rec])
 
@@ -328,15 +329,15 @@ def test_learnt_temperature_model_holds_yaw_through_a_warm_up_in_motion():
                    temperature=simulator.Warmup(20.0, 15.0, 40.0))
     model = calibrate.calibrate([simulate(FACES_AND_CORNERS, errors)]).model
     assert model.has_temperature_model
-    motion = simulator.SwingMotion(amplitude_rad=math.radians(30.0), repetitions=20,
-                                   period_s=3.0, rest_s=0.0, axes=(0, 1, 2))
+    motion = motions.SwingMotion(amplitude_rad=math.radians(30.0), repetitions=20,
+                                 period_s=3.0, rest_s=0.0, axes=(0, 1, 2))
     trial = simulator.simulate(motion, RATE_HZ, motion.duration_s, dataclasses.replace(
         errors, temperature=simulator.Warmup(25.0, 15.0, 40.0)), seed=3)
     assert np.ptp(trial.temperature_c) > 14.0 and np.all(trial.moving)
     no_slope = model.replace(gyro_temperature_slope_rad_s_per_c=(0.0, 0.0, 0.0))
 
     def yaw_drift_deg(m):
-        q = report.estimate(sensor_model.apply(trial, m), fusion.FilterSettings())
+        q = report.estimate(sensor_model.apply(trial, m), filter_settings.FilterSettings())
         return math.degrees(np.mean(metrics.heading_error_rad(q[-200:], trial.truth_wxyz[-200:])))
     with_model, without = yaw_drift_deg(model), yaw_drift_deg(no_slope)
     assert without > 10.0
@@ -360,7 +361,7 @@ def test_replay_and_report_apply_the_params_file(tmp_path, capsys):
     # replay writes qw..qz where a recording keeps its truth.
     replayed = recording_csv.read_csv(out).truth_wxyz
     expected = report.estimate(sensor_model.apply(recording_csv.read_csv(path), model),
-                               fusion.FilterSettings())
+                               filter_settings.FilterSettings())
     assert np.max(np.abs(replayed - expected)) < 1e-12
     scores = []
     for extra in ([], ['--params-file', str(params)]):

@@ -27,15 +27,15 @@ import yaml
 
 from imu_dcm_fusion import cli
 from imu_dcm_fusion.calibration import calibrate, field_guide, magnetometer
-from imu_dcm_fusion.core import quaternion, sensor_model, simulator
+from imu_dcm_fusion.core import motions, quaternion, sensor_model, simulator
 from imu_dcm_fusion.offline import recording_csv
 from imu_dcm_fusion.ros import live_calibration
 
 FIELD_WORLD_T = 48e-6 * np.array([0.0, math.cos(math.radians(62.0)),
                                   -math.sin(math.radians(62.0))])
-TUMBLE = simulator.WanderMotion(tilt_amplitude_rad=math.pi, yaw_rate_rad_s=math.radians(30.0))
-FLAT_TURN = simulator.WanderMotion(tilt_amplitude_rad=0.0, yaw_rate_rad_s=math.radians(30.0))
-POSES = simulator.PoseMotion.from_up(simulator.FACES + simulator.CORNERS)
+TUMBLE = motions.WanderMotion(tilt_amplitude_rad=math.pi, yaw_rate_rad_s=math.radians(30.0))
+FLAT_TURN = motions.WanderMotion(tilt_amplitude_rad=0.0, yaw_rate_rad_s=math.radians(30.0))
+POSES = motions.PoseMotion.from_up(motions.FACES + motions.CORNERS)
 
 
 def with_field(rec, mag_board, seed=0, every=1):

@@ -19,13 +19,14 @@ import math
 import numpy as np
 import pytest
 
-from imu_dcm_fusion.core.simulator import SwingMotion
+from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
+from imu_dcm_fusion.core.motions import SwingMotion
 from imu_dcm_fusion.device import registers
 from imu_dcm_fusion.device.emulator import Mpu6050Emulator
 from imu_dcm_fusion.device.mpu6050 import Mpu6050
 from imu_dcm_fusion.device.mpu6050_settings import Mpu6050Settings
 
-G = 9.80665
+G = STANDARD_GRAVITY_M_S2
 GYRO_LSB = {250: 131.0, 500: 65.5, 1000: 32.8, 2000: 16.4}
 ACCEL_LSB = {2: 16384.0, 4: 8192.0, 8: 4096.0, 16: 2048.0}
 # WHO_AM_I -> (FIFO bytes, temperature LSB/deg C, offset deg C), from the datasheets

@@ -22,7 +22,7 @@ import pytest
 from conftest import REPO_ROOT
 from imu_dcm_fusion import cli
 from imu_dcm_fusion.calibration import calibration_settings
-from imu_dcm_fusion.core import fusion, sensor_model, simulator
+from imu_dcm_fusion.core import filter_settings, motions, sensor_model, simulator
 from imu_dcm_fusion.core.settings_error import SettingsError
 from imu_dcm_fusion.offline import recording_csv, report
 
@@ -95,12 +95,12 @@ def test_the_module_front_keeps_a_defects_traceback_and_exit_code_1(static_csv):
 
 def test_settings_refuse_bad_values_with_settings_error():
     """Each settings class the commands build says ``SettingsError``, still a ``ValueError``."""
-    cases = [lambda: fusion.FilterSettings(kp=-1.0),
-             lambda: fusion.FilterSettings(estimator='kalman'),
-             lambda: fusion.FilterSettings(rest_detection='yes'),
+    cases = [lambda: filter_settings.FilterSettings(kp=-1.0),
+             lambda: filter_settings.FilterSettings(estimator='kalman'),
+             lambda: filter_settings.FilterSettings(rest_detection='yes'),
              lambda: calibration_settings.CalibrationSettings(min_poses=3),
              lambda: sensor_model.from_params({'calibration.gyro_scale': [9.0, 1.0, 1.0]}),
-             lambda: simulator.simulate(simulator.StaticMotion(), -1.0, 1.0)]
+             lambda: simulator.simulate(motions.StaticMotion(), -1.0, 1.0)]
     for make in cases:
         with pytest.raises(SettingsError) as raised:
             make()

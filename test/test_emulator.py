@@ -22,11 +22,13 @@ import numpy as np
 import pytest
 
 from imu_dcm_fusion.core import quaternion
-from imu_dcm_fusion.core.simulator import ideal_imu, StaticMotion, SwingMotion
+from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
+from imu_dcm_fusion.core.motions import StaticMotion, SwingMotion
+from imu_dcm_fusion.core.simulator import ideal_imu
 from imu_dcm_fusion.device.emulator import Mpu6050Emulator
 
 A = 0x68
-G = 9.80665
+G = STANDARD_GRAVITY_M_S2
 # Written out from the datasheets independently of registers.py (docs/driver.md):
 # WHO_AM_I, FIFO bytes, temperature LSB/deg C and offset, accelerometer DLPF
 # register, and (gyro, accel) delays in ms at DLPF_CFG 3 and 6.

@@ -24,7 +24,8 @@ import math
 import numpy as np
 import pytest
 
-from imu_dcm_fusion.core.fusion import DcmFilter, FilterSettings
+from imu_dcm_fusion.core.filter_settings import FilterSettings
+from imu_dcm_fusion.core.fusion import DcmFilter
 from imu_dcm_fusion.ros import cdr
 from imu_dcm_fusion.ros.field_input import FieldInput, MAGNETIC_FIELD_FLOAT64_COUNT
 from imu_dcm_fusion.ros.pipeline import Outputs, SamplePipeline, WARN

@@ -20,8 +20,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from imu_dcm_fusion.core import fusion, metrics, quaternion, simulator
-from imu_dcm_fusion.core.fusion import Calibration, DcmFilter, FilterSettings
+from imu_dcm_fusion.core import (
+    constants, filter_settings, fusion, metrics, motions, quaternion, simulator)
+from imu_dcm_fusion.core.filter_settings import FilterSettings
+from imu_dcm_fusion.core.fusion import Calibration, DcmFilter
 
 RATE_HZ = 200.0
 STATIC_S = 300.0
@@ -32,7 +34,7 @@ def run(settings, rec):
 
 
 def static_trial(bias_deg_s=(0.5, -0.3, 0.8), seed=1):
-    motion = simulator.StaticMotion(roll_rad=0.2, pitch_rad=-0.1)
+    motion = motions.StaticMotion(roll_rad=0.2, pitch_rad=-0.1)
     errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians(bias_deg_s)))
     return simulator.simulate(motion, RATE_HZ, STATIC_S, errors, seed=seed)
 
@@ -66,7 +68,7 @@ def test_gyro_only_drifts_by_the_residual_offset_after_calibration(static_rec):
     q = f.update_batch(static_rec.gyro_rad_s, static_rec.accel_m_s2, static_rec.dt_s)
     residual = np.array(f.status.gyro_offset_rad_s) - np.radians([0.5, -0.3, 0.8])
     # The offset is the mean of ~200 samples of white noise ...
-    sigma = simulator.MPU6050_GYRO_NOISE_DENSITY_RAD_S * math.sqrt(RATE_HZ / 2)
+    sigma = constants.MPU6050_GYRO_NOISE_DENSITY_RAD_S * math.sqrt(RATE_HZ / 2)
     assert np.all(np.abs(residual) < 4.5 * sigma / math.sqrt(RATE_HZ))
     # ... and what it leaves turns into drift at that rate.
     after = static_rec.time_s >= 1.0
@@ -115,7 +117,7 @@ def test_full_correction_follows_the_accelerometer_noise(static_rec):
 
 @pytest.mark.parametrize('path', ['imp', 'comp'])
 def test_pi_tracks_swings_with_both_dcm_paths(path):
-    motion = simulator.SwingMotion(period_s=4.0, repetitions=3)
+    motion = motions.SwingMotion(period_s=4.0, repetitions=3)
     errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians([1.0, -2.0, 0.5])))
     rec = simulator.simulate(motion, RATE_HZ, motion.duration_s, errors, seed=3)
     q = run(FilterSettings.paper(dcm_path=path, kp=0.5), rec)
@@ -143,13 +145,13 @@ def test_calibration_learns_the_offset_at_rest(static_rec):
     for g, a, dt in zip(static_rec.gyro_rad_s[:n], static_rec.accel_m_s2[:n], static_rec.dt_s):
         est = f.update(g, a, dt)
     assert est.status.calibration is Calibration.DONE
-    sigma = simulator.MPU6050_GYRO_NOISE_DENSITY_RAD_S * math.sqrt(RATE_HZ / 2)
+    sigma = constants.MPU6050_GYRO_NOISE_DENSITY_RAD_S * math.sqrt(RATE_HZ / 2)
     np.testing.assert_allclose(est.status.gyro_offset_rad_s, np.radians([0.5, -0.3, 0.8]),
                                atol=5 * sigma / math.sqrt(2.0 * RATE_HZ))
 
 
 def test_motion_during_calibration_is_reported_and_the_offset_kept():
-    motion = simulator.SwingMotion(rest_s=0.0, period_s=2.0)
+    motion = motions.SwingMotion(rest_s=0.0, period_s=2.0)
     rec = simulator.simulate(motion, RATE_HZ, 5.0, seed=4)
     f = DcmFilter(FilterSettings(calibration_time=2.0))
     statuses = [f.update(g, a, dt).status
@@ -231,7 +233,8 @@ def test_bad_settings_raise_value_error_naming_the_field(field, value):
 
 def test_settings_accept_strings_for_enums():
     s = FilterSettings(estimator='gyro', dcm_path='comp')
-    assert s.estimator is fusion.Estimator.GYRO and s.dcm_path is fusion.DcmPath.COMP
+    assert s.estimator is filter_settings.Estimator.GYRO
+    assert s.dcm_path is filter_settings.DcmPath.COMP
 
 
 # The filter beyond the paper: earth-frame accelerometer low-pass, rest
@@ -240,7 +243,7 @@ def test_settings_accept_strings_for_enums():
 def test_defaults_hold_a_large_offset_mpu6050_still_for_five_minutes():
     """3 deg/s offset per axis: yaw < 0.5 deg and roll/pitch < 0.05 deg after calibration."""
     for rate_hz in (200.0, 1000.0):
-        motion = simulator.StaticMotion(roll_rad=0.3, pitch_rad=-0.2, yaw_rad=1.0)
+        motion = motions.StaticMotion(roll_rad=0.3, pitch_rad=-0.2, yaw_rad=1.0)
         errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians([3.0, 3.0, 3.0])))
         rec = simulator.simulate(motion, rate_hz, STATIC_S + 1.0, errors, seed=11)
         q = run(FilterSettings(), rec)
@@ -296,7 +299,7 @@ def test_slow_turn_is_not_learnt_as_offset():
 
 
 def test_earth_frame_low_pass_rejects_linear_acceleration_better_than_the_paper():
-    motion = simulator.SwingMotion(repetitions=3, linear_accel_m_s2=5.0)
+    motion = motions.SwingMotion(repetitions=3, linear_accel_m_s2=5.0)
     errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians([1.0, -1.0, 0.5])))
     rec = simulator.simulate(motion, RATE_HZ, motion.duration_s, errors, seed=8)
     ours = metrics.score(run(FilterSettings(), rec), rec)['inclination_rmse_deg']
@@ -439,7 +442,7 @@ def test_comp_is_second_order_and_imp_third_order_per_step(step_rad):
 
 def test_the_compiled_step_carries_on_the_python_steps_estimate_through_every_method():
     pytest.importorskip('numba')
-    motion = simulator.SwingMotion(amplitude_rad=math.radians(40.0), repetitions=2, rest_s=2.0)
+    motion = motions.SwingMotion(amplitude_rad=math.radians(40.0), repetitions=2, rest_s=2.0)
     errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians((1.5, -0.7, 2.0))))
     rec = simulator.simulate(motion, RATE_HZ, 12.0, errors, seed=3)
     python, compiled = DcmFilter(), DcmFilter()

@@ -19,7 +19,8 @@ import math
 from hypothesis import given, settings, strategies as st
 import numpy as np
 
-from imu_dcm_fusion.core.fusion import compiled_step, DcmFilter, Estimator, FilterSettings
+from imu_dcm_fusion.core.filter_settings import Estimator, FilterSettings
+from imu_dcm_fusion.core.fusion import compiled_step, DcmFilter
 
 finite_rate = st.floats(-40.0, 40.0, allow_nan=False)             # beyond +-2000 deg/s
 finite_accel = st.floats(-200.0, 200.0, allow_nan=False)          # beyond +-16 g

@@ -20,9 +20,10 @@ import numpy as np
 import pytest
 
 from imu_dcm_fusion.calibration import offset_store
-from imu_dcm_fusion.core import fusion, quaternion, sensor_model
+from imu_dcm_fusion.core import filter_settings, fusion, quaternion, sensor_model
+from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
 
-G = 9.80665
+G = STANDARD_GRAVITY_M_S2
 
 
 def test_a_seeded_gyro_offset_survives_a_start_in_motion():
@@ -125,8 +126,8 @@ def test_the_keeper_stores_the_raw_offset_at_its_temperature_and_seeds_it_back(t
                                      gyro_temperature_slope_rad_s_per_c=(0.001, 0.0, -0.002))
     residual = np.array([0.003, -0.004, 0.002])  # what the calibration file missed
     raw_gyro = model.gyro_offset(35.0) + residual
-    settings = fusion.FilterSettings(calibration_time=0.5, rest_detection=False,
-                                     offset_in_motion=False)
+    settings = filter_settings.FilterSettings(calibration_time=0.5, rest_detection=False,
+                                              offset_in_motion=False)
     path = str(tmp_path / 'ros' / 'imu.json')
     log = harness.ListLog()
 

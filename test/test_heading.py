@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from imu_dcm_fusion.core import fusion, kernel, quaternion, simulator
+from imu_dcm_fusion.core import filter_settings, fusion, kernel, motions, quaternion, simulator
 
 RATE_HZ = 100.0
 FIELD = simulator.MagneticField(norm_t=48e-6, dip_rad=math.radians(65.0))
@@ -47,20 +47,20 @@ def inclination_deg(q_wxyz):
 def swing_trial(field=FIELD, errors=simulator.SensorErrors(), seed=1, motion=None):
     """Swings about each axis from a start 40 deg east of north (the paper's trial)."""
     turn = (math.cos(0.5 * START_YAW_RAD), 0.0, 0.0, math.sin(0.5 * START_YAW_RAD))
-    motion = motion or simulator.SwingMotion(repetitions=3)
-    mounted = simulator.MountedMotion(motion, turn)
+    motion = motion or motions.SwingMotion(repetitions=3)
+    mounted = motions.MountedMotion(motion, turn)
     duration_s = getattr(motion, 'duration_s', 120.0)
     return simulator.simulate(mounted, RATE_HZ, duration_s, errors, seed=seed, field=field)
 
 
-def run(rec, settings=fusion.FilterSettings(), mag='recording'):
+def run(rec, settings=filter_settings.FilterSettings(), mag='recording'):
     f = fusion.DcmFilter(settings)
     q = f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s,
                        mag=rec.mag_t if isinstance(mag, str) else mag)
     return q, f
 
 
-def per_sample(rec, settings=fusion.FilterSettings(), mag=None):
+def per_sample(rec, settings=filter_settings.FilterSettings(), mag=None):
     """Run update() sample by sample; return the orientations and the statuses."""
     f = fusion.DcmFilter(settings)
     mag = rec.mag_t if mag is None else mag
@@ -84,8 +84,8 @@ def test_zero_start_holds_yaw_zero_where_it_started_against_a_gyro_drift():
     errors = simulator.SensorErrors(gyro_bias_rad_s=(0.0, 0.0, math.radians(0.5)))
     rec = swing_trial(errors=errors)
     # No offset learning at all: only the field can stop the drift.
-    settings = fusion.FilterSettings(initial_heading='zero', calibration_time=0.0,
-                                     rest_detection=False, offset_in_motion=False)
+    settings = filter_settings.FilterSettings(initial_heading='zero', calibration_time=0.0,
+                                              rest_detection=False, offset_in_motion=False)
     q9, _ = run(rec, settings)
     q6, _ = run(rec, settings, mag=None)
     assert abs(quaternion.to_euler(q9[:1])[0, 2]) < 1e-9
@@ -107,7 +107,8 @@ def test_a_disturbance_is_rejected_and_the_field_used_again_after_it():
     during = (rec.time_s >= start_s) & (rec.time_s < end_s)
     assert np.max(np.abs(error[during])) < 1.5
     # The same field with the checks opened up pulls the heading far off.
-    trusting = fusion.FilterSettings(mag_norm_tolerance=10.0, mag_dip_tolerance_rad=math.pi)
+    trusting = filter_settings.FilterSettings(mag_norm_tolerance=10.0,
+                                              mag_dip_tolerance_rad=math.pi)
     q_trusting, _ = run(rec, trusting)
     assert np.max(np.abs(heading_error_deg(q_trusting, rec.truth_wxyz)[during])) > 10.0
 
@@ -115,7 +116,7 @@ def test_a_disturbance_is_rejected_and_the_field_used_again_after_it():
     sigma = np.array([s.heading_sigma_rad for s in statuses])
     assert np.all(kinds[during & (rec.time_s > start_s + 0.1)] == 'disturbed')
     assert np.all(kinds[rec.time_s >= end_s + 0.1] == 'used')
-    trusted = fusion.FilterSettings().mag_heading_sigma_rad
+    trusted = filter_settings.FilterSettings().mag_heading_sigma_rad
     assert sigma[rec.time_s < start_s][-1] == pytest.approx(trusted)
     # The variance grows while the heading runs on the gyro, and shrinks back after.
     inside = sigma[during]
@@ -132,8 +133,8 @@ def test_a_new_steady_field_becomes_the_reference_after_a_while():
     shift = new.earth_field_t() - FIELD.earth_field_t()
     moved = simulator.MagneticField(norm_t=FIELD.norm_t, dip_rad=FIELD.dip_rad,
                                     disturbances=((change_s, 1e9, tuple(shift)),))
-    rec = swing_trial(field=moved, motion=simulator.WanderMotion())
-    settings = fusion.FilterSettings()
+    rec = swing_trial(field=moved, motion=motions.WanderMotion())
+    settings = filter_settings.FilterSettings()
     q, statuses = per_sample(rec, settings)
     kinds = [s.mag.value for s in statuses]
     after = rec.time_s >= change_s
@@ -155,8 +156,8 @@ def test_the_field_never_tilts_roll_and_pitch(dip_deg, disturbance_t):
                                     disturbances=((20.0, 40.0, (0.0, disturbance_t,
                                                                 disturbance_t)),))
     rec = swing_trial(field=field, errors=simulator.datasheet_board(np.random.default_rng(4)))
-    trusting = fusion.FilterSettings(mag_norm_tolerance=10.0, mag_dip_tolerance_rad=math.pi,
-                                     mag_gain=1.0)
+    trusting = filter_settings.FilterSettings(mag_norm_tolerance=10.0,
+                                              mag_dip_tolerance_rad=math.pi, mag_gain=1.0)
     q9, _ = run(rec, trusting)
     q6, _ = run(rec, trusting, mag=None)
     _, up9 = inclination_deg(q9)
@@ -208,7 +209,7 @@ def rec_cut(rec, n):
 
 def test_without_a_field_every_path_is_the_six_axis_filter_bit_for_bit():
     rec = swing_trial(errors=simulator.datasheet_board(np.random.default_rng(2)))
-    for settings in (fusion.FilterSettings(), fusion.FilterSettings.paper()):
+    for settings in (filter_settings.FilterSettings(), filter_settings.FilterSettings.paper()):
         q6, f6 = run(rec, settings, mag=None)
         q_nan, f_nan = run(rec, settings, mag=np.full((len(rec), 3), np.nan))
         np.testing.assert_array_equal(q6, q_nan)
@@ -250,7 +251,7 @@ def test_the_first_field_sets_yaw_from_its_horizontal_part():
     ('mag_heading_sigma_rad', 0.0), ('initial_heading', 'south'), ('mag_gain', math.nan)])
 def test_heading_settings_are_validated(name, value):
     with pytest.raises(ValueError, match=name):
-        fusion.FilterSettings(**{name: value})
+        filter_settings.FilterSettings(**{name: value})
 
 
 def test_heading_settings_change_live_without_a_jump():
@@ -270,11 +271,12 @@ def test_heading_settings_change_live_without_a_jump():
 
 def test_the_kernel_sees_each_setting_once():
     """Each heading setting lands in its own parameter slot."""
-    params = fusion.FilterSettings(mag_gain=0.25, mag_norm_tolerance=0.3).to_params()
+    params = filter_settings.FilterSettings(mag_gain=0.25, mag_norm_tolerance=0.3).to_params()
     assert params[kernel.P_MAG_GAIN] == 0.25
     assert params[kernel.P_MAG_NORM_TOL] == 0.3
     assert params[kernel.P_MAG_INITIAL] == 1.0
-    assert fusion.FilterSettings(initial_heading='zero').to_params()[kernel.P_MAG_INITIAL] == 0.0
+    zero = filter_settings.FilterSettings(initial_heading='zero')
+    assert zero.to_params()[kernel.P_MAG_INITIAL] == 0.0
 
 
 def test_a_field_with_the_first_sample_of_a_start_or_reset_is_taken_without_error():

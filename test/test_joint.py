@@ -22,7 +22,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from conftest import require_data
-from imu_dcm_fusion.core import joint, metrics, quaternion, simulator
+from imu_dcm_fusion.core import joint, metrics, motions, quaternion, simulator
 from imu_dcm_fusion.core.relative_heading import RelativeHeading
 from imu_dcm_fusion.offline import joint_angles, recording_csv
 
@@ -125,7 +125,7 @@ def test_relative_heading_holds_while_the_axis_is_vertical_and_recovers_after():
 @pytest.fixture(scope='module')
 def ten_minutes():
     """Simulate a hinge on a wandering segment, two chips with 2 deg/s offsets, 10 min at 50 Hz."""
-    hinge = simulator.HingeMotion(q_mount_prox_wxyz=MOUNT_PROX, q_mount_dist_wxyz=MOUNT_DIST)
+    hinge = motions.HingeMotion(q_mount_prox_wxyz=MOUNT_PROX, q_mount_dist_wxyz=MOUNT_DIST)
     prox, dist = simulate_pair(hinge, 50.0, 600.0)
     out, estimator = joint_angles.joint_angles(prox, dist)
     return hinge, prox, dist, out, estimator
@@ -181,8 +181,8 @@ class PlanarSwing:
 def test_planar_swing_gets_the_relative_sign_from_the_joint_centre():
     # The case a gyro-only estimate cannot tell: both segments swing about parallel horizontal
     # axes, and -j2 with the heading half a turn away fits the gyros exactly as well.
-    hinge = simulator.HingeMotion(proximal=PlanarSwing(), angle_period_s=1.3,
-                                  q_mount_prox_wxyz=MOUNT_PROX, q_mount_dist_wxyz=MOUNT_DIST)
+    hinge = motions.HingeMotion(proximal=PlanarSwing(), angle_period_s=1.3,
+                                q_mount_prox_wxyz=MOUNT_PROX, q_mount_dist_wxyz=MOUNT_DIST)
     prox, dist = simulate_pair(hinge, 50.0, 60.0)
     out, estimator = joint_angles.joint_angles(prox, dist)
     assert estimator.status().axis_state == 'estimated'
@@ -198,8 +198,8 @@ def test_planar_swing_gets_the_relative_sign_from_the_joint_centre():
 
 
 def test_axis_is_refused_when_the_joint_does_not_move():
-    rigid = simulator.HingeMotion(angle_amplitude_rad=0.0, q_mount_prox_wxyz=MOUNT_PROX,
-                                  q_mount_dist_wxyz=MOUNT_DIST)
+    rigid = motions.HingeMotion(angle_amplitude_rad=0.0, q_mount_prox_wxyz=MOUNT_PROX,
+                                q_mount_dist_wxyz=MOUNT_DIST)
     prox, dist = simulate_pair(rigid, 50.0, 20.0, offsets=False)
     out, estimator = joint_angles.joint_angles(prox, dist)
     status = estimator.status()
@@ -209,8 +209,8 @@ def test_axis_is_refused_when_the_joint_does_not_move():
 
 
 def test_joint_held_still_keeps_the_heading_and_recovers():
-    hinge = simulator.HingeMotion(still=((40.0, 100.0),), q_mount_prox_wxyz=MOUNT_PROX,
-                                  q_mount_dist_wxyz=MOUNT_DIST)
+    hinge = motions.HingeMotion(still=((40.0, 100.0),), q_mount_prox_wxyz=MOUNT_PROX,
+                                q_mount_dist_wxyz=MOUNT_DIST)
     prox, dist = simulate_pair(hinge, 50.0, 140.0)
     out, _ = joint_angles.joint_angles(prox, dist)
     q_est = np.stack([out[c] for c in ('qw', 'qx', 'qy', 'qz')], axis=1)
@@ -223,7 +223,7 @@ def test_joint_held_still_keeps_the_heading_and_recovers():
 
 
 def test_update_gives_what_update_batch_gives():
-    hinge = simulator.HingeMotion(q_mount_prox_wxyz=MOUNT_PROX, q_mount_dist_wxyz=MOUNT_DIST)
+    hinge = motions.HingeMotion(q_mount_prox_wxyz=MOUNT_PROX, q_mount_dist_wxyz=MOUNT_DIST)
     prox, dist = simulate_pair(hinge, 50.0, 8.0)
     q_p, g_p = joint_angles.filter_segment(prox)
     q_d, g_d = joint_angles.filter_segment(dist)
@@ -262,7 +262,7 @@ def test_pendulum_pair_relative_orientation_and_hinge_angle(trial, proximal, dis
 
 
 def test_cli_writes_one_row_per_proximal_sample(tmp_path):
-    hinge = simulator.HingeMotion(q_mount_prox_wxyz=MOUNT_PROX, q_mount_dist_wxyz=MOUNT_DIST)
+    hinge = motions.HingeMotion(q_mount_prox_wxyz=MOUNT_PROX, q_mount_dist_wxyz=MOUNT_DIST)
     prox, dist = simulate_pair(hinge, 50.0, 15.0)
     recording_csv.write_csv(prox, tmp_path / 'prox.csv')
     recording_csv.write_csv(dist, tmp_path / 'dist.csv')
@@ -280,8 +280,8 @@ def test_cli_writes_one_row_per_proximal_sample(tmp_path):
 
 
 def test_hinge_motion_truth_is_a_rotation_about_the_axis_with_rigid_body_accelerations():
-    hinge = simulator.HingeMotion(proximal=simulator.StaticMotion(0.3, -0.2, 1.0),
-                                  q_mount_prox_wxyz=MOUNT_PROX, q_mount_dist_wxyz=MOUNT_DIST)
+    hinge = motions.HingeMotion(proximal=motions.StaticMotion(0.3, -0.2, 1.0),
+                                q_mount_prox_wxyz=MOUNT_PROX, q_mount_dist_wxyz=MOUNT_DIST)
     t = np.linspace(0.0, 5.0, 200)
     prox = to_scipy(hinge.proximal_sensor().orientation(t))
     dist = to_scipy(hinge.distal_sensor().orientation(t))

@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from imu_dcm_fusion.core import joint, pairing, quaternion, simulator
+from imu_dcm_fusion.core import joint, motions, pairing, quaternion, simulator
 from imu_dcm_fusion.ros import joint_pipeline
 from imu_dcm_fusion.ros.joint_pipeline import DISTAL, PROXIMAL
 import node_harness as harness
@@ -36,7 +36,7 @@ T0_S = 1000.0
 
 
 def hinge_motion():
-    return simulator.HingeMotion(
+    return motions.HingeMotion(
         q_mount_prox_wxyz=tuple(quaternion.from_euler(0.2, -0.1, 0.5)),
         q_mount_dist_wxyz=tuple(quaternion.from_euler(-0.3, 0.25, -1.0)))
 

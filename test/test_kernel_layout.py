@@ -17,7 +17,7 @@
 import re
 from pathlib import Path
 
-from imu_dcm_fusion.core import fusion, kernel
+from imu_dcm_fusion.core import filter_settings, kernel
 
 SOURCE = Path(kernel.__file__).read_text(encoding='utf-8')
 
@@ -54,11 +54,11 @@ def test_parameter_indices_are_a_permutation_of_the_vector():
 
 def test_every_parameter_slot_is_set_from_the_settings():
     """Each slot changes with its own setting: none is left at the vector's zero."""
-    base = fusion.FilterSettings().to_params()
+    base = filter_settings.FilterSettings().to_params()
     assert len(base) == kernel.N_PARAMS
     touched = set()
-    for field in fusion.FilterSettings.fields():
-        value = getattr(fusion.FilterSettings(), field.name)
+    for field in filter_settings.FilterSettings.fields():
+        value = getattr(filter_settings.FilterSettings(), field.name)
         if isinstance(value, bool):
             other = not value
         elif 'range' in field.metadata:
@@ -66,9 +66,15 @@ def test_every_parameter_slot_is_set_from_the_settings():
             other = min(high, value * 0.5 + 0.5 * high) if value != high else 0.5 * (low + high)
         else:
             other = next(member for member in type(value) if member != value)
-        changed = fusion.FilterSettings(**{field.name: other}).to_params()
+        changed = filter_settings.FilterSettings(**{field.name: other}).to_params()
         touched |= {i for i, (a, b) in enumerate(zip(base, changed)) if a != b}
     assert touched == set(range(kernel.N_PARAMS))
+
+
+def test_each_setting_names_its_own_slot():
+    """The vector is built from the fields' slots: one field per slot, every slot a field's."""
+    slots = [field.metadata['slot'] for field in filter_settings.FilterSettings.fields()]
+    assert sorted(slots) == list(range(kernel.N_PARAMS))
 
 
 def test_state_slices_do_not_overlap_and_fill_the_vector():

@@ -19,7 +19,8 @@ import time
 import numpy as np
 import pytest
 
-from imu_dcm_fusion.core.fusion import DcmFilter, FilterSettings
+from imu_dcm_fusion.core.filter_settings import FilterSettings
+from imu_dcm_fusion.core.fusion import DcmFilter
 from imu_dcm_fusion.device.mag_emulator import earth_field_enu_t
 from imu_dcm_fusion.ros import cdr, sources
 from imu_dcm_fusion.ros.field_input import MAGNETIC_FIELD_FLOAT64_COUNT

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from imu_dcm_fusion.core.simulator import StaticMotion, SwingMotion
+from imu_dcm_fusion.core.motions import StaticMotion, SwingMotion
 from imu_dcm_fusion.device import magnetometer
 from imu_dcm_fusion.device.emulator import Mpu6050Emulator
 from imu_dcm_fusion.device.mag_emulator import (

@@ -22,7 +22,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from imu_dcm_fusion.calibration import magnetometer
-from imu_dcm_fusion.core import quaternion, simulator
+from imu_dcm_fusion.core import motions, quaternion, simulator
 from imu_dcm_fusion.offline import recording_csv
 
 # A mid-latitude field, ENU, tesla: 50 uT, 65 deg below the horizontal.
@@ -34,8 +34,8 @@ RATES_HZ = {'ak8963': 100.0, 'hmc5883l': 75.0, 'qmc5883l': 100.0}
 def session(board, rate_hz, tilt_deg=180.0, duration_s=60.0, seed=0):
     """Turn the board for ``duration_s``: yaw at 30 deg/s, roll and pitch up to ``tilt_deg``."""
     t = np.arange(int(rate_hz * duration_s)) / rate_hz
-    motion = simulator.WanderMotion(tilt_amplitude_rad=math.radians(tilt_deg),
-                                    yaw_rate_rad_s=math.radians(30.0))
+    motion = motions.WanderMotion(tilt_amplitude_rad=math.radians(tilt_deg),
+                                  yaw_rate_rad_s=math.radians(30.0))
     q = motion.orientation(t)
     field = quaternion.rotate(quaternion.conjugate(q), FIELD_WORLD_T)
     return simulator.magnetometer_readings(board, field, np.random.default_rng(seed)), q

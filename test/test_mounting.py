@@ -26,8 +26,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from imu_dcm_fusion.core import mounting, quaternion, simulator
-from imu_dcm_fusion.core.fusion import FilterSettings
+from imu_dcm_fusion.core import motions, mounting, quaternion, simulator
+from imu_dcm_fusion.core.filter_settings import FilterSettings
 from imu_dcm_fusion.ros import cdr
 from imu_dcm_fusion.ros.pipeline import ACCEL_WITH_COVARIANCE_FLOAT64_COUNT
 from test_pipeline import NS, NOW_NS, Rig
@@ -97,7 +97,7 @@ def body_rpy_errors_deg(rig, rec, body):
 
 
 def test_a_board_upside_down_and_turned_90_deg_gives_the_body_roll_and_pitch():
-    body = simulator.SwingMotion(amplitude_rad=math.radians(45.0), repetitions=2, rest_s=3.0)
+    body = motions.SwingMotion(amplitude_rad=math.radians(45.0), repetitions=2, rest_s=3.0)
     mount_rpy = (180.0, 0.0, 90.0)
     sensor = MountedMotion(body, mounting.quaternion_from_rpy_deg(*mount_rpy))
     rig = Rig(settings=FilterSettings(), body_frame_id='base_link',
@@ -124,7 +124,7 @@ def test_a_board_upside_down_and_turned_90_deg_gives_the_body_roll_and_pitch():
 
 @pytest.mark.parametrize('truth_rpy', [(5.0, 0.0, 0.0), (3.0, -4.0, 90.0), (178.0, 2.0, -90.0)])
 def test_level_learns_the_mounting_tilt(truth_rpy):
-    body = simulator.StaticMotion()
+    body = motions.StaticMotion()
     sensor = MountedMotion(body, mounting.quaternion_from_rpy_deg(*truth_rpy))
     rig = Rig(settings=FilterSettings(), body_frame_id='base_link',
               mounting=mounting.Mounting(0.0, 0.0, truth_rpy[2]))
@@ -146,7 +146,7 @@ def test_level_learns_the_mounting_tilt(truth_rpy):
 
 
 def test_level_refuses_a_moving_robot_and_expires_without_samples():
-    body = simulator.SwingMotion(rest_s=0.0)
+    body = motions.SwingMotion(rest_s=0.0)
     rig = Rig(settings=FilterSettings(calibration_time=0.0), body_frame_id='base_link')
     answers, learnt = [], []
     rig.flow.request_level(lambda ok, message: answers.append((ok, message)),
@@ -161,8 +161,8 @@ def test_level_refuses_a_moving_robot_and_expires_without_samples():
 
 
 def test_linear_acceleration_is_the_motion_without_gravity():
-    body = simulator.SwingMotion(amplitude_rad=math.radians(30.0), repetitions=1, rest_s=2.0,
-                                 linear_accel_m_s2=2.0)
+    body = motions.SwingMotion(amplitude_rad=math.radians(30.0), repetitions=1, rest_s=2.0,
+                               linear_accel_m_s2=2.0)
     rig = Rig(settings=FilterSettings())
     linear = []
     rig.flow.outputs.linear_acceleration = linear.append

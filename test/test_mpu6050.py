@@ -21,15 +21,15 @@ import numpy as np
 import pytest
 from hypothesis import given, settings as hypothesis_settings, strategies as st
 
-from imu_dcm_fusion.core.simulator import (
-    MPU6050_GYRO_NOISE_DENSITY_RAD_S, StaticMotion, SwingMotion)
+from imu_dcm_fusion.core.constants import MPU6050_GYRO_NOISE_DENSITY_RAD_S, STANDARD_GRAVITY_M_S2
+from imu_dcm_fusion.core.motions import StaticMotion, SwingMotion
 from imu_dcm_fusion.device.emulator import Mpu6050Emulator
 from imu_dcm_fusion.device.i2c_faults import (
     Backoff, ChipSettingsError, DeviceIdError, Mpu6050Error)
 from imu_dcm_fusion.device.mpu6050 import Mpu6050
 from imu_dcm_fusion.device.mpu6050_settings import Mpu6050Settings
 
-G = 9.80665
+G = STANDARD_GRAVITY_M_S2
 # RM-MPU-6000A rev. 4.2, written out independently of the driver's tables.
 GYRO_CONFIG_VALUE = {250: 0x00, 500: 0x08, 1000: 0x10, 2000: 0x18}
 ACCEL_CONFIG_VALUE = {2: 0x00, 4: 0x08, 8: 0x10, 16: 0x18}

@@ -23,13 +23,14 @@ import pytest
 
 from conftest import REPO_ROOT, require_data
 import node_harness as harness
+from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
 from imu_dcm_fusion.offline import recording_csv
 
 rclpy = pytest.importorskip('rclpy')
 
 TRIAL = 'broad/01_undisturbed_slow_rotation_A.csv.gz'
 TRIAL_SECONDS = 60.0
-GRAVITY = 9.80665
+GRAVITY = STANDARD_GRAVITY_M_S2
 
 
 def inclination_deg(q_wxyz):
@@ -309,7 +310,7 @@ def test_bad_parameter_at_start_exits_with_one_clear_error(start_node):
 
 def test_each_parameters_text_in_the_config_and_readme_is_its_spec():
     """The comment above each key of the config file and the README table come from the specs."""
-    from imu_dcm_fusion.core import fusion
+    from imu_dcm_fusion.core import filter_settings
     from imu_dcm_fusion.ros import node as node_module, param_docs
     specs = node_module.ImuDcmFusionNode.parameter_specs()
     config = (REPO_ROOT / 'config' / 'imu_dcm_fusion.yaml').read_text()
@@ -318,7 +319,7 @@ def test_each_parameters_text_in_the_config_and_readme_is_its_spec():
                        'imu_dcm_fusion.ros.param_docs README.md config/imu_dcm_fusion.yaml '
                        'writes it again):\n' + '\n'.join(drift))
     readme = (REPO_ROOT / 'README.md').read_text()
-    filter_names = {field.name for field in fusion.FilterSettings.fields()}
+    filter_names = {field.name for field in filter_settings.FilterSettings.fields()}
     drift = param_docs.readme_drift(readme, specs, filter_names)
     assert not drift, drift
 

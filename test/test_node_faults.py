@@ -219,7 +219,8 @@ def test_an_accelerometer_in_other_units_is_reported(start_node, peer, scale, un
 
 
 def test_a_gyro_in_deg_s_is_reported(start_node, peer):
-    from imu_dcm_fusion.core.simulator import simulate, SwingMotion
+    from imu_dcm_fusion.core.simulator import simulate
+    from imu_dcm_fusion.core.motions import SwingMotion
     node = start_node('source:=topic', 'calibration_time:=0.0', 'diagnostics_period_s:=0.2')
     peer.wait_connected()
     peer.prime(1 * MS)
@@ -250,6 +251,7 @@ def test_an_accelerometer_in_m_s2_raises_no_doubt(start_node, peer):
 def test_rejected_parameter_sets_leave_the_filter_untouched(start_node, peer):
     from rclpy.parameter import Parameter
     from imu_dcm_fusion.core import fusion
+    from imu_dcm_fusion.core import filter_settings
     node = start_node('source:=topic', 'calibration_time:=0.0')
     peer.wait_connected()
     peer.prime(1 * MS)
@@ -280,7 +282,7 @@ def test_rejected_parameter_sets_leave_the_filter_untouched(start_node, peer):
     second = harness.send_paced(peer, messages[200:])
     q_node = np.array([[m.orientation.w, m.orientation.x, m.orientation.y, m.orientation.z]
                        for m in first + second])
-    offline = fusion.DcmFilter(fusion.FilterSettings(calibration_time=0.0))
+    offline = fusion.DcmFilter(filter_settings.FilterSettings(calibration_time=0.0))
     t_s = [t // 10 ** 9 + (t % 10 ** 9) * 1e-9 for t in t_ns]
     dts = [0.0] + [b - a for a, b in zip(t_s, t_s[1:])]
     q_off = np.array([offline.update(g, a, dt).quaternion_wxyz

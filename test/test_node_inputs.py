@@ -27,12 +27,13 @@ import time
 
 import pytest
 
+from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
 from imu_dcm_fusion.ros import stamps
 import node_harness as harness
 
 rclpy = pytest.importorskip('rclpy')
 
-GRAVITY = 9.80665
+GRAVITY = STANDARD_GRAVITY_M_S2
 COUNT = 400
 PERIOD_S = 0.005
 

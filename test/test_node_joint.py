@@ -346,7 +346,8 @@ def test_bad_parameters_at_start_exit_with_their_reason(install, start):
 def hinge_messages(t0_s, seconds):
     """Return the two streams of a simulated hinge, ``(t, proximal Imu, distal Imu)`` by stamp."""
     from imu_dcm_fusion.core import simulator
-    hinge = simulator.HingeMotion()
+    from imu_dcm_fusion.core import motions
+    hinge = motions.HingeMotion()
     out = []
     for index, (motion, rate_hz, phase_s) in enumerate(
             ((hinge.proximal_sensor(), 100.0, 0.0), (hinge.distal_sensor(), 80.0, 0.0043))):

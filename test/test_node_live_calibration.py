@@ -25,7 +25,7 @@ import yaml
 import node_harness as harness
 from imu_dcm_fusion import cli
 from imu_dcm_fusion.calibration import calibration_settings
-from imu_dcm_fusion.core import simulator
+from imu_dcm_fusion.core import motions, simulator
 from imu_dcm_fusion.offline import recording_csv
 
 pytest.importorskip('rclpy')
@@ -64,8 +64,8 @@ def test_live_flow_calibrates_the_emulated_board(start_node, install, domain_id,
     board = simulator.SensorErrors(accel_bias_m_s2=truth.accel_bias_m_s2,
                                    accel_matrix=truth.accel_matrix, gyro_bias_rad_s=gyro_bias)
     ideal = simulator.SensorErrors(gyro_bias_rad_s=gyro_bias)
-    motion = simulator.PoseMotion.from_up(simulator.TILTED, simulator.TILTED_YAWS_RAD,
-                                          hold_s=10.0, move_s=3.0)
+    motion = motions.PoseMotion.from_up(motions.TILTED, motions.TILTED_YAWS_RAD,
+                                        hold_s=10.0, move_s=3.0)
     paths = {}
     for name, errors in (('trial', board), ('ideal', ideal)):
         paths[name] = str(tmp_path / f'{name}.csv')

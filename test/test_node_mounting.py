@@ -27,11 +27,12 @@ import time
 import pytest
 
 from imu_dcm_fusion.core import mounting
+from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
 import node_harness as harness
 
 rclpy = pytest.importorskip('rclpy')
 
-GRAVITY = 9.80665
+GRAVITY = STANDARD_GRAVITY_M_S2
 TRUE_MOUNTING = (175.0, 3.0, 90.0)  # what ~/level must find (yaw as configured)
 
 

@@ -27,7 +27,7 @@ import pytest
 import yaml
 
 from imu_dcm_fusion import cli
-from imu_dcm_fusion.core import fusion, metrics, simulator
+from imu_dcm_fusion.core import filter_settings, fusion, metrics, motions, simulator
 from imu_dcm_fusion.offline import recording_csv, report, tuning
 
 BIAS_DEG_S = np.array([0.03, -0.05, 0.02])
@@ -38,14 +38,14 @@ STATIC_S = 300.0
 def static_trial():
     """Five minutes at rest with a gyro offset, as for the paper's Table 1."""
     errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians(BIAS_DEG_S)))
-    return simulator.simulate(simulator.StaticMotion(), 100.0, STATIC_S, errors, seed=1)
+    return simulator.simulate(motions.StaticMotion(), 100.0, STATIC_S, errors, seed=1)
 
 
 @pytest.fixture(scope='module')
 def swing_trials():
     """Short swing trials with linear acceleration and uncalibrated offsets, for tuning."""
-    motion = simulator.SwingMotion(repetitions=2, period_s=3.0, rest_s=3.0,
-                                   linear_accel_m_s2=3.0)
+    motion = motions.SwingMotion(repetitions=2, period_s=3.0, rest_s=3.0,
+                                 linear_accel_m_s2=3.0)
     biases = [(0.5, -0.3, 0.2), (-0.4, 0.6, 0.1), (0.3, 0.3, -0.5), (-0.6, -0.2, 0.4)]
     return [dataclasses.replace(
         simulator.simulate(motion, 100.0, motion.duration_s,
@@ -61,12 +61,13 @@ def per_sample(rec, settings):
 
 
 @pytest.mark.parametrize('compiled', [True, False])
-@pytest.mark.parametrize('estimator', list(fusion.Estimator))
+@pytest.mark.parametrize('estimator', list(filter_settings.Estimator))
 def test_update_batch_equals_per_sample_update(swing_trials, compiled, estimator):
     if compiled:
         pytest.importorskip('numba')
     rec = swing_trials[0]
-    settings = fusion.FilterSettings(kp=0.3, ki=0.05, estimator=estimator, dcm_path='comp')
+    settings = filter_settings.FilterSettings(kp=0.3, ki=0.05, estimator=estimator,
+                                              dcm_path='comp')
     batch = fusion.DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s,
                                                     compiled=compiled)
     np.testing.assert_array_equal(batch, per_sample(rec, settings))
@@ -74,7 +75,7 @@ def test_update_batch_equals_per_sample_update(swing_trials, compiled, estimator
 
 def test_update_batch_equals_per_sample_update_on_a_broad_trial(broad_recordings):
     rec = broad_recordings[0]
-    expected = per_sample(rec, fusion.FilterSettings())
+    expected = per_sample(rec, filter_settings.FilterSettings())
     for compiled in (True, False):
         q = fusion.DcmFilter().update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s,
                                             compiled=compiled)
@@ -84,7 +85,7 @@ def test_update_batch_equals_per_sample_update_on_a_broad_trial(broad_recordings
 def test_report_reproduces_the_shape_of_table_1(static_trial):
     # No offset calibration, so that gyro-only integration drifts with the
     # offset like the paper's; gains in the range the paper tuned.
-    settings = fusion.FilterSettings.paper(kp=0.5, ki=0.05, calibration_time=0.0)
+    settings = filter_settings.FilterSettings.paper(kp=0.5, ki=0.05, calibration_time=0.0)
     result = report.report(static_trial, settings, window_s=STATIC_S)
     table = {name: (np.array(list(v['drift_deg'].values())),
                     np.array(list(v['noise_rmse_deg'].values())))
@@ -120,7 +121,7 @@ def test_report_window_and_json_from_the_cli(tmp_path, static_trial, capsys):
     (file_result,) = payload['files']
     assert file_result['samples'] == 3001
     assert math.isclose(file_result['window_s'], 30.0)
-    assert set(file_result['estimators']) == {e.value for e in fusion.Estimator}
+    assert set(file_result['estimators']) == {e.value for e in filter_settings.Estimator}
     assert set(file_result['estimators']['pi']['rmse_deg']) == set(report.TRUTH_ERRORS)
     assert captured.err == ''
     with pytest.raises(ValueError, match='window must be positive'):
@@ -129,7 +130,7 @@ def test_report_window_and_json_from_the_cli(tmp_path, static_trial, capsys):
 
 def test_tune_is_within_10_percent_of_a_brute_force_optimum(swing_trials):
     # The paper's plain PI filter, whose Kp and Ki the paper tuned by hand.
-    base = fusion.FilterSettings.paper(calibration_time=0.0)
+    base = filter_settings.FilterSettings.paper(calibration_time=0.0)
     ranges = [tuning.ParamRange.parse('kp=0.01:10'), tuning.ParamRange.parse('ki=0:1')]
     result = tuning.tune(swing_trials, base, ranges, folds=4)
 
@@ -157,7 +158,7 @@ def test_tune_is_within_10_percent_of_a_brute_force_optimum(swing_trials):
 
 def test_tune_without_truth_minimises_static_drift_plus_noise(static_trial):
     no_truth = dataclasses.replace(static_trial, truth_wxyz=None, moving=None)
-    base = fusion.FilterSettings.paper(calibration_time=0.0)
+    base = filter_settings.FilterSettings.paper(calibration_time=0.0)
     ranges = [tuning.ParamRange.parse('kp=0.01:10')]
     result = tuning.tune([no_truth], base, ranges)
     assert math.isnan(result.heldout_error) and result.folds == []
@@ -189,9 +190,9 @@ def test_tune_cli_writes_a_params_file_the_node_can_load(tmp_path, swing_trials,
     assert len(payload['folds']) == 2 and payload['heldout_error_deg'] > 0
     import yaml
     params = yaml.safe_load(out.read_text())['/**']['ros__parameters']
-    assert list(params) == [f.name for f in dataclasses.fields(fusion.FilterSettings)]
+    assert list(params) == [f.name for f in dataclasses.fields(filter_settings.FilterSettings)]
     assert params['kp'] == payload['params']['kp'] and params['calibration_time'] == 0.0
-    assert fusion.FilterSettings(**params).kp == params['kp']
+    assert filter_settings.FilterSettings(**params).kp == params['kp']
     assert_rcl_loads(out, params)
 
 
@@ -217,25 +218,25 @@ def assert_rcl_loads(params_file, expected):
 
 def test_params_yaml_floats_always_read_back_as_floats():
     import yaml
-    text = tuning.params_yaml(fusion.FilterSettings(kp=1e-5, ki=2.0), ['a comment'])
+    text = tuning.params_yaml(filter_settings.FilterSettings(kp=1e-5, ki=2.0), ['a comment'])
     assert text.startswith('# a comment\n/**:\n  ros__parameters:\n')
     params = yaml.safe_load(text)['/**']['ros__parameters']
     assert params['kp'] == 1e-5 and isinstance(params['ki'], float)
     assert params['estimator'] == 'pi'
 
 
-@pytest.mark.parametrize('estimator', list(fusion.Estimator))
+@pytest.mark.parametrize('estimator', list(filter_settings.Estimator))
 def test_params_yaml_reads_back_as_the_settings_whatever_the_comments(estimator):
     import yaml
-    settings = fusion.FilterSettings(estimator=estimator, dcm_path='comp', kp=3e-7,
-                                     calibration_time=0.0, max_dt_s=1e3)
+    settings = filter_settings.FilterSettings(estimator=estimator, dcm_path='comp', kp=3e-7,
+                                              calibration_time=0.0, max_dt_s=1e3)
     # Recording names go into the comments: a line break must not end the comment.
     comments = ['tuned on:', "  a: 'b' # c\n/**: {kp: 1}", '  yes']
     text = tuning.params_yaml(settings, comments)
     loaded = yaml.safe_load(text)
     assert list(loaded) == ['/**']
     assert loaded['/**']['ros__parameters'] == report.settings_dict(settings)
-    assert fusion.FilterSettings(**loaded['/**']['ros__parameters']) == settings
+    assert filter_settings.FilterSettings(**loaded['/**']['ros__parameters']) == settings
 
 
 def decode_png(path):
@@ -269,7 +270,7 @@ def test_replay_csv_and_cli_errors(tmp_path, swing_trials, capsys):
     assert cli.main(['replay', str(tmp_path / 'in.csv'), str(tmp_path / 'out.csv.gz'),
                      '--estimator', 'gyro']) == 0
     table = np.loadtxt(tmp_path / 'out.csv.gz', delimiter=',', skiprows=1)
-    q = report.estimate(rec, fusion.FilterSettings(estimator='gyro'))
+    q = report.estimate(rec, filter_settings.FilterSettings(estimator='gyro'))
     np.testing.assert_array_equal(table[:, 1:5], q)
     np.testing.assert_array_equal(table[:, 8:11], rec.gyro_rad_s)
     (tmp_path / 'bad.csv').write_text('time,gx\n0,1\n')
@@ -285,19 +286,19 @@ def test_filter_options_follow_the_settings_fields():
     args = parser.parse_args(['replay', 'a.csv', 'b.csv', '--min-accel-m-s2', '2.5',
                               '--dcm-path', 'comp'])
     settings = cli.settings_from_args(args)
-    assert settings == fusion.FilterSettings(min_accel_m_s2=2.5, dcm_path='comp')
+    assert settings == filter_settings.FilterSettings(min_accel_m_s2=2.5, dcm_path='comp')
     paper = cli.settings_from_args(parser.parse_args(['replay', 'a', 'b', '--paper', '--ki', '1']))
-    assert paper == fusion.FilterSettings.paper(ki=1.0)
+    assert paper == filter_settings.FilterSettings.paper(ki=1.0)
     # Every field has its option: set each to its default, by hand.
     argv = ['replay', 'a.csv', 'b.csv']
-    for field in dataclasses.fields(fusion.FilterSettings):
-        value = getattr(fusion.FilterSettings(), field.name)
+    for field in dataclasses.fields(filter_settings.FilterSettings):
+        value = getattr(filter_settings.FilterSettings(), field.name)
         option = '--' + field.name.replace('_', '-')
         if isinstance(value, bool):
             argv.append(option if value else '--no-' + option[2:])
         else:
             argv += [option, str(getattr(value, 'value', value))]
-    assert cli.settings_from_args(parser.parse_args(argv)) == fusion.FilterSettings()
+    assert cli.settings_from_args(parser.parse_args(argv)) == filter_settings.FilterSettings()
     with pytest.raises(SystemExit):
         parser.parse_args(['report', 'a.csv', '--estimator', 'pi'])
 
@@ -370,12 +371,12 @@ def test_every_command_prints_one_json_document_with_json(tmp_path, swing_trials
         f'calibration.{name}': value
         for name, value in written['/**']['ros__parameters']['calibration'].items()}
     (file_result,) = payloads['evaluate']['files']
-    scores = metrics.score(report.estimate(rec, fusion.FilterSettings()), rec)
+    scores = metrics.score(report.estimate(rec, filter_settings.FilterSettings()), rec)
     assert file_result['inclination_rmse_deg'] == scores['inclination_rmse_deg']
     assert payloads['evaluate']['mean_inclination_rmse_deg'] == scores['inclination_rmse_deg']
     assert cli.main(['evaluate', str(source), '--estimator', 'all', '--json']) == 0
     by_estimator = json.loads(capsys.readouterr().out)['estimators']
-    assert set(by_estimator) == {e.value for e in fusion.Estimator}
+    assert set(by_estimator) == {e.value for e in filter_settings.Estimator}
     assert by_estimator['pi'] == payloads['evaluate']
 
 
@@ -386,7 +387,7 @@ def test_evaluate_scores_the_heading_both_ways_where_there_is_a_field(tmp_path, 
     the other scoring scores the filter.
     """
     field = simulator.MagneticField(declination_rad=math.radians(30.0))
-    rec = simulator.simulate(simulator.SwingMotion(repetitions=1), 100.0, 40.0, seed=5,
+    rec = simulator.simulate(motions.SwingMotion(repetitions=1), 100.0, 40.0, seed=5,
                              field=field)
     source = tmp_path / 'nine.csv'
     recording_csv.write_csv(rec, source)

@@ -24,13 +24,15 @@ import math
 import numpy as np
 import pytest
 
-from imu_dcm_fusion.core.fusion import DcmFilter, FilterSettings
+from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
+from imu_dcm_fusion.core.filter_settings import FilterSettings
+from imu_dcm_fusion.core.fusion import DcmFilter
 from imu_dcm_fusion.ros import cdr
 from imu_dcm_fusion.ros.pipeline import OK, Outputs, SamplePipeline, WARN, ZERO_STAMP
 from imu_dcm_fusion.ros.stamps import PUBLISHER_CLOCK_RUN
 import node_harness as harness
 
-GRAVITY = 9.80665
+GRAVITY = STANDARD_GRAVITY_M_S2
 FLAT = (0.0, 0.0, GRAVITY)
 SPIN_Z = (0.0, 0.0, 1.0)  # 1 rad/s about z: a wrong dt shows in yaw
 NS = 1_000_000_000

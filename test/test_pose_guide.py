@@ -21,7 +21,7 @@ import pytest
 
 from imu_dcm_fusion import cli
 from imu_dcm_fusion.calibration import calibration_settings, pose_guide
-from imu_dcm_fusion.core import simulator
+from imu_dcm_fusion.core import motions, simulator
 from imu_dcm_fusion.ros import live_calibration
 
 RATE_HZ = 100.0
@@ -50,7 +50,7 @@ def kinds(events, skip=('progress',)):
 @pytest.mark.parametrize('seed', [21, 22])
 def test_guide_walks_faces_and_corners_and_the_fit_recovers_the_bias(seed):
     errors = board(seed)
-    motion = simulator.PoseMotion.from_up(simulator.FACES + simulator.CORNERS, hold_s=5.0)
+    motion = motions.PoseMotion.from_up(motions.FACES + motions.CORNERS, hold_s=5.0)
     rec = simulator.simulate(motion, RATE_HZ, motion.duration_s, errors, seed=seed)
     guide = pose_guide.PoseGuide(poses=10)
     events = feed(guide, rec)
@@ -80,7 +80,7 @@ def test_guide_walks_faces_and_corners_and_the_fit_recovers_the_bias(seed):
 
 
 def test_a_pose_left_too_early_restarts():
-    motion = simulator.PoseMotion.from_up(simulator.FACES, hold_s=5.0)
+    motion = motions.PoseMotion.from_up(motions.FACES, hold_s=5.0)
     rec = simulator.simulate(motion, RATE_HZ, motion.duration_s, board(23), seed=3)
     start = np.searchsorted(rec.time_s, 2.0)   # joins with 3 s of the first hold left
     guide = pose_guide.PoseGuide(poses=6)
@@ -99,7 +99,7 @@ def test_a_pose_left_too_early_restarts():
 
 def test_repeat_of_a_taken_pose_is_not_counted():
     ups = ((0, 0, 1), (0, 0, -1), (0, 0, 1), (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0))
-    motion = simulator.PoseMotion.from_up(ups, hold_s=5.0)
+    motion = motions.PoseMotion.from_up(ups, hold_s=5.0)
     rec = simulator.simulate(motion, RATE_HZ, motion.duration_s, board(24), seed=4)
     guide = pose_guide.PoseGuide(poses=6)
     events = feed(guide, rec)
@@ -123,7 +123,7 @@ def test_bad_samples_are_counted_and_break_a_hold():
 
 
 def test_too_few_distinct_poses_is_the_offline_error():
-    motion = simulator.StaticMotion()
+    motion = motions.StaticMotion()
     rec = simulator.simulate(motion, RATE_HZ, 10.0, board(25), seed=5)
     guide = pose_guide.PoseGuide(poses=6)
     events = feed(guide, rec)

@@ -19,7 +19,7 @@ import gzip
 import numpy as np
 import pytest
 
-from imu_dcm_fusion.core import quaternion, recording, simulator
+from imu_dcm_fusion.core import motions, quaternion, recording, simulator
 from imu_dcm_fusion.offline import recording_csv
 from imu_dcm_fusion.offline.recording_csv import RecordingError
 
@@ -28,7 +28,7 @@ HEADER = 'time,gx,gy,gz,ax,ay,az,qw,qx,qy,qz,moving\n'
 
 @pytest.mark.parametrize('name', ['trial.csv', 'trial.csv.gz'])
 def test_round_trip_keeps_every_value(tmp_path, name):
-    rec = simulator.simulate(simulator.SwingMotion(repetitions=1), 100.0, 20.0, seed=2)
+    rec = simulator.simulate(motions.SwingMotion(repetitions=1), 100.0, 20.0, seed=2)
     rec.truth_wxyz[5] = np.nan
     path = tmp_path / name
     recording_csv.write_csv(rec, path)
@@ -41,7 +41,7 @@ def test_round_trip_keeps_every_value(tmp_path, name):
 
 @pytest.mark.parametrize('name', ['warm.csv', 'warm.csv.gz'])
 def test_temperature_column_round_trips(tmp_path, name):
-    rec = simulator.simulate(simulator.SwingMotion(repetitions=1), 100.0, 5.0, seed=4)
+    rec = simulator.simulate(motions.SwingMotion(repetitions=1), 100.0, 5.0, seed=4)
     rec.temperature_c = 25.0 + 10.0 * (1.0 - np.exp(-rec.time_s / 3.0)) + 1e-3 / 3.0
     path = tmp_path / name
     recording_csv.write_csv(rec, path)
@@ -60,7 +60,7 @@ def test_temperature_column_of_a_hand_written_file(tmp_path):
 @pytest.mark.parametrize('name', ['field.csv', 'field.csv.gz'])
 def test_magnetometer_columns_round_trip_with_empty_rows(tmp_path, name):
     field = simulator.MagneticField()
-    rec = simulator.simulate(simulator.SwingMotion(repetitions=1), 100.0, 5.0, seed=4,
+    rec = simulator.simulate(motions.SwingMotion(repetitions=1), 100.0, 5.0, seed=4,
                              field=field)
     rec.mag_t[1::4] = np.nan  # a slower magnetometer: no new sample there
     path = tmp_path / name

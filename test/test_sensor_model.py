@@ -21,9 +21,9 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from imu_dcm_fusion.core import sensor_model, simulator
+from imu_dcm_fusion.core import constants, motions, sensor_model, simulator
 
-G = simulator.STANDARD_GRAVITY_M_S2
+G = constants.STANDARD_GRAVITY_M_S2
 
 
 def test_symmetric_matrix_explains_every_gravity_reading_of_a_general_one():
@@ -49,7 +49,7 @@ def test_model_inverts_the_simulated_board():
         rng, gyro_noise_density_rad_s=0.0, accel_noise_density_m_s2=0.0,
         gyro_temperature_slope_rad_s_per_c=tuple(np.radians([0.03, -0.02, 0.01])),
         temperature=simulator.Warmup(20.0, 15.0, 30.0))
-    motion = simulator.SwingMotion(repetitions=1, rest_s=1.0)
+    motion = motions.SwingMotion(repetitions=1, rest_s=1.0)
     rec = simulator.simulate(motion, 100.0, motion.duration_s, errors)
     _, gyro, accel = simulator.ideal_imu(motion, rec.time_s, 0.01)
     model = sensor_model.SensorModel(
@@ -79,14 +79,14 @@ def test_model_takes_the_simulated_hard_and_soft_iron_off():
     assert np.allclose(model.mag(raw), field, rtol=0, atol=1e-18)
     assert np.allclose(model.mag(raw[0]), field[0], rtol=0, atol=1e-18)
     raw[::3] = np.nan
-    rec = simulator.simulate(simulator.StaticMotion(), 100.0, 5.0)
+    rec = simulator.simulate(motions.StaticMotion(), 100.0, 5.0)
     rec.mag_t = raw
     calibrated = sensor_model.apply(rec, model)
     assert np.all(np.isnan(calibrated.mag_t[::3]))
     keep = np.all(np.isfinite(raw), axis=1)
     assert np.allclose(calibrated.mag_t[keep], field[keep], rtol=0, atol=1e-18)
     # Without a field the recording stays without one.
-    assert sensor_model.apply(simulator.simulate(simulator.StaticMotion(), 100.0, 1.0),
+    assert sensor_model.apply(simulator.simulate(motions.StaticMotion(), 100.0, 1.0),
                               model).mag_t is None
 
 

@@ -21,7 +21,8 @@ import pytest
 import yaml
 
 from conftest import REPO_ROOT
-from imu_dcm_fusion.core.fusion import DcmFilter, FilterSettings
+from imu_dcm_fusion.core.filter_settings import FilterSettings
+from imu_dcm_fusion.core.fusion import DcmFilter
 from imu_dcm_fusion.ros import cdr, sources
 from imu_dcm_fusion.ros.pipeline import Outputs, SamplePipeline
 import node_harness as harness

@@ -26,11 +26,12 @@ chip), and the system clock steps back.
 import numpy as np
 import pytest
 
-from imu_dcm_fusion.core.fusion import DcmFilter, FilterSettings
+from imu_dcm_fusion.core.filter_settings import FilterSettings
+from imu_dcm_fusion.core.fusion import DcmFilter
 from imu_dcm_fusion.device import emulator
 from imu_dcm_fusion.ros import cdr, sources, stamps
-from imu_dcm_fusion.ros.pipeline import (ACCEL_WITH_COVARIANCE_FLOAT64_COUNT, Outputs,
-                                         SamplePipeline)
+from imu_dcm_fusion.ros.pipeline import (
+    ACCEL_WITH_COVARIANCE_FLOAT64_COUNT, Outputs, SamplePipeline)
 import node_harness as harness
 from test_sources import config_values
 

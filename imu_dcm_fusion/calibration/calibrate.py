@@ -49,11 +49,12 @@ import numpy as np
 from imu_dcm_fusion.calibration.accel_fit import (
     AccelFit, fit_accel, supported_before_fit, SYMMETRIC_INDEX)
 from imu_dcm_fusion.calibration.calibration_settings import (
-    CalibrationError, CalibrationSettings, DIAGONAL, FULL, MG_M_S2, STANDARD_GRAVITY_M_S2)
+    CalibrationError, CalibrationSettings, DIAGONAL, FULL, MG_M_S2)
 from imu_dcm_fusion.calibration.gyro_fit import fit_gyro, fit_turns, GyroFit, TurnFit, turns
 from imu_dcm_fusion.calibration.rest_segments import (
     coverage_deg, find_rest, group_poses, saturated_samples)
 from imu_dcm_fusion.core import sensor_model
+from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
 
 
 @dataclasses.dataclass(frozen=True)

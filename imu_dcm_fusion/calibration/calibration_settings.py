@@ -22,9 +22,9 @@ to do, wherever the data cannot give a calibration.
 import dataclasses
 import math
 
+from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
 from imu_dcm_fusion.core.settings_error import SettingsError
 
-STANDARD_GRAVITY_M_S2 = 9.80665
 MG_M_S2 = STANDARD_GRAVITY_M_S2 / 1000.0
 
 FULL = 'full'

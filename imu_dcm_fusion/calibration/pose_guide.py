@@ -33,14 +33,14 @@ import math
 import numpy as np
 
 from imu_dcm_fusion.calibration import calibrate, calibration_settings
-from imu_dcm_fusion.core import recording, simulator
+from imu_dcm_fusion.core import motions, recording
 from imu_dcm_fusion.core.settings_error import SettingsError
 
 TARGETS = tuple(
     (name, np.asarray(axis, dtype=float)) for name, axis in calibration_settings.HALF_AXES[4:]
     + calibration_settings.HALF_AXES[:4]) + tuple(
     ('corner ' + ''.join(('+' if v > 0 else '-') + a for v, a in zip(up, 'xyz')),
-     np.asarray(up, dtype=float) / math.sqrt(3.0)) for up in simulator.CORNERS)
+     np.asarray(up, dtype=float) / math.sqrt(3.0)) for up in motions.CORNERS)
 """Poses suggested in turn, (name, body axis up): the faces, +z first, then four corners.
 
 Each face up and down fits bias and scale; the corners add the cross-axis

@@ -25,8 +25,8 @@ import math
 
 import numpy as np
 
-from imu_dcm_fusion.calibration.calibration_settings import (
-    CalibrationSettings, HALF_AXES, STANDARD_GRAVITY_M_S2)
+from imu_dcm_fusion.calibration.calibration_settings import CalibrationSettings, HALF_AXES
+from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
 
 
 @dataclasses.dataclass(frozen=True)

@@ -27,7 +27,7 @@ Per-sample code: plain Python on tuples (no NumPy call per sample).
 
 import math
 
-STANDARD_GRAVITY_M_S2 = 9.80665
+from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
 
 
 def quaternion_from_rpy_deg(roll_deg, pitch_deg, yaw_deg):

@@ -77,9 +77,9 @@ import time
 
 import numpy as np
 
-from imu_dcm_fusion.core.simulator import (
-    ideal_imu, MPU6050_ACCEL_NOISE_DENSITY_M_S2, MPU6050_GYRO_NOISE_DENSITY_RAD_S,
-    STANDARD_GRAVITY_M_S2, StaticMotion)
+from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
+from imu_dcm_fusion.core.motions import StaticMotion
+from imu_dcm_fusion.core.simulator import ideal_imu
 from imu_dcm_fusion.device import registers as reg
 
 POWER_ON_RESET = {reg.PWR_MGMT_1: 0x40}
@@ -137,7 +137,7 @@ class Mpu6050Emulator:
     Parameters
     ----------
     motion : object, optional
-        A motion of :mod:`imu_dcm_fusion.core.simulator` (default: at rest, flat).
+        A motion of :mod:`imu_dcm_fusion.core.motions` (default: at rest, flat).
     address : int
         The device's I2C address; other addresses fail with EREMOTEIO.
     seed : int
@@ -361,10 +361,10 @@ class Mpu6050Emulator:
         accel_meas = accel @ self.accel_matrix.T + self.accel_bias_m_s2
         if self.noise:
             gyro_meas += self._rng.normal(
-                0.0, MPU6050_GYRO_NOISE_DENSITY_RAD_S * math.sqrt(gyro_dlpf.bandwidth_hz),
+                0.0, self.chip.gyro_noise_density_rad_s * math.sqrt(gyro_dlpf.bandwidth_hz),
                 gyro.shape)
             accel_meas += self._rng.normal(
-                0.0, MPU6050_ACCEL_NOISE_DENSITY_M_S2 * math.sqrt(accel_dlpf.bandwidth_hz),
+                0.0, self.chip.accel_noise_density_m_s2 * math.sqrt(accel_dlpf.bandwidth_hz),
                 accel.shape)
         self._cache = {'start': start, 't': t, 't_gyro': t_gyro, 'q': q, 'gyro': gyro,
                        'accel': accel, 'gyro_meas': gyro_meas, 'accel_meas': accel_meas}

@@ -43,7 +43,7 @@ import math
 import numpy as np
 
 from imu_dcm_fusion.core import quaternion, simulator
-from imu_dcm_fusion.core.simulator import StaticMotion
+from imu_dcm_fusion.core.motions import StaticMotion
 from imu_dcm_fusion.device import mag_registers as mreg
 
 

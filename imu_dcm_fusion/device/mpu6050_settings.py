@@ -25,8 +25,8 @@ import math
 
 import numpy as np
 
+from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
 from imu_dcm_fusion.device import registers as reg
-from imu_dcm_fusion.device.registers import STANDARD_GRAVITY_M_S2
 
 
 MAX_SAMPLE_RATE_HZ = 1000.0

@@ -26,9 +26,12 @@ how sure it is (the two clone IDs have no datasheet).
 """
 
 import dataclasses
+import math
 from typing import Tuple
 
-STANDARD_GRAVITY_M_S2 = 9.80665
+from imu_dcm_fusion.core.constants import (
+    MPU6050_ACCEL_NOISE_DENSITY_M_S2, MPU6050_GYRO_NOISE_DENSITY_RAD_S, STANDARD_GRAVITY_M_S2)
+
 
 # Register addresses, RM-MPU-6000A rev. 4.2 section 3 (same on the MPU-6500 family).
 XA_OFFSET_H_MPU6050 = 0x06
@@ -181,6 +184,10 @@ class ChipProfile:
     magnetometer : str
         The magnetometer inside the package (a profile of
         :mod:`imu_dcm_fusion.device.mag_registers`), '' for none.
+    gyro_noise_density_rad_s, accel_noise_density_m_s2 : float
+        The datasheet's rate noise spectral density, rad/s/sqrt(Hz), and
+        accelerometer noise power spectral density, m/s^2/sqrt(Hz): the
+        emulator's noise and the node's default covariances.
 
     """
 
@@ -199,6 +206,8 @@ class ChipProfile:
     divider_dlpf_cfgs: Tuple[int, ...] = tuple(range(8))
     datasheet: bool = True
     magnetometer: str = ''
+    gyro_noise_density_rad_s: float = MPU6050_GYRO_NOISE_DENSITY_RAD_S
+    accel_noise_density_m_s2: float = MPU6050_ACCEL_NOISE_DENSITY_M_S2
 
     def __str__(self):
         """Return the part name (what the node logs)."""
@@ -236,7 +245,11 @@ _MPU6500_LAYOUT = dict(fifo_bytes=512, temp_lsb_per_c=333.87, temp_offset_c=21.0
                        gyro_dlpf=_MPU6500_GYRO, accel_dlpf=_MPU6500_ACCEL,
                        accel_dlpf_register=ACCEL_CONFIG2,
                        accel_offset_register=XA_OFFSET_H_MPU6500,
-                       divider_dlpf_cfgs=tuple(range(1, 7)))
+                       divider_dlpf_cfgs=tuple(range(1, 7)),
+                       # PS-MPU-6500A rev. 1.3 and PS-MPU-9250A rev. 1.1 section 3:
+                       # 0.01 deg/s/sqrt(Hz) and 300 ug/sqrt(Hz).
+                       gyro_noise_density_rad_s=math.radians(0.01),
+                       accel_noise_density_m_s2=300e-6 * STANDARD_GRAVITY_M_S2)
 
 # The MPU-9250 and MPU-9255 are an MPU-6500 die with an AK8963 magnetometer
 # beside it in the package, behind the auxiliary bus (PS-MPU-9250A section 1.3).
@@ -248,7 +261,8 @@ PROFILES = {p.name: p for p in (
     ChipProfile('mpu6515', 'MPU-6515', (0x74,), **_MPU6500_LAYOUT),
     # Sold as MPU-6050; 0x98 is the ICM-20689's WHO_AM_I (Linux inv_mpu6050).
     # The FIFO size is unknown: the count check uses the largest plausible
-    # one, FIFO_OFLOW_INT catches a smaller FIFO's overflow.
+    # one, FIFO_OFLOW_INT catches a smaller FIFO's overflow.  Its noise is
+    # unknown too: the MPU-6050's figures, the part it is sold as.
     ChipProfile('clone98', 'ICM-20689-like MPU-6050 clone', (0x98,),
                 fifo_bytes=1024, temp_lsb_per_c=326.8, temp_offset_c=25.0,
                 gyro_dlpf=_ICM20689_GYRO, accel_dlpf=_ICM20689_ACCEL,

@@ -35,7 +35,7 @@ import dataclasses
 
 import numpy as np
 
-from imu_dcm_fusion.core import fusion, metrics, quaternion
+from imu_dcm_fusion.core import filter_settings, fusion, metrics, quaternion
 from imu_dcm_fusion.core.settings_error import SettingsError
 
 AXES = ('roll', 'pitch', 'yaw')
@@ -48,9 +48,9 @@ def estimate(rec, settings):
                                                    mag=rec.mag_t)
 
 
-def estimates_by_estimator(rec, settings, estimators=tuple(fusion.Estimator)):
+def estimates_by_estimator(rec, settings, estimators=tuple(filter_settings.Estimator)):
     """Run each estimator with otherwise equal settings; return ``{name: q (N, 4)}``."""
-    return {fusion.Estimator(name).value: estimate(rec, settings.replace(estimator=name))
+    return {filter_settings.Estimator(name).value: estimate(rec, settings.replace(estimator=name))
             for name in estimators}
 
 
@@ -124,7 +124,7 @@ def truth_errors_deg(rec, q_wxyz):
     return {name: float(np.degrees(value)) for name, value in errors.items()}
 
 
-def report(rec, settings=None, window_s=None, estimators=tuple(fusion.Estimator)):
+def report(rec, settings=None, window_s=None, estimators=tuple(filter_settings.Estimator)):
     """Compute Table 1/2 of the paper for one recording.
 
     Parameters
@@ -144,7 +144,7 @@ def report(rec, settings=None, window_s=None, estimators=tuple(fusion.Estimator)
         'noise_rmse_deg': {axis: ..}, 'rmse_deg': {..} or None}}``.
 
     """
-    settings = settings or fusion.FilterSettings()
+    settings = settings or filter_settings.FilterSettings()
     rec = window(rec, window_s)
     results = {}
     for name, q in estimates_by_estimator(rec, settings, estimators).items():

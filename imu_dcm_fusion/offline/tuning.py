@@ -37,7 +37,7 @@ from typing import NamedTuple
 import numpy as np
 import yaml
 
-from imu_dcm_fusion.core import fusion, metrics
+from imu_dcm_fusion.core import filter_settings, metrics
 from imu_dcm_fusion.core.settings_error import SettingsError
 from imu_dcm_fusion.offline.report import drift_noise_deg, estimate, settings_dict
 
@@ -50,7 +50,7 @@ MIN_STEP_FACTOR = 1.01
 
 def tunable_fields():
     """Names of the numeric (float, not bool or enum) fields of ``FilterSettings``."""
-    defaults = fusion.FilterSettings()
+    defaults = filter_settings.FilterSettings()
     return [field.name for field in dataclasses.fields(defaults)
             if isinstance(getattr(defaults, field.name), float)
             and not isinstance(getattr(defaults, field.name), (bool, enum.Enum))]
@@ -87,7 +87,7 @@ class ParamRange(NamedTuple):
         if not 0.0 <= low < high or not math.isfinite(high):
             raise SettingsError(f'{name}: need 0 <= LOW < HIGH, got {low!r}:{high!r}')
         for bound in (low, high):
-            fusion.FilterSettings().replace(**{name: bound})
+            filter_settings.FilterSettings().replace(**{name: bound})
         return cls(name, low, high)
 
     def grid(self, points):
@@ -214,7 +214,7 @@ def search(objective, indices, points=None, max_refine=60):
 class TuneResult(NamedTuple):
     """Outcome of :func:`tune`."""
 
-    settings: fusion.FilterSettings
+    settings: filter_settings.FilterSettings
     """Settings fit on all recordings."""
     training_error: float
     """Their mean criterion on all recordings, deg."""
@@ -252,7 +252,7 @@ def tune(recordings, base=None, ranges=None, folds=None, points=None, progress=N
     recordings = list(recordings)
     if not recordings:
         raise SettingsError('tune needs at least one recording')
-    base = base or fusion.FilterSettings()
+    base = base or filter_settings.FilterSettings()
     ranges = list(ranges or [ParamRange.parse(text) for text in DEFAULT_RANGES])
     folds = min(5, len(recordings)) if folds is None else folds
     if not 1 <= folds <= len(recordings):

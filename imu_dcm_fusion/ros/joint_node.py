@@ -72,10 +72,9 @@ from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
-from imu_dcm_fusion.core import joint
-from imu_dcm_fusion.core import pairing
-from imu_dcm_fusion.ros import joint_pipeline
+from imu_dcm_fusion.core import joint, pairing
 from imu_dcm_fusion.ros import node_support as support
+from imu_dcm_fusion.ros import joint_pipeline
 from imu_dcm_fusion.ros.node import run
 from imu_dcm_fusion.ros.node_support import ParamSpec
 from imu_dcm_fusion.ros.sources import EXIT_BAD_PARAMETERS, StartupError

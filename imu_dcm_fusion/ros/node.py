@@ -41,7 +41,7 @@ from sensor_msgs.msg import Imu, MagneticField, Temperature
 from std_srvs.srv import Trigger
 
 from imu_dcm_fusion.calibration import offset_store
-from imu_dcm_fusion.core import fusion, mounting, sensor_model
+from imu_dcm_fusion.core import filter_settings, fusion, mounting, sensor_model
 from imu_dcm_fusion.ros import node_support as support
 from imu_dcm_fusion.ros import pipeline, rclpy_adapter, sources, stamps
 # The exit codes are the node's interface to scripts (docs/node.md).
@@ -87,7 +87,7 @@ class ImuDcmFusionNode(Node):
         self._filter_fields = [s.name for s in self._filter_specs()]
         values = self._declare(self.parameter_specs())
         try:
-            settings = sources.settings_from_values(fusion.FilterSettings, values)
+            settings = sources.settings_from_values(filter_settings.FilterSettings, values)
         except ValueError as error:
             raise StartupError(f'bad filter parameter: {error}', EXIT_BAD_PARAMETERS) from None
         try:
@@ -200,7 +200,7 @@ class ImuDcmFusionNode(Node):
 
     @staticmethod
     def _filter_specs():
-        return support.dataclass_specs(fusion.FilterSettings)
+        return support.dataclass_specs(filter_settings.FilterSettings)
 
     @staticmethod
     def _device_specs():

@@ -15,7 +15,7 @@
 """The node's parameters: name, default, description, range and whether they are live.
 
 ``NODE_SPECS`` lists the node's own parameters; the filter's come from
-:class:`~imu_dcm_fusion.core.fusion.FilterSettings` and the chip's from
+:class:`~imu_dcm_fusion.core.filter_settings.FilterSettings` and the chip's from
 :class:`~imu_dcm_fusion.device.mpu6050_settings.Mpu6050Settings`, so each
 setting is described where it is validated.
 """
@@ -33,10 +33,13 @@ SOURCES = ('sim', 'mpu6050', 'topic')
 SIM_MOTIONS = ('swing', 'static', 'poses', 'hinge_proximal', 'hinge_distal')
 
 
-# MPU-6050 datasheet (PS-MPU-6000A rev. 3.4): gyro total RMS noise
-# 0.05 deg/s at 100 Hz bandwidth, accel 400 ug/sqrt(Hz) over ~100 Hz.
-MPU6050_GYRO_STDDEV_RAD_S = math.radians(0.05)
-MPU6050_ACCEL_STDDEV_M_S2 = 400e-6 * 9.80665 * math.sqrt(100.0)
+# The default part's datasheet noise densities over a 100 Hz bandwidth
+# (PS-MPU-6000A rev. 3.4 gives 0.05 deg/s total RMS gyro noise at 100 Hz).
+_NOISE_BANDWIDTH_HZ = 100.0
+DEFAULT_GYRO_STDDEV_RAD_S = (registers.DEFAULT_PROFILE.gyro_noise_density_rad_s
+                             * math.sqrt(_NOISE_BANDWIDTH_HZ))
+DEFAULT_ACCEL_STDDEV_M_S2 = (registers.DEFAULT_PROFILE.accel_noise_density_m_s2
+                             * math.sqrt(_NOISE_BANDWIDTH_HZ))
 
 NODE_SPECS = (
     ParamSpec('source', 'sim', 'Where samples come from: sim (an emulated MPU-6050, no hardware '
@@ -87,10 +90,10 @@ NODE_SPECS = (
     ParamSpec('tilt_stddev_rad', 0.05, 'Standard deviation reported for roll and pitch in '
               'orientation_covariance (yaw gets the filter\'s heading variance: pi^2/3, '
               'unobservable, without a magnetometer).', value_range=(0.0, math.pi)),
-    ParamSpec('gyro_stddev_rad_s', MPU6050_GYRO_STDDEV_RAD_S, 'Device sources: gyro noise '
+    ParamSpec('gyro_stddev_rad_s', DEFAULT_GYRO_STDDEV_RAD_S, 'Device sources: gyro noise '
               'for angular_velocity_covariance (datasheet value; topic mode copies the '
               'input covariance).', value_range=(0.0, 10.0)),
-    ParamSpec('accel_stddev_m_s2', MPU6050_ACCEL_STDDEV_M_S2, 'Device sources: accelerometer '
+    ParamSpec('accel_stddev_m_s2', DEFAULT_ACCEL_STDDEV_M_S2, 'Device sources: accelerometer '
               'noise for linear_acceleration_covariance (datasheet value).',
               value_range=(0.0, 100.0)),
     ParamSpec('input_queue_depth', 1000, 'Topic mode: subscription queue depth (BEST_EFFORT, '

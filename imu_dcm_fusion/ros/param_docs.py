@@ -15,7 +15,7 @@
 """Each parameter's text where users read it, written from its spec.
 
 The specs (:mod:`imu_dcm_fusion.ros.node_params`, the fields of
-:class:`~imu_dcm_fusion.core.fusion.FilterSettings` and
+:class:`~imu_dcm_fusion.core.filter_settings.FilterSettings` and
 :class:`~imu_dcm_fusion.device.mpu6050_settings.Mpu6050Settings`, the
 calibration's ``sensor_model.PARAMETERS``) are the one source: the comment
 above each key of ``config/imu_dcm_fusion.yaml`` and the README's parameter
@@ -195,10 +195,10 @@ def write_readme(readme_text, specs, filter_names):
 
 def node_specs():
     """Return every spec of the node and the names of the filter's settings."""
-    from imu_dcm_fusion.core import fusion
+    from imu_dcm_fusion.core import filter_settings
     from imu_dcm_fusion.ros.node import ImuDcmFusionNode
     return (ImuDcmFusionNode.parameter_specs(),
-            {field.name for field in fusion.FilterSettings.fields()})
+            {field.name for field in filter_settings.FilterSettings.fields()})
 
 
 def main(argv=None):

@@ -236,7 +236,7 @@ class SamplePipeline:
         self.accel_covariance = diagonal_covariance(*(accel_stddev_m_s2 ** 2,) * 3)
 
     def set_filter_settings(self, settings):
-        """Use new :class:`~imu_dcm_fusion.core.fusion.FilterSettings`; the gate's gap follows."""
+        """Use new filter settings (a ``FilterSettings``); the gate's gap follows."""
         self.filter.set_settings(settings)
         self.gate.max_gap_s = settings.max_dt_s
 

@@ -354,8 +354,8 @@ def _emulate(settings, values, origin):
     """Return the real-time emulated MPU-6050 of source sim."""
     import numpy as np
 
+    from imu_dcm_fusion.core import motions, mounting, simulator
     from imu_dcm_fusion.device import emulator
-    from imu_dcm_fusion.core import mounting, simulator
     offset_deg_s = list(values['sim.gyro_offset_deg_s'])
     if len(offset_deg_s) != 3 or not stamps.all_finite(offset_deg_s):
         raise StartupError(f'bad parameter sim.gyro_offset_deg_s'
@@ -378,7 +378,7 @@ def _emulate(settings, values, origin):
     else:
         motion = emulated_motion(name)
         if any(mounted_rpy_deg):
-            motion = simulator.MountedMotion(
+            motion = motions.MountedMotion(
                 motion, mounting.Mounting(*map(float, mounted_rpy_deg)).q_bs)
     accel_errors = {}
     if values['sim.board_seed'] >= 0:
@@ -424,14 +424,14 @@ def _attach_magnetometer(emulated, motion, values, origin):
 
 def emulated_motion(name):
     """Return the motion of ``sim.motion`` (one of ``node_params.SIM_MOTIONS`` but the hinge's)."""
-    from imu_dcm_fusion.core import simulator
+    from imu_dcm_fusion.core import motions
     if name == 'swing':
-        return simulator.SwingMotion()
+        return motions.SwingMotion()
     if name == 'poses':
         # The faces again at the end, for a calibration that joined after the first.
-        return simulator.PoseMotion.from_up(
-            simulator.FACES + simulator.CORNERS + simulator.FACES, hold_s=5.0, move_s=2.0)
-    return simulator.StaticMotion()
+        return motions.PoseMotion.from_up(
+            motions.FACES + motions.CORNERS + motions.FACES, hold_s=5.0, move_s=2.0)
+    return motions.StaticMotion()
 
 
 # The sim.motion values of the two sensors of the emulated hinge, proximal first.
@@ -444,7 +444,7 @@ SIM_EPOCH_S = 1_767_225_600.0
 
 
 def emulated_hinge(proximal_values, distal_values):
-    """Return the :class:`~imu_dcm_fusion.core.simulator.HingeMotion` of ``sim.hinge_*``.
+    """Return the :class:`~imu_dcm_fusion.core.motions.HingeMotion` of ``sim.hinge_*``.
 
     Parameters
     ----------
@@ -459,14 +459,14 @@ def emulated_hinge(proximal_values, distal_values):
         On an axis that is not 3 finite numbers of non-zero length.
 
     """
-    from imu_dcm_fusion.core import mounting, simulator
+    from imu_dcm_fusion.core import motions, mounting
     axis = [float(v) for v in proximal_values['sim.hinge_axis']]
     if len(axis) != 3 or not stamps.all_finite(axis) or not any(axis):
         raise ValueError(f'need 3 finite values, not all zero, got {axis}')
     q_mount_prox, q_mount_dist = (
         tuple(mounting.Mounting(*map(float, values['sim.mounting_rpy_deg'])).q_bs)
         for values in (proximal_values, distal_values))
-    return simulator.HingeMotion(
+    return motions.HingeMotion(
         axis_body=tuple(axis),
         angle_amplitude_rad=math.radians(proximal_values['sim.hinge_amplitude_deg']),
         angle_period_s=proximal_values['sim.hinge_period_s'],

@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
 from imu_dcm_fusion.device import clock as stamp_clock
 
 # The variance of a heading uniform on [-pi, pi): what a 6-axis filter
@@ -224,7 +225,7 @@ class PublisherClock:
 FULL_SCALE_SHARE = 0.99
 
 
-def full_scale_limits(gyro_range_dps, accel_range_g, gravity_m_s2=9.80665):
+def full_scale_limits(gyro_range_dps, accel_range_g, gravity_m_s2=STANDARD_GRAVITY_M_S2):
     """Return the readings above which an MPU-6050 output is clipped.
 
     Parameters
