@@ -28,7 +28,7 @@ import yaml
 from imu_dcm_fusion import cli
 from imu_dcm_fusion.calibration import calibrate, field_guide, magnetometer
 from imu_dcm_fusion.core import motions, quaternion, sensor_model, simulator
-from imu_dcm_fusion.offline import recording_csv
+from imu_dcm_fusion.offline import command_options, recording_csv
 from imu_dcm_fusion.ros import live_calibration
 
 FIELD_WORLD_T = 48e-6 * np.array([0.0, math.cos(math.radians(62.0)),
@@ -115,12 +115,12 @@ def test_mag_only_needs_no_rests_and_keeps_the_given_file(tmp_path, capsys):
                          '--out', str(merged)], capsys)
     assert code == 0, err
     # Fitted to the raw samples, not to samples the older offset was taken off.
-    model = cli.params_from_file(cli.build_parser().parse_args(
+    model = command_options.params_from_file(cli.build_parser().parse_args(
         ['evaluate', str(path), '--params-file', str(merged)]))[1]
     assert np.array_equal(model.accel_bias_m_s2, earlier.accel_bias_m_s2)
     assert np.linalg.norm(model.mag_offset_t - mag_board.hard_iron_t) < 0.2e-6
     # The offline tools calibrate the field with it.
-    calibrated = cli.read_inputs(cli.build_parser().parse_args(
+    calibrated = command_options.read_inputs(cli.build_parser().parse_args(
         ['evaluate', str(path), '--params-file', str(merged)]), [str(path)])[0]
     body = quaternion.rotate(quaternion.conjugate(rec.truth_wxyz), FIELD_WORLD_T)
     scale = np.linalg.det(np.asarray(mag_board.soft_iron)) ** (1.0 / 3.0)

@@ -28,7 +28,7 @@ import yaml
 
 from imu_dcm_fusion import cli
 from imu_dcm_fusion.core import filter_settings, fusion, metrics, motions, simulator
-from imu_dcm_fusion.offline import recording_csv, report, tuning
+from imu_dcm_fusion.offline import command_options, recording_csv, report, tuning
 
 BIAS_DEG_S = np.array([0.03, -0.05, 0.02])
 STATIC_S = 300.0
@@ -285,9 +285,10 @@ def test_filter_options_follow_the_settings_fields():
     parser = cli.build_parser()
     args = parser.parse_args(['replay', 'a.csv', 'b.csv', '--min-accel-m-s2', '2.5',
                               '--dcm-path', 'comp'])
-    settings = cli.settings_from_args(args)
+    settings = command_options.settings_from_args(args)
     assert settings == filter_settings.FilterSettings(min_accel_m_s2=2.5, dcm_path='comp')
-    paper = cli.settings_from_args(parser.parse_args(['replay', 'a', 'b', '--paper', '--ki', '1']))
+    paper = command_options.settings_from_args(
+        parser.parse_args(['replay', 'a', 'b', '--paper', '--ki', '1']))
     assert paper == filter_settings.FilterSettings.paper(ki=1.0)
     # Every field has its option: set each to its default, by hand.
     argv = ['replay', 'a.csv', 'b.csv']
@@ -298,7 +299,8 @@ def test_filter_options_follow_the_settings_fields():
             argv.append(option if value else '--no-' + option[2:])
         else:
             argv += [option, str(getattr(value, 'value', value))]
-    assert cli.settings_from_args(parser.parse_args(argv)) == filter_settings.FilterSettings()
+    settings = command_options.settings_from_args(parser.parse_args(argv))
+    assert settings == filter_settings.FilterSettings()
     with pytest.raises(SystemExit):
         parser.parse_args(['report', 'a.csv', '--estimator', 'pi'])
 
@@ -311,7 +313,7 @@ def test_progress_bar_draws_only_on_a_terminal(monkeypatch):
     for stream, enabled, drawn in ((Terminal(), True, True), (Terminal(), False, False),
                                    (io.StringIO(), True, False)):
         monkeypatch.setattr(sys, 'stderr', stream)
-        progress = cli.Progress('tune', 10, enabled=enabled)
+        progress = command_options.Progress('tune', 10, enabled=enabled)
         for done in range(1, 21):
             progress(done)
         progress.close()

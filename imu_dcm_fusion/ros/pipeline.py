@@ -21,6 +21,11 @@ filter, counts every input by what became of it and hands the encoded
 outputs to plain callables.  :meth:`SamplePipeline.report` is the
 diagnostics report.  The rclpy node is a thin shell around it; tests drive
 it in-process with lists as outputs and a fake clock.
+
+The module is long and stays one: every step of a sample (the stamp
+rules, the calibration windows, the filter, the outputs) updates the same
+counters that the report reads, and a sample's fate is decided in one
+place, so that no input is lost between two modules' bookkeeping.
 """
 
 import dataclasses
