@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from imu_dcm_fusion.core import motions, mounting, quaternion, simulator
+from imu_dcm_fusion.core import motions, mounting, quaternion, quaternion_scalar, simulator
 from imu_dcm_fusion.core.filter_settings import FilterSettings
 from imu_dcm_fusion.ros import cdr
 from imu_dcm_fusion.ros.pipeline import ACCEL_WITH_COVARIANCE_FLOAT64_COUNT
@@ -67,12 +67,13 @@ def test_the_helpers_agree_with_scipy():
         r, p, y = rng.uniform(-180, 180, 3)
         q = mounting.quaternion_from_rpy_deg(r, p, y)
         truth = Rotation.from_euler('ZYX', [y, p, r], degrees=True)
-        assert np.reshape(mounting.rotation_matrix(q), (3, 3)) == pytest.approx(
+        assert np.reshape(quaternion_scalar.rotation_matrix(q), (3, 3)) == pytest.approx(
             truth.as_matrix(), abs=1e-12)
         v = rng.normal(size=3)
         m = mounting.Mounting(r, p, y)
-        assert mounting.rotate(m.r_bs, v) == pytest.approx(truth.apply(v), abs=1e-12)
-        assert mounting.rotate_back(m.r_bs, v) == pytest.approx(truth.inv().apply(v), abs=1e-12)
+        assert quaternion_scalar.rotate(m.r_bs, *v) == pytest.approx(truth.apply(v), abs=1e-12)
+        back = quaternion_scalar.rotate_back(m.r_bs, *v)
+        assert back == pytest.approx(truth.inv().apply(v), abs=1e-12)
         c = rng.normal(size=(3, 3))
         c = c @ c.T
         assert np.reshape(m.covariance_to_body(tuple(c.ravel())), (3, 3)) == pytest.approx(
@@ -82,7 +83,7 @@ def test_the_helpers_agree_with_scipy():
         w2, x2, y2, z2 = m.body_orientation((w, x, y_, z))
         assert Rotation.from_quat([x2, y2, z2, w2]).approx_equal(q_ws * truth.inv(), atol=1e-12)
         e = Rotation.from_quat([x2, y2, z2, w2]).as_euler('ZYX')
-        assert mounting.euler_rad((w2, x2, y2, z2)) == pytest.approx(e[::-1], abs=1e-9)
+        assert quaternion_scalar.euler_zyx((w2, x2, y2, z2)) == pytest.approx(e[::-1], abs=1e-9)
     with pytest.raises(ValueError, match='finite'):
         mounting.Mounting(math.nan, 0.0, 0.0)
 
@@ -115,11 +116,11 @@ def test_a_board_upside_down_and_turned_90_deg_gives_the_body_roll_and_pitch():
     assert frame_id == b'base_link' and len(imu) == len(err)
     x, y, z, w = values[:4]
     tilt_truth = quaternion.to_euler(body.orientation(rec.time_s[-1:]))[0]
-    assert mounting.euler_rad((w, x, y, z))[:2] == pytest.approx(tilt_truth[:2], abs=0.01)
+    assert quaternion_scalar.euler_zyx((w, x, y, z))[:2] == pytest.approx(tilt_truth[:2], abs=0.01)
     # imu/data stays the sensor's (REP 145): upside down.
     sec, nanosec, frame_id, values = codec.decode(rig.imu[-1])
     x, y, z, w = values[:4]
-    assert abs(mounting.euler_rad((w, x, y, z))[0]) == pytest.approx(math.pi, abs=0.01)
+    assert abs(quaternion_scalar.euler_zyx((w, x, y, z))[0]) == pytest.approx(math.pi, abs=0.01)
 
 
 @pytest.mark.parametrize('truth_rpy', [(5.0, 0.0, 0.0), (3.0, -4.0, 90.0), (178.0, 2.0, -90.0)])

@@ -26,7 +26,7 @@ import time
 
 import pytest
 
-from imu_dcm_fusion.core import mounting
+from imu_dcm_fusion.core import mounting, quaternion_scalar
 from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
 import node_harness as harness
 
@@ -38,7 +38,7 @@ TRUE_MOUNTING = (175.0, 3.0, 90.0)  # what ~/level must find (yaw as configured)
 
 def rpy_deg(msg):
     o = msg.orientation
-    return [math.degrees(a) for a in mounting.euler_rad((o.w, o.x, o.y, o.z))]
+    return [math.degrees(a) for a in quaternion_scalar.euler_zyx((o.w, o.x, o.y, o.z))]
 
 
 def test_body_outputs_and_level_through_the_node(start_node, peer):
@@ -56,8 +56,8 @@ def test_body_outputs_and_level_through_the_node(start_node, peer):
     level = peer.node.create_client(Trigger, '/imu_dcm_fusion/level')
     peer.wait_connected()
     assert level.wait_for_service(timeout_sec=20.0)
-    up_in_sensor = mounting.rotate_back(mounting.Mounting(*TRUE_MOUNTING).r_bs,
-                                        (0.0, 0.0, GRAVITY))
+    up_in_sensor = quaternion_scalar.rotate_back(mounting.Mounting(*TRUE_MOUNTING).r_bs,
+                                                 0.0, 0.0, GRAVITY)
     rng = random.Random(1)
     stop = threading.Event()
 

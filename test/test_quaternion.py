@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from imu_dcm_fusion.core import kernel, quaternion
+from imu_dcm_fusion.core import kernel, quaternion, quaternion_scalar
 
 N = 5000
 
@@ -101,6 +101,33 @@ def test_scalar_euler_of_the_kernel_matches_the_array_version(rng):
     q = random_quaternions(rng, 500)
     scalar = np.array([kernel.euler(list(row)) for row in q])
     np.testing.assert_allclose(scalar, quaternion.to_euler(q), atol=1e-12)
+
+
+def test_scalar_closed_forms_match_scipy(rng):
+    """The per-sample forms shared by the kernel and the mounting, one sample at a time."""
+    for a, b in random_quaternions(rng, 200).reshape(100, 2, 4):
+        product = quaternion_scalar.multiply(tuple(a), tuple(b))
+        same_rotation(np.array(product), from_scipy(to_scipy(a) * to_scipy(b)), atol=1e-12)
+        r = np.reshape(quaternion_scalar.rotation_matrix(tuple(a)), (3, 3))
+        np.testing.assert_allclose(r, to_scipy(a).as_matrix(), atol=1e-12)
+        v = rng.normal(size=3)
+        np.testing.assert_allclose(quaternion_scalar.rotate(tuple(r.ravel()), *v),
+                                   to_scipy(a).apply(v), atol=1e-12)
+        np.testing.assert_allclose(quaternion_scalar.rotate_back(tuple(r.ravel()), *v),
+                                   to_scipy(a).inv().apply(v), atol=1e-12)
+        yaw, pitch, roll = to_scipy(a).as_euler('ZYX')
+        np.testing.assert_allclose(quaternion_scalar.euler_zyx(tuple(a)), (roll, pitch, yaw),
+                                   atol=1e-9)
+        same_rotation(np.array(quaternion_scalar.from_euler_zyx(roll, pitch, yaw)), a,
+                      atol=1e-12)
+
+
+def test_scalar_tilt_turns_the_measured_gravity_up(rng):
+    for accel in rng.normal(size=(100, 3)) * 9.81:
+        roll, pitch = quaternion_scalar.tilt_rad(*accel)
+        q = np.array(quaternion_scalar.from_euler_zyx(roll, pitch, rng.uniform(-3, 3)))
+        np.testing.assert_allclose(to_scipy(q).apply(accel / np.linalg.norm(accel)),
+                                   (0.0, 0.0, 1.0), atol=1e-12)
 
 
 def test_tilt_from_accelerometer_predicts_the_measured_gravity(rng):

@@ -33,6 +33,9 @@ modules, every piece would import the layout of every other.
 
 import math
 
+from imu_dcm_fusion.core.quaternion_scalar import (
+    euler_zyx, from_euler_zyx, multiply, rotate, rotate_back, rotation_matrix, tilt_rad)
+
 try:
     # Lets numba compile these functions when a jitted caller uses them,
     # while they stay plain Python functions for everyone else.
@@ -262,43 +265,16 @@ def _calibrate(state, params, gx, gy, gz, ax, ay, az, dt_s):
 @_jitable
 def _rotation(state):
     """Body->world rotation matrix R of the state's orientation, row by row (9 floats)."""
-    w, x, y, z = state[S_QW], state[S_QX], state[S_QY], state[S_QZ]
-    ww, xx, yy, zz = w * w, x * x, y * y, z * z
-    return (ww + xx - yy - zz, 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
-            2.0 * (x * y + w * z), ww - xx + yy - zz, 2.0 * (y * z - w * x),
-            2.0 * (x * z - w * y), 2.0 * (y * z + w * x), ww - xx - yy + zz)
-
-
-@_jitable
-def _to_world(r, vx, vy, vz):
-    """Rotate a body vector into the earth frame, R v."""
-    return (r[0] * vx + r[1] * vy + r[2] * vz,
-            r[3] * vx + r[4] * vy + r[5] * vz,
-            r[6] * vx + r[7] * vy + r[8] * vz)
-
-
-@_jitable
-def _to_body(r, vx, vy, vz):
-    """Rotate an earth-frame vector into the body frame, R^T v = DCM v (Eq. 5)."""
-    return (r[0] * vx + r[3] * vy + r[6] * vz,
-            r[1] * vx + r[4] * vy + r[7] * vz,
-            r[2] * vx + r[5] * vy + r[8] * vz)
+    return rotation_matrix((state[S_QW], state[S_QX], state[S_QY], state[S_QZ]))
 
 
 @_jitable
 def _set_tilt(state, ax, ay, az, yaw):
     """Set roll and pitch from an accelerometer vector, with the given yaw (Eq. 4)."""
-    roll = math.atan2(ay, az)
-    pitch = math.atan2(-ax, math.sqrt(ay * ay + az * az))
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    state[S_QW] = cy * cp * cr + sy * sp * sr
-    state[S_QX] = cy * cp * sr - sy * sp * cr
-    state[S_QY] = cy * sp * cr + sy * cp * sr
-    state[S_QZ] = sy * cp * cr - cy * sp * sr
+    roll, pitch = tilt_rad(ax, ay, az)
+    state[S_QW], state[S_QX], state[S_QY], state[S_QZ] = from_euler_zyx(roll, pitch, yaw)
     # The earth-frame low-pass starts settled on this sample.
-    fx, fy, fz = _to_world(_rotation(state), ax, ay, az)
+    fx, fy, fz = rotate(_rotation(state), ax, ay, az)
     state[S_ACCEL_EARTH] = fx
     state[S_ACCEL_EARTH + 1] = fy
     state[S_ACCEL_EARTH + 2] = fz
@@ -636,21 +612,12 @@ def _integrate(state, sx, sy, sz, path):
     """
     w, x, y, z = state[S_QW], state[S_QX], state[S_QY], state[S_QZ]
     if path == COMP:
-        cr, sr = math.cos(0.5 * sx), math.sin(0.5 * sx)
-        cp, sp = math.cos(0.5 * sy), math.sin(0.5 * sy)
-        cy, sy_ = math.cos(0.5 * sz), math.sin(0.5 * sz)
-        dw = cy * cp * cr + sy_ * sp * sr
-        dx = cy * cp * sr - sy_ * sp * cr
-        dy = cy * sp * cr + sy_ * cp * sr
-        dz = sy_ * cp * cr - cy * sp * sr
+        increment = from_euler_zyx(sx, sy, sz)
     else:
         # Q_red = [1, sigma/2] (Eq. 7); the paper's printed expansion of
         # Eq. 8 has the sign of the alpha*q3 term in the y row flipped.
-        dw, dx, dy, dz = 1.0, 0.5 * sx, 0.5 * sy, 0.5 * sz
-    nw = w * dw - x * dx - y * dy - z * dz
-    nx = w * dx + x * dw + y * dz - z * dy
-    ny = w * dy - x * dz + y * dw + z * dx
-    nz = w * dz + x * dy - y * dx + z * dw
+        increment = (1.0, 0.5 * sx, 0.5 * sy, 0.5 * sz)
+    nw, nx, ny, nz = multiply((w, x, y, z), increment)
     excess = nw * nw + nx * nx + ny * ny + nz * nz - 1.0
     if abs(excess) < _SERIES_NORM2_TOL:
         # Eq. 9 near unit norm: the series of 1/sqrt(1 + excess) to third
@@ -695,7 +662,7 @@ def _error(state, params, r, ax, ay, az, low_pass):
     earth-frame low-pass ``f``: no rotation back of ``f`` is needed.
     """
     if low_pass:
-        wx, wy, wz = _to_world(r, ax, ay, az)
+        wx, wy, wz = rotate(r, ax, ay, az)
         k = state[S_DECAY_ACCEL]
         fx = state[S_ACCEL_EARTH] + k * (wx - state[S_ACCEL_EARTH])
         fy = state[S_ACCEL_EARTH + 1] + k * (wy - state[S_ACCEL_EARTH + 1])
@@ -708,7 +675,7 @@ def _error(state, params, r, ax, ay, az, low_pass):
             # Only a low-pass fed with opposite directions gets here: no direction.
             return 0.0, 0.0, 0.0
         inverse = 1.0 / norm
-        return _to_body(r, fy * inverse, -fx * inverse, 0.0)
+        return rotate_back(r, fy * inverse, -fx * inverse, 0.0)
     inverse = 1.0 / math.sqrt(ax * ax + ay * ay + az * az)
     vx, vy, vz = ax * inverse, ay * inverse, az * inverse
     hx, hy, hz = r[6], r[7], r[8]
@@ -848,15 +815,10 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
 def euler(state):
     """Roll, pitch, yaw of the state's orientation from its DCM (Eq. 16), rad.
 
-    Scalar twin of :func:`imu_dcm_fusion.core.quaternion.to_euler` for the
-    per-sample path; the same sign convention (pitch = -asin(DCM13)).
+    :func:`~imu_dcm_fusion.core.quaternion_scalar.euler_zyx` of the state's
+    quaternion: the scalar twin of :func:`imu_dcm_fusion.core.quaternion.to_euler`.
     """
-    w, x, y, z = state[S_QW], state[S_QX], state[S_QY], state[S_QZ]
-    d13 = 2.0 * (x * z - w * y)
-    roll = math.atan2(2.0 * (y * z + w * x), w * w - x * x - y * y + z * z)
-    pitch = -math.asin(max(-1.0, min(1.0, d13)))
-    yaw = math.atan2(2.0 * (x * y + w * z), w * w + x * x - y * y - z * z)
-    return roll, pitch, yaw
+    return euler_zyx((state[S_QW], state[S_QX], state[S_QY], state[S_QZ]))
 
 
 @_jitable
@@ -943,7 +905,7 @@ def _field_in_earth(state, mx, my, mz):
     The field is rotated into the earth frame with the current estimate;
     its dip depends on the estimate's tilt alone.
     """
-    fx, fy, fz = _to_world(_rotation(state), mx, my, mz)
+    fx, fy, fz = rotate(_rotation(state), mx, my, mz)
     horizontal = math.sqrt(fx * fx + fy * fy)
     return (math.sqrt(horizontal * horizontal + fz * fz), math.atan2(-fz, horizontal),
             math.atan2(fx, fy))

@@ -28,43 +28,13 @@ Per-sample code: plain Python on tuples (no NumPy call per sample).
 import math
 
 from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
+from imu_dcm_fusion.core.quaternion_scalar import (
+    from_euler_zyx, multiply, rotate, rotation_matrix, tilt_rad)
 
 
 def quaternion_from_rpy_deg(roll_deg, pitch_deg, yaw_deg):
     """Return ``(w, x, y, z)`` of ``Qz(yaw) ⊗ Qy(pitch) ⊗ Qx(roll)`` (Eq. 4), angles in deg."""
-    cr, sr = math.cos(math.radians(roll_deg) / 2), math.sin(math.radians(roll_deg) / 2)
-    cp, sp = math.cos(math.radians(pitch_deg) / 2), math.sin(math.radians(pitch_deg) / 2)
-    cy, sy = math.cos(math.radians(yaw_deg) / 2), math.sin(math.radians(yaw_deg) / 2)
-    return (cy * cp * cr + sy * sp * sr, cy * cp * sr - sy * sp * cr,
-            cy * sp * cr + sy * cp * sr, sy * cp * cr - cy * sp * sr)
-
-
-def multiply(a, b):
-    """Hamilton product ``a ⊗ b`` of ``(w, x, y, z)`` tuples (Eq. 3)."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
-
-
-def rotation_matrix(q):
-    """Return the row-major 3x3 ``R`` (9-tuple) of a unit ``(w, x, y, z)``: ``v' = R v``."""
-    w, x, y, z = q
-    return (w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y),
-            2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x),
-            2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z)
-
-
-def rotate(r, v):
-    """Return ``R v`` for a row-major 9-tuple ``R``."""
-    return (r[0] * v[0] + r[1] * v[1] + r[2] * v[2], r[3] * v[0] + r[4] * v[1] + r[5] * v[2],
-            r[6] * v[0] + r[7] * v[1] + r[8] * v[2])
-
-
-def rotate_back(r, v):
-    """Return ``R^T v`` for a row-major 9-tuple ``R``."""
-    return (r[0] * v[0] + r[3] * v[1] + r[6] * v[2], r[1] * v[0] + r[4] * v[1] + r[7] * v[2],
-            r[2] * v[0] + r[5] * v[1] + r[8] * v[2])
+    return from_euler_zyx(math.radians(roll_deg), math.radians(pitch_deg), math.radians(yaw_deg))
 
 
 def rotate_covariance(r, c):
@@ -74,15 +44,6 @@ def rotate_covariance(r, c):
                  for i in range(3) for j in range(3))
 
 
-def euler_rad(q):
-    """Roll, pitch, yaw (rad) of a unit ``(w, x, y, z)``, Eq. 16 as :func:`quaternion.to_euler`."""
-    w, x, y, z = q
-    roll = math.atan2(2 * (y * z + w * x), w * w - x * x - y * y + z * z)
-    pitch = -math.asin(max(-1.0, min(1.0, 2 * (x * z - w * y))))
-    yaw = math.atan2(2 * (x * y + w * z), w * w + x * x - y * y - z * z)
-    return roll, pitch, yaw
-
-
 def level_rpy_deg(accel_m_s2):
     """Roll and pitch (deg) of a sensor whose mean specific force at rest is ``accel_m_s2``.
 
@@ -90,9 +51,8 @@ def level_rpy_deg(accel_m_s2):
     ``g (-sin p, sin r cos p, cos r cos p)`` for a mounting of roll ``r``
     and pitch ``p`` (any yaw: a turn about the vertical changes nothing).
     """
-    ax, ay, az = accel_m_s2
-    return (math.degrees(math.atan2(ay, az)),
-            math.degrees(math.atan2(-ax, math.hypot(ay, az))))
+    roll_rad, pitch_rad = tilt_rad(*accel_m_s2)
+    return math.degrees(roll_rad), math.degrees(pitch_rad)
 
 
 class Mounting:
@@ -125,7 +85,7 @@ class Mounting:
 
     def to_body(self, v_sensor):
         """Return a sensor-frame vector (a rate, a specific force) in body axes."""
-        return rotate(self.r_bs, v_sensor)
+        return rotate(self.r_bs, *v_sensor)
 
     def covariance_to_body(self, c_sensor):
         """Return a sensor-frame 3x3 covariance (row-major) in body axes."""

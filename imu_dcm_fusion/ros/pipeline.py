@@ -32,7 +32,7 @@ import dataclasses
 import math
 import time
 
-from imu_dcm_fusion.core import mounting as mount
+from imu_dcm_fusion.core import mounting as mount, quaternion_scalar
 from imu_dcm_fusion.core import input_checks
 from imu_dcm_fusion.core.fusion import Calibration, GYRO_ONLY_REASONS
 from imu_dcm_fusion.ros import cdr
@@ -469,7 +469,8 @@ class SamplePipeline:
                 *mounting.to_body(rate), *mounting.covariance_to_body(gyro_cov),
                 *mounting.to_body(accel), *mounting.covariance_to_body(accel_cov))))
         if outputs.readers['imu/rpy']:
-            outputs.rpy(self._body_rpy_codec.encode(sec, nanosec, mount.euler_rad(q_wb)))
+            rpy_rad = quaternion_scalar.euler_zyx(q_wb)
+            outputs.rpy(self._body_rpy_codec.encode(sec, nanosec, rpy_rad))
 
     def _publish_linear_acceleration(self, sec, nanosec, q_ws, accel, accel_cov):
         codec = self._linear_codecs.get(self.output_frame_id)
