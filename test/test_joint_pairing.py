@@ -236,3 +236,42 @@ def test_settings_are_refused_with_their_reason():
                           ({'history_s': 0.05, 'max_wait_s': 0.1}, 'history_s')):
         with pytest.raises(ValueError, match=word):
             pairing.PairingSettings(**changes)
+
+
+def test_finish_hands_out_the_lead_samples_still_waiting_when_the_streams_end():
+    motion = Spin()
+    lead = motion.samples(stamps_ns(200.0, 0.0, 0.0, 1.0))
+    other = motion.samples(stamps_ns(100.0, 0.0, 0.0, 0.95))
+    pairer = pairing.StreamPairer(pairing.PairingSettings(max_wait_s=0.1, max_hold_s=0.3))
+    pairs = run(pairer, interleave([lead, other], seed=3))
+    assert pairer.waiting > 0
+    pairs += pairer.finish()
+    assert pairer.waiting == 0
+    assert [p.lead.t_ns for p in pairs] == [s.t_ns for s in lead]
+    tail = [p for p in pairs if p.lead.t_ns > other[-1].t_ns]
+    assert tail and all(p.held_s > 0.0 for p in tail)
+    errors = angles_deg([p.other for p in tail],
+                        motion.rotation(np.array([p.lead.t_ns for p in tail]) * 1e-9))
+    assert max(errors) < 1e-6
+
+
+def test_the_offline_joint_tool_pairs_the_distal_stream_at_each_proximal_stamp():
+    from imu_dcm_fusion.offline import joint_angles
+    motion = Wobble()
+    t_prox_s = stamps_ns(100.0, 2e-4, 0.0, 4.0) * 1e-9
+    distal = motion.samples(stamps_ns(143.0, -3e-4, 0.5, 3.5, jitter_s=1e-4, seed=2))
+    q_d, gyro_d, accel_d = joint_angles.pair_by_stamp(
+        t_prox_s, np.array([s.t_ns for s in distal]) * 1e-9,
+        np.array([s.q_wxyz for s in distal]), np.array([s.gyro_rad_s for s in distal]),
+        np.array([s.accel_m_s2 for s in distal]))
+    before = t_prox_s < distal[0].t_ns * 1e-9
+    assert before.any() and np.all(np.isnan(q_d[before]))
+    inside = ~before & (t_prox_s <= distal[-1].t_ns * 1e-9)
+    xyzw = q_d[inside][:, [1, 2, 3, 0]]
+    truth = motion.rotation(t_prox_s[inside])
+    assert np.degrees((Rotation.from_quat(xyzw).inv() * truth).magnitude()).max() < 0.05
+    np.testing.assert_allclose(gyro_d[inside], motion.rates(t_prox_s[inside]), atol=0.02)
+    # After the distal stream ends it is held for max_hold_s, then unpaired.
+    after = t_prox_s > distal[-1].t_ns * 1e-9
+    held = after & (t_prox_s <= distal[-1].t_ns * 1e-9 + pairing.PairingSettings().max_hold_s)
+    assert np.all(np.isfinite(q_d[held])) and np.all(np.isnan(q_d[after & ~held]))

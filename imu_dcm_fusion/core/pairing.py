@@ -44,6 +44,8 @@ import dataclasses
 import enum
 import math
 
+from imu_dcm_fusion.core.quaternion_scalar import multiply
+
 LEAD, OTHER = 0, 1
 
 
@@ -209,16 +211,6 @@ def check_sample(sample, unit_tolerance=1e-3):
 
 # Scalar quaternion arithmetic: the array functions of core.quaternion cost
 # about 50 times more per single quaternion, and this runs twice per sample.
-def _multiply(a, b):
-    """Hamilton product of two ``(w, x, y, z)`` tuples (core.quaternion.multiply's rule)."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw)
-
-
 def _exp(rx, ry, rz):
     """Return the quaternion of a rotation vector (as core.quaternion.from_rotation_vector)."""
     angle = math.sqrt(rx * rx + ry * ry + rz * rz)
@@ -246,9 +238,9 @@ def interpolate(before, after, t_ns):
         return dataclasses.replace(before, t_ns=t_ns)
     f = (t_ns - before.t_ns) / span
     q0 = before.q_wxyz
-    rx, ry, rz = _log(_multiply((q0[0], -q0[1], -q0[2], -q0[3]), after.q_wxyz))
+    rx, ry, rz = _log(multiply((q0[0], -q0[1], -q0[2], -q0[3]), after.q_wxyz))
     return StreamSample(
-        t_ns, _multiply(q0, _exp(f * rx, f * ry, f * rz)),
+        t_ns, multiply(q0, _exp(f * rx, f * ry, f * rz)),
         tuple(a + f * (b - a) for a, b in zip(before.gyro_rad_s, after.gyro_rad_s)),
         tuple(a + f * (b - a) for a, b in zip(before.accel_m_s2, after.accel_m_s2)))
 
@@ -257,7 +249,7 @@ def hold(sample, t_ns):
     """Return ``sample`` carried forward to ``t_ns`` by its own rate (``q ⊗ exp(ω dt)``)."""
     dt_s = (t_ns - sample.t_ns) * 1e-9
     wx, wy, wz = sample.gyro_rad_s
-    return StreamSample(t_ns, _multiply(sample.q_wxyz, _exp(wx * dt_s, wy * dt_s, wz * dt_s)),
+    return StreamSample(t_ns, multiply(sample.q_wxyz, _exp(wx * dt_s, wy * dt_s, wz * dt_s)),
                         sample.gyro_rad_s, sample.accel_m_s2)
 
 
@@ -331,6 +323,18 @@ class StreamPairer:
                 self._history.popleft()
         return self._resolve()
 
+    def finish(self):
+        """Resolve every lead sample still waiting: the streams have ended (a recording's end).
+
+        Returns
+        -------
+        list of Pair
+            The waiting lead samples, oldest first, paired with what the
+            other stream has (held if it never reached them) or unpaired.
+
+        """
+        return self._resolve(ended=True)
+
     def _bracket(self, t_ns):
         """Return the other's samples ``(at or before, at or after)`` ``t_ns``; None if absent.
 
@@ -349,7 +353,7 @@ class StreamPairer:
             return first, first
         return first, history[1] if len(history) > 1 else None
 
-    def _resolve(self):
+    def _resolve(self, ended=False):
         settings = self.settings
         wait_ns = round(settings.max_wait_s * 1e9)
         hold_ns = round(settings.max_hold_s * 1e9)
@@ -360,7 +364,7 @@ class StreamPairer:
             lead = self._waiting[0]
             t_ns = lead.t_ns
             before, after = self._bracket(t_ns)
-            if after is None and self.newest_ns[LEAD] - t_ns < wait_ns:
+            if after is None and not ended and self.newest_ns[LEAD] - t_ns < wait_ns:
                 break  # the other stream may still reach this stamp
             self._waiting.popleft()
             if after is not None and before is not None and after.t_ns - before.t_ns <= gap_ns:

@@ -17,11 +17,13 @@
 What the joint node does, offline: each recording runs through its own
 :class:`~imu_dcm_fusion.core.fusion.DcmFilter` sample by sample (the
 orientation and the gyro with the learnt offset removed, as ``imu/data``
-carries them), the distal stream is paired with each proximal sample (at
-the same time: interpolated between its neighbours, as a pairing by stamp
-would take the nearest), and :class:`~imu_dcm_fusion.core.joint.JointEstimator`
-runs over the pairs.  :func:`score` gives the errors against the truth
-where both recordings carry it (the relative orientation's total angle
+carries them), the distal stream is paired with each proximal sample as
+the joint node pairs them (``core.pairing.StreamPairer``: slerp between
+the two distal samples around the stamp, the newest held by its rate
+across a gap or at the end), and the joint core
+(:class:`~imu_dcm_fusion.core.joint.JointEstimator`) runs over the pairs.
+:func:`score` gives the errors against the truth where both recordings
+carry it (the relative orientation's total angle
 and the hinge angle, RMSE over the moving samples after ``score_after_s``).
 """
 
@@ -29,7 +31,7 @@ import math
 
 import numpy as np
 
-from imu_dcm_fusion.core import fusion, joint, metrics, quaternion
+from imu_dcm_fusion.core import fusion, joint, metrics, pairing, quaternion
 
 COLUMNS = ('time', 'qw', 'qx', 'qy', 'qz', 'hinge_angle_rad', 'flexion_rad', 'adduction_rad',
            'rotation_rad', 'heading_rad', 'heading_sigma_rad')
@@ -58,33 +60,66 @@ def filter_segment(rec, settings=None):
     return q, gyro
 
 
-def at_times(time_s, values, q_wxyz, t_s):
-    """Interpolate a stream to times ``t_s``: vectors linearly, orientations by nlerp.
+def truth_at(time_s, q_wxyz, t_s):
+    """Return a stream's true orientation at times ``t_s`` (nlerp between samples), to score.
 
-    Times outside the stream get NaN.
-
-    Returns
-    -------
-    list of numpy.ndarray
-        ``values`` (each (N, 3)) at ``t_s``, then the orientations.
-
+    Times outside the stream, and rows next to a truth dropout (NaN), get NaN.
     """
     t_s = np.asarray(t_s, dtype=float)
     upper = np.clip(np.searchsorted(time_s, t_s), 1, len(time_s) - 1)
     lower = upper - 1
     span = time_s[upper] - time_s[lower]
     w = np.clip((t_s - time_s[lower]) / np.where(span > 0.0, span, 1.0), 0.0, 1.0)[:, None]
-    outside = (t_s < time_s[0]) | (t_s > time_s[-1])
-    out = [(1.0 - w) * v[lower] + w * v[upper] for v in values]
     # Over one sample interval nlerp is within 1e-6 rad of slerp at 100 deg/s and 100 Hz.
     q_lo, q_hi = q_wxyz[lower], q_wxyz[upper]
     q_hi = q_hi * np.sign(np.sum(q_lo * q_hi, axis=1, keepdims=True) + 1e-300)
     q = (1.0 - w) * q_lo + w * q_hi
-    # Not quaternion.normalize: a truth stream has NaN rows, which stay NaN here.
-    out.append(q / np.linalg.norm(q, axis=1, keepdims=True))
-    for value in out:
-        value[outside] = np.nan
-    return out
+    # Not quaternion.normalize: NaN rows stay NaN here.
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    q[(t_s < time_s[0]) | (t_s > time_s[-1])] = np.nan
+    return q
+
+
+def pair_by_stamp(proximal_time_s, distal_time_s, distal_q_wxyz, distal_gyro_rad_s,
+                  distal_accel_m_s2, settings=pairing.PairingSettings()):
+    """Return the distal stream's state at each proximal time, paired as the joint node pairs.
+
+    Both streams go through a :class:`~imu_dcm_fusion.core.pairing.StreamPairer`
+    in stamp order, as they would reach the node; the distal sample comes
+    first on equal stamps.
+
+    Returns
+    -------
+    q_wxyz, gyro_rad_s, accel_m_s2 : numpy.ndarray
+        Shapes (N, 4), (N, 3), (N, 3) for the N proximal times; NaN where
+        the proximal sample stays unpaired (before the distal stream, or
+        in a gap longer than the pairer holds).
+
+    """
+    lead_ns = np.round(np.asarray(proximal_time_s) * 1e9).astype(np.int64)
+    other_ns = np.round(np.asarray(distal_time_s) * 1e9).astype(np.int64)
+    pairer = pairing.StreamPairer(settings)
+    out = np.full((len(lead_ns), 10), np.nan)
+    taken = []  # proximal indices in the order their pairs come out
+    pairs = []
+    j = 0
+    for i, t_ns in enumerate(lead_ns):
+        while j < len(other_ns) and other_ns[j] <= t_ns:
+            pairs += pairer.take(pairing.OTHER, pairing.StreamSample(
+                int(other_ns[j]), tuple(distal_q_wxyz[j]), tuple(distal_gyro_rad_s[j]),
+                tuple(distal_accel_m_s2[j])))
+            j += 1
+        # The lead's own values do not matter to the pairing: its stamp does.
+        new = pairer.take(pairing.LEAD, pairing.StreamSample(
+            int(t_ns), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
+        if pairer.last_refused is None:
+            taken.append(i)
+        pairs += new
+    pairs += pairer.finish()
+    for i, pair in zip(taken, pairs):
+        if pair.other is not None:
+            out[i] = pair.other.q_wxyz + pair.other.gyro_rad_s + pair.other.accel_m_s2
+    return out[:, :4], out[:, 4:7], out[:, 7:]
 
 
 def joint_angles(proximal, distal, filter_settings=None, joint_settings=None,
@@ -112,7 +147,7 @@ def joint_angles(proximal, distal, filter_settings=None, joint_settings=None,
     q_p, gyro_p = filter_segment(proximal, filter_settings)
     q_d, gyro_d = filter_segment(distal, filter_settings)
     t = proximal.time_s
-    gyro_d, accel_d, q_d = at_times(distal.time_s, (gyro_d, distal.accel_m_s2), q_d, t)
+    q_d, gyro_d, accel_d = pair_by_stamp(t, distal.time_s, q_d, gyro_d, distal.accel_m_s2)
     estimator = joint.JointEstimator(joint_settings)
     split = len(t) if reference_time_s is None else int(np.searchsorted(t, reference_time_s))
     parts = []
@@ -149,7 +184,7 @@ def score(proximal, distal, out, score_after_s=10.0):
     if proximal.truth_wxyz is None or distal.truth_wxyz is None:
         return None
     t = proximal.time_s
-    truth_d = at_times(distal.time_s, (), distal.truth_wxyz, t)[0]
+    truth_d = truth_at(distal.time_s, distal.truth_wxyz, t)
     nearest = np.clip(np.searchsorted(distal.time_s, t), 0, len(distal) - 1)
     moving_d = distal.scored()[nearest]
     q_true = quaternion.multiply(quaternion.conjugate(proximal.truth_wxyz), truth_d)
