@@ -171,6 +171,8 @@ class DcmFilter:
         # step in use takes.
         self._step = None
         self._params = self._settings.to_params()
+        # A heading turned before the first field sample is kept by that sample.
+        self._keep_heading = False
         self.reset()
 
     @property
@@ -213,10 +215,15 @@ class DcmFilter:
             raise TypeError('settings must be a FilterSettings')
         self._settings = settings
         self._params = self._held(settings.to_params())
+        if self._keep_heading:
+            self._params[kernel.P_MAG_INITIAL] = 0.0
         kernel.settings_changed(self._state)
 
     def reset(self):
         """Forget the orientation, offset and integral; calibrate again from the next sample."""
+        if self._keep_heading:
+            self._keep_heading = False
+            self._params = self._held(self._settings.to_params())
         self._state = self._held(kernel.initial_state())
         kernel.forget_offset(self._state, self._params)
         if self._settings.calibration_time > 0.0:
@@ -229,6 +236,41 @@ class DcmFilter:
         previous offset and integral stay, and the status says ``moving``.
         """
         kernel.start_calibration(self._state)
+
+    def turn_heading(self, angle_rad):
+        """Turn the orientation about the vertical by ``angle_rad``; tilt, offset, integral kept.
+
+        Counter-clockwise seen from above (ENU) is positive.  What the
+        filter holds in the earth frame turns with the estimate, so the tilt
+        loop and the offset estimator never see the turn.  With a magnetic
+        field, the heading term's reference turns too (the field's azimuth
+        at yaw 0): the field then holds the turned heading from here on, as
+        it holds the start's with ``initial_heading = 'zero'``, rather than
+        pulling the heading back.  Before the first field sample, that
+        sample keeps the turned heading whatever ``initial_heading`` says;
+        :meth:`reset` returns to ``initial_heading``.
+
+        Parameters
+        ----------
+        angle_rad : float
+
+        Raises
+        ------
+        ValueError
+            If ``angle_rad`` is not a finite number.
+
+        """
+        if isinstance(angle_rad, bool) or not isinstance(angle_rad, (int, float)) \
+                or not math.isfinite(angle_rad):
+            raise ValueError(f'angle_rad must be a finite number, got {angle_rad!r}')
+        kernel.turn_heading(self._state, float(angle_rad))
+        if self._state[kernel.S_MAG_STATE] == kernel.MAG_NONE:
+            self._keep_heading = True
+            self._params[kernel.P_MAG_INITIAL] = 0.0
+
+    def zero_heading(self):
+        """Set the yaw (Eq. 16) to 0 now: :meth:`turn_heading` by minus the yaw."""
+        self.turn_heading(-kernel.euler(self._plain())[2])
 
     def set_gyro_offset(self, offset_rad_s, uncertainty_rad_s):
         """Start from a known gyro offset, such as one stored after an earlier calibration.

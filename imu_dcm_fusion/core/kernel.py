@@ -1063,6 +1063,22 @@ def settings_changed(state):
         state[S_CORR + i] = 0.0
 
 
+def turn_heading(state, angle_rad):
+    """Turn the estimate about the earth's vertical by ``angle_rad``, the field's north with it.
+
+    Counter-clockwise seen from above (ENU) is positive.  Roll, pitch, the
+    gyro offset with its covariance and the integral stay; the earth-frame
+    state turns with the estimate (:func:`_turn_heading`).  With a field,
+    the heading's zero (``S_MAG_NORTH``, the field's azimuth at yaw 0)
+    turns too: the field's azimuth and that zero move by the same angle, so
+    the error the heading term sees is what it was, and the term holds the
+    turned heading instead of pulling it back.
+    """
+    _turn_heading(state, angle_rad)
+    if state[S_MAG_STATE] != MAG_NONE:
+        state[S_MAG_NORTH] = _wrap(state[S_MAG_NORTH] - angle_rad)
+
+
 def run(state, params, gyro_rad_s, accel_m_s2, dt_s, out_wxyz, out_outcome):
     """Run :func:`update` over sequences of samples.
 

@@ -97,6 +97,16 @@ def output_rotation(frame=WorldFrame.ENU, declination_rad=0.0):
     return quaternion.multiply(FROM_ENU[frame], quaternion.axis_quaternion(2, -declination_rad))
 
 
+def vertical_sign(frame):
+    """Return 1 where ``frame``'s z axis is up (ENU, NWU), -1 where it is down (NED).
+
+    A turn of the filter's estimate by ``a`` about up is a turn by
+    ``vertical_sign(frame) * a`` about the output's z axis: the published
+    yaw changes by that much.
+    """
+    return 1.0 if quaternion.rotate(FROM_ENU[frame], [0.0, 0.0, 1.0])[2] > 0.0 else -1.0
+
+
 def from_enu(q_enu_wxyz, frame=WorldFrame.ENU, declination_rad=0.0):
     """Return body->world quaternions in ``frame`` with true north, from body->ENU magnetic.
 
