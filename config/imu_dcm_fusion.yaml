@@ -31,6 +31,14 @@
     # ~/level: the window, s, over which the robot stands level and still while the mounting's roll
     # and pitch are learnt. Range 0.1 to 60. Live.
     level_time_s: 2.0
+    # World frame of the published orientation (imu/data, body/imu/data, imu/rpy): enu (x east, y
+    # north, z up: REP 103), ned (x north, y east, z down) or nwu (x north, y west, z up); rates
+    # and specific force stay in the sensor's axes. One of: 'enu', 'ned', 'nwu'. Live.
+    world_frame: enu
+    # Magnetic declination, deg, east of true north positive: the published north is true north,
+    # the magnetic north turned by it (with a magnetometer and initial_heading magnetic; 6-axis it
+    # only offsets the yaw). Range -180 to 180. Live.
+    declination_deg: 0.0
     # Also publish the acceleration without gravity on imu/linear_acceleration
     # (geometry_msgs/AccelWithCovarianceStamped, sensor frame). Read-only.
     publish_linear_acceleration: false

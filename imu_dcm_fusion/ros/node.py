@@ -24,6 +24,7 @@ docs/node.md; each parameter's text is its spec
 """
 
 import functools
+import math
 import sys
 import time
 
@@ -41,13 +42,14 @@ from sensor_msgs.msg import Imu, MagneticField, Temperature
 from std_srvs.srv import Trigger
 
 from imu_dcm_fusion.calibration import offset_store
-from imu_dcm_fusion.core import filter_settings, fusion, mounting, sensor_model
+from imu_dcm_fusion.core import filter_settings, fusion, mounting, sensor_model, world_frame
 from imu_dcm_fusion.ros import node_support as support
 from imu_dcm_fusion.ros import pipeline, rclpy_adapter, sources, stamps
 # The exit codes are the node's interface to scripts (docs/node.md).
 from imu_dcm_fusion.ros.sources import (  # noqa: F401
     EXIT_BAD_PARAMETERS, EXIT_INTERNAL, EXIT_NO_DEVICE, EXIT_OK, EXIT_WRONG_DEVICE, StartupError)
-from imu_dcm_fusion.ros.node_params import MOUNTING_PARAMETERS, NODE_SPECS, SOURCES
+from imu_dcm_fusion.ros.node_params import (
+    MOUNTING_PARAMETERS, NODE_SPECS, SOURCES, WORLD_FRAME_PARAMETERS)
 from imu_dcm_fusion.ros.step_compiler import StepCompiler
 
 
@@ -109,6 +111,10 @@ class ImuDcmFusionNode(Node):
                 self._publisher(AccelWithCovarianceStamped, 'imu/linear_acceleration',
                                 reliable) if values['publish_linear_acceleration'] else None),
             readers=self._readers)
+        try:
+            frame, declination_rad = self._world_frame(values)
+        except ValueError as error:
+            raise StartupError(f'bad parameter: {error}', EXIT_BAD_PARAMETERS) from None
         for topic in ('body/imu/data', 'imu/linear_acceleration'):
             self._readers.setdefault(topic, 0)
         dcm_filter = fusion.DcmFilter(settings)
@@ -131,7 +137,7 @@ class ImuDcmFusionNode(Node):
             accel_stddev_m_s2=values['accel_stddev_m_s2'],
             body_frame_id=values['body_frame_id'],
             mounting=self._mounting(values), sensor_model=model,
-            offset_keeper=self._offset_keeper)
+            offset_keeper=self._offset_keeper, frame=frame, declination_rad=declination_rad)
         self._diag_time_s = time.monotonic()
         self._diag_thread_cpu_s = time.thread_time()
 
@@ -156,6 +162,7 @@ class ImuDcmFusionNode(Node):
             self._open_device(values)
 
         self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(Trigger, '~/zero_heading', self._on_zero_heading)
         self._calibrate_service = rclpy_adapter.DeferredService(
             self, Trigger, '~/calibrate', self._on_calibrate)
         self._level_service = rclpy_adapter.DeferredService(
@@ -219,6 +226,14 @@ class ImuDcmFusionNode(Node):
         return values
 
     @staticmethod
+    def _world_frame(values):
+        """Return the world frame and the declination (rad) the values name; ValueError if bad."""
+        frame = world_frame.parse(values['world_frame'])
+        declination_rad = math.radians(values['declination_deg'])
+        world_frame.output_rotation(frame, declination_rad)  # checks the angle
+        return frame, declination_rad
+
+    @staticmethod
     def _mounting(values):
         return mounting.Mounting(*(values[name] for name in MOUNTING_PARAMETERS))
 
@@ -229,6 +244,13 @@ class ImuDcmFusionNode(Node):
         if changes:
             try:
                 self.pipeline.filter.settings.replace(**changes)
+            except ValueError as error:
+                return SetParametersResult(successful=False, reason=str(error))
+        frame_changes = {p.name: p.value for p in params if p.name in WORLD_FRAME_PARAMETERS}
+        if frame_changes:
+            try:
+                self._world_frame({**{name: self.get_parameter(name).value
+                                      for name in WORLD_FRAME_PARAMETERS}, **frame_changes})
             except ValueError as error:
                 return SetParametersResult(successful=False, reason=str(error))
         faults = [p.name for p in params if p.name in sources.SIM_FAULTS]
@@ -259,6 +281,12 @@ class ImuDcmFusionNode(Node):
         if any(name.startswith('mounting.') for name in values):
             flow.mounting = self._mounting({name: self.get_parameter(name).value
                                             for name in MOUNTING_PARAMETERS})
+        if values.keys() & set(WORLD_FRAME_PARAMETERS):
+            frame, declination_rad = self._world_frame({
+                name: self.get_parameter(name).value for name in WORLD_FRAME_PARAMETERS})
+            flow.set_world_frame(frame, declination_rad)
+            self.get_logger().info(f'output frame {frame.value}, declination '
+                                   f'{math.degrees(declination_rad):g} deg')
         if self._device is not None and self._device.emulator is not None:
             self._device.apply_sim_faults(values)  # _validate_parameters refused them otherwise
         if values.keys() & {'tilt_stddev_rad', 'gyro_stddev_rad_s', 'accel_stddev_m_s2'}:
@@ -310,6 +338,10 @@ class ImuDcmFusionNode(Node):
     def _on_reset(self, request, response):
         response.success = True
         response.message = self.pipeline.reset()
+        return response
+
+    def _on_zero_heading(self, request, response):
+        response.success, response.message = self.pipeline.zero_heading()
         return response
 
     def _on_calibrate(self, request, reply):

@@ -23,7 +23,7 @@ setting is described where it is validated.
 import math
 
 from imu_dcm_fusion.calibration import offset_store
-from imu_dcm_fusion.core import sensor_model
+from imu_dcm_fusion.core import sensor_model, world_frame
 from imu_dcm_fusion.device import registers
 from imu_dcm_fusion.device.magnetometer import MAGNETOMETERS
 from imu_dcm_fusion.ros.node_support import ParamSpec
@@ -65,6 +65,15 @@ NODE_SPECS = (
     ParamSpec('level_time_s', 2.0, '~/level: the window, s, over which the robot stands level '
               'and still while the mounting\'s roll and pitch are learnt.',
               value_range=(0.1, 60.0)),
+    ParamSpec('world_frame', world_frame.WorldFrame.ENU.value, 'World frame of the published '
+              'orientation (imu/data, body/imu/data, imu/rpy): enu (x east, y north, z up: '
+              'REP 103), ned (x north, y east, z down) or nwu (x north, y west, z up); rates '
+              'and specific force stay in the sensor\'s axes.',
+              choices=tuple(frame.value for frame in world_frame.WorldFrame)),
+    ParamSpec('declination_deg', 0.0, 'Magnetic declination, deg, east of true north positive: '
+              'the published north is true north, the magnetic north turned by it (with a '
+              'magnetometer and initial_heading magnetic; 6-axis it only offsets the yaw).',
+              value_range=(-180.0, 180.0)),
     ParamSpec('publish_linear_acceleration', False, 'Also publish the acceleration without '
               'gravity on imu/linear_acceleration (geometry_msgs/AccelWithCovarianceStamped, '
               'sensor frame).', read_only=True),
@@ -185,3 +194,4 @@ NODE_SPECS = (
               + sensor_model.PARAMETERS[name][1:] + '.', read_only=True)
     for name, default in sensor_model.to_params(sensor_model.IDENTITY).items())
 MOUNTING_PARAMETERS = ('mounting.roll_deg', 'mounting.pitch_deg', 'mounting.yaw_deg')
+WORLD_FRAME_PARAMETERS = ('world_frame', 'declination_deg')

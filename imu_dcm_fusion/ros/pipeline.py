@@ -33,8 +33,8 @@ import math
 import time
 
 from imu_dcm_fusion.core import mounting as mount, quaternion_scalar
-from imu_dcm_fusion.core import input_checks
-from imu_dcm_fusion.core.fusion import Calibration, GYRO_ONLY_REASONS
+from imu_dcm_fusion.core import input_checks, world_frame
+from imu_dcm_fusion.core.fusion import Calibration, GYRO_ONLY_REASONS, MagStatus
 from imu_dcm_fusion.ros import cdr
 from imu_dcm_fusion.ros.field_input import FieldInput
 from imu_dcm_fusion.ros.stamps import (
@@ -157,6 +157,10 @@ class SamplePipeline:
     offset_keeper : imu_dcm_fusion.calibration.offset_store.OffsetKeeper or None
         Told of every filter step (the stored gyro offset), and part of the
         report.
+    frame : imu_dcm_fusion.core.world_frame.WorldFrame
+    declination_rad : float
+        The published orientation's world frame and true north (see
+        :meth:`set_world_frame`).
 
     """
 
@@ -164,7 +168,7 @@ class SamplePipeline:
                  time_jump_back_s=1.0, future_stamp_tolerance_s=1.0, publish_decimation=1,
                  max_input_rate_hz=2000.0, tilt_stddev_rad=0.05, gyro_stddev_rad_s=0.0,
                  accel_stddev_m_s2=0.0, body_frame_id='', mounting=None, sensor_model=None,
-                 offset_keeper=None):
+                 offset_keeper=None, frame=world_frame.WorldFrame.ENU, declination_rad=0.0):
         self.filter = dcm_filter
         # None keeps the identity's per-sample cost at nothing.
         self.sensor_model = (None if sensor_model is None or sensor_model.is_identity
@@ -221,6 +225,7 @@ class SamplePipeline:
             self.warn, lambda: self.output_frame_id.decode('utf-8', 'replace'),
             calibrate=model.mag if model is not None and model.has_mag_model else None)
         self.set_covariances(tilt_stddev_rad, gyro_stddev_rad_s, accel_stddev_m_s2)
+        self.set_world_frame(frame, declination_rad)
 
     # -- settings --------------------------------------------------------------------
 
@@ -239,6 +244,33 @@ class SamplePipeline:
         self.gravity_direction_variance = (mount.STANDARD_GRAVITY_M_S2 * tilt_stddev_rad) ** 2
         self.gyro_covariance = diagonal_covariance(*(gyro_stddev_rad_s ** 2,) * 3)
         self.accel_covariance = diagonal_covariance(*(accel_stddev_m_s2 ** 2,) * 3)
+
+    def set_world_frame(self, frame, declination_rad=0.0):
+        """Publish the orientation in ``frame``, north turned by the declination to true north.
+
+        ``imu/data``, ``body/imu/data`` and ``imu/rpy`` carry ``C ⊗ Qz(-D)``
+        on the left of the filter's orientation
+        (:func:`~imu_dcm_fusion.core.world_frame.output_rotation`); rates,
+        specific force and the gravity-free acceleration stay in the
+        sensor's (or body's) axes.  The orientation covariance needs no
+        turn: roll and pitch share one variance, which a turn about the
+        vertical, or NED's swap of x and y, leaves as it is.  ENU without
+        declination (the defaults) applies nothing: ``imu/data`` is the
+        filter's orientation bit for bit.
+
+        Raises
+        ------
+        ValueError
+            If the declination is not a finite angle within +-180 deg.
+
+        """
+        rotation = world_frame.output_rotation(frame, declination_rad)
+        self.world_frame = frame
+        self.declination_rad = declination_rad
+        self.world_rotation_wxyz = (
+            None if frame is world_frame.WorldFrame.ENU and declination_rad == 0.0
+            else tuple(float(v) for v in rotation))
+        self._vertical_sign = world_frame.vertical_sign(frame)
 
     def set_filter_settings(self, settings):
         """Use new filter settings (a ``FilterSettings``); the gate's gap follows."""
@@ -441,25 +473,31 @@ class SamplePipeline:
         outputs = self.outputs
         readers = outputs.readers
         q_ws = estimate.quaternion_wxyz
+        world = self.world_rotation_wxyz
+        q_out = q_ws if world is None else quaternion_scalar.multiply(world, q_ws)
         off = status.gyro_offset_rad_s
         rate = (gyro[0] - off[0], gyro[1] - off[1], gyro[2] - off[2])
         # Yaw: what the heading is worth (pi^2 / 3 without a field, REP 145).
         covariance = (*self.orientation_covariance[:8], status.heading_sigma_rad ** 2)
         if readers['imu/data']:
-            w, x, y, z = q_ws
+            w, x, y, z = q_out
             outputs.imu(self._imu_codec.encode(sec, nanosec, (
                 x, y, z, w, *covariance, *rate, *gyro_cov, *accel, *accel_cov)))
         if self.body_frame_id:
-            self._publish_body(sec, nanosec, q_ws, covariance, rate, accel, gyro_cov,
+            self._publish_body(sec, nanosec, q_out, covariance, rate, accel, gyro_cov,
                                accel_cov)
         elif readers['imu/rpy']:
-            outputs.rpy(self._rpy_codec.encode(sec, nanosec, estimate.euler_rad))
+            outputs.rpy(self._rpy_codec.encode(sec, nanosec, estimate.euler_rad if world is None
+                                               else quaternion_scalar.euler_zyx(q_out)))
         if outputs.linear_acceleration is not None and readers['imu/linear_acceleration']:
             self._publish_linear_acceleration(sec, nanosec, q_ws, accel, accel_cov)
         self.published.total += 1
 
     def _publish_body(self, sec, nanosec, q_ws, covariance, rate, accel, gyro_cov, accel_cov):
-        """Publish the body's orientation, rates and specific force; ``imu/rpy`` as the body's."""
+        """Publish the body's orientation, rates and specific force; ``imu/rpy`` as the body's.
+
+        ``q_ws`` is the sensor's orientation in the output's world frame.
+        """
         mounting, outputs = self.mounting, self.outputs
         q_wb = mounting.body_orientation(q_ws)
         if outputs.body_imu is not None and outputs.readers['body/imu/data']:
@@ -503,6 +541,35 @@ class SamplePipeline:
                       if cal_s > 0 else ''))
         self.log.info('reset: ' + message)
         return message
+
+    def zero_heading(self):
+        """Turn the heading so that the published yaw is 0 now; return ``(success, message)``.
+
+        The yaw of ``imu/rpy`` (the body's with a body frame) in the
+        output's world frame; roll, pitch, gyro offset and integral stay
+        (:meth:`~imu_dcm_fusion.core.fusion.DcmFilter.turn_heading`, which
+        says why the field then holds the new zero).
+        """
+        status = self.filter.status
+        if not status.initialized:
+            return False, 'no orientation yet (no gravity direction): nothing to zero'
+        published = self._published_orientation(self.filter.quaternion_wxyz)
+        yaw_rad = quaternion_scalar.euler_zyx(published)[2]
+        # A turn about the filter's up is one about the output's z, or its opposite (NED).
+        self.filter.turn_heading(-self._vertical_sign * yaw_rad)
+        message = (f'yaw {math.degrees(yaw_rad):.2f} deg set to 0 ({self.world_frame.value}); '
+                   'roll, pitch, gyro offset and integral kept; '
+                   + ('the magnetic field holds the new zero' if status.mag is not MagStatus.NONE
+                      else 'no magnetic field yet: the gyro carries it, and a field that comes '
+                      'keeps it'))
+        self.log.info('zero heading: ' + message)
+        return True, message
+
+    def _published_orientation(self, q_ws):
+        """Return what ``imu/rpy`` gives of the filter's ``q_ws``: world frame, body."""
+        world = self.world_rotation_wxyz
+        q = q_ws if world is None else quaternion_scalar.multiply(world, q_ws)
+        return self.mounting.body_orientation(q) if self.body_frame_id else q
 
     def request_calibration(self, reply, now_s=None):
         """Calibrate the gyro offset from the next sample; ``reply(success, message)`` at the end.
