@@ -14,6 +14,8 @@
 
 """``calibrate`` on recordings with mx, my, mz, the parameter file, and the live field guide."""
 
+import contextlib
+import dataclasses
 import io
 import json
 import math
@@ -24,10 +26,11 @@ import node_harness
 import numpy as np
 import pytest
 import yaml
+from scipy.spatial.transform import Rotation
 
 from imu_dcm_fusion import cli
 from imu_dcm_fusion.calibration import calibrate, field_guide, magnetometer
-from imu_dcm_fusion.core import motions, quaternion, sensor_model, simulator
+from imu_dcm_fusion.core import fusion, motions, quaternion, sensor_model, simulator
 from imu_dcm_fusion.offline import command_options, recording_csv
 from imu_dcm_fusion.ros import live_calibration
 
@@ -197,33 +200,27 @@ def test_uncalibrate_inverts_the_model():
     assert np.allclose(field_guide.uncalibrate(model, model.mag(raw)), raw, rtol=0, atol=1e-18)
 
 
-def test_live_field_step_over_ros_undoes_the_running_calibration(monkeypatch):
-    """A node publishing imu/mag after an older calibration: the new fit is of the raw board.
+@contextlib.contextmanager
+def publishing(fields_t, topic):
+    """Publish ``fields_t`` rows on ``topic`` over and over from a node in this process.
 
-    A publisher in this process stands for the node; ``run_field`` subscribes
-    as ``calibrate --live --mag-only --params-file`` does.
+    It stands for a node streaming its magnetometer while ``calibrate --live``
+    listens.
     """
     rclpy = pytest.importorskip('rclpy')
     from sensor_msgs.msg import MagneticField
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(node_harness.domain_id_for(os.getpid())))
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    mag_board = simulator.datasheet_magnetometer(np.random.default_rng(28), 'ak8963')
-    rec = with_field(simulator.simulate(TUMBLE, 100.0, 90.0, seed=28), mag_board, seed=28)
-    older = sensor_model.SensorModel(mag_offset_t=(5e-6, -8e-6, 2e-6),
-                                     mag_matrix=np.eye(3) + 0.01 * (1 - np.eye(3)))
-    published = older.mag(rec.mag_t)
     stop = threading.Event()
 
     def publish():
         context = rclpy.Context()
         rclpy.init(context=context)
         node = rclpy.create_node('fake_magnetometer', context=context)
-        publisher = node.create_publisher(MagneticField, 'imu/mag', 100)
+        publisher = node.create_publisher(MagneticField, topic, 100)
         k = 0
         while not stop.is_set():
             msg = MagneticField()
             msg.magnetic_field.x, msg.magnetic_field.y, msg.magnetic_field.z = (
-                float(v) for v in published[k % len(published)])
+                float(v) for v in fields_t[k % len(fields_t)])
             publisher.publish(msg)
             k += 1
             stop.wait(0.005)
@@ -232,15 +229,87 @@ def test_live_field_step_over_ros_undoes_the_running_calibration(monkeypatch):
 
     thread = threading.Thread(target=publish, daemon=True)
     thread.start()
-    events = []
     try:
-        fit = live_calibration.run_field('imu/mag', 300.0, older, events.append)
+        yield
     finally:
         stop.set()
         thread.join(timeout=30.0)
+
+
+def on_test_domain(monkeypatch):
+    """Talk on this test run's own ROS domain, on this machine only."""
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(node_harness.domain_id_for(os.getpid())))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+
+def test_live_field_step_over_ros_undoes_the_running_calibration(monkeypatch):
+    """A node publishing imu/mag after an older calibration: the new fit is of the raw board.
+
+    A publisher in this process stands for the node; ``run_field`` subscribes
+    as ``calibrate --live --mag-only --params-file`` does.
+    """
+    on_test_domain(monkeypatch)
+    mag_board = simulator.datasheet_magnetometer(np.random.default_rng(28), 'ak8963')
+    rec = with_field(simulator.simulate(TUMBLE, 100.0, 90.0, seed=28), mag_board, seed=28)
+    older = sensor_model.SensorModel(mag_offset_t=(5e-6, -8e-6, 2e-6),
+                                     mag_matrix=np.eye(3) + 0.01 * (1 - np.eye(3)))
+    events = []
+    with publishing(older.mag(rec.mag_t), 'imu/mag'):
+        fit = live_calibration.run_field('imu/mag', 300.0, older, events.append)
     assert events[0].kind == 'next' and events[-1].kind == 'done'
     assert np.linalg.norm(fit.offset_t - mag_board.hard_iron_t) < 0.5e-6
     assert np.max(np.abs(fit.matrix - normalised_matrix(mag_board))) < 0.005
+
+
+def signed_heading_error_deg(q_est, q_true):
+    """Yaw of ``est * true^-1`` about the world's vertical per sample, deg (scipy)."""
+    error = (Rotation.from_quat(np.asarray(q_est)[:, [1, 2, 3, 0]])
+             * Rotation.from_quat(np.asarray(q_true)[:, [1, 2, 3, 0]]).inv())
+    return error.as_euler('ZYX', degrees=True)[:, 0]
+
+
+@pytest.mark.parametrize('part, seed', [('ak8963', 31), ('hmc5883l', 32), ('qmc5883l', 33)])
+def test_a_board_calibrated_live_heads_as_the_iron_free_board(tmp_path, capsys, monkeypatch,
+                                                              part, seed):
+    """Hard and soft iron drawn in the envelope, fitted by ``calibrate --live --mag-only``.
+
+    The fit's file goes through the node's own field calibration
+    (``sensor_model``) and the filter's defaults on a trial of the same
+    motion as a board without iron (the part's noise only): the heading
+    error is that board's within 1 deg RMSE.
+    """
+    on_test_domain(monkeypatch)
+    board = simulator.datasheet_magnetometer(np.random.default_rng(seed), part)
+    session = with_field(simulator.simulate(TUMBLE, 100.0, 90.0, seed=seed), board, seed=seed)
+    out = tmp_path / 'mag.yaml'
+    with publishing(session.mag_t, 'imu/mag_raw'):
+        code, _, err = main(['calibrate', '--live', '--mag-only', '--timeout', '300',
+                             '--out', str(out)], capsys)
+    assert code == 0, err
+    model = sensor_model.from_params(written(out))
+    iron_free = dataclasses.replace(board, hard_iron_t=(0.0, 0.0, 0.0),
+                                    soft_iron=simulator.IDENTITY_MATRIX)
+    motion = motions.WanderMotion(tilt_amplitude_rad=math.radians(35.0),
+                                  yaw_rate_rad_s=math.radians(25.0))
+    errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians((0.6, -0.4, 0.5))))
+    trials = {name: simulator.simulate(motion, 100.0, 120.0, errors, seed=seed + 100,
+                                       field=field)
+              for name, field in (('board', board), ('iron free', iron_free))}
+    truth = trials['board'].truth_wxyz
+    heading = {}
+    for name, rec, field in (('raw', trials['board'], trials['board'].mag_t),
+                             ('calibrated', trials['board'], model.mag(trials['board'].mag_t)),
+                             ('iron free', trials['iron free'], trials['iron free'].mag_t)):
+        q = fusion.DcmFilter().update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s, mag=field)
+        heading[name] = signed_heading_error_deg(q, truth)
+    rmse = {name: float(np.sqrt(np.mean(e ** 2))) for name, e in heading.items()}
+    gap = float(np.sqrt(np.mean((heading['calibrated'] - heading['iron free']) ** 2)))
+    with capsys.disabled():
+        print(f'\n{part} board {seed}: heading RMSE deg '
+              f'{ {k: round(v, 2) for k, v in rmse.items()} }, calibrated - iron free {gap:.2f}')
+    assert rmse['raw'] > 3.0  # the iron matters: the test can fail
+    assert gap < 1.0
+    assert rmse['calibrated'] < rmse['iron free'] + 1.0
 
 
 def test_mag_only_from_a_bag_reads_the_given_field_topic(tmp_path, capsys):
