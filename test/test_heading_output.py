@@ -316,19 +316,42 @@ def test_zero_heading_is_refused_before_there_is_an_orientation():
 # -- the node's parameters and service, in this process ------------------------------
 
 
-@pytest.fixture
-def node():
+def make_node(context, *overrides):
+    """Start the node in this process, topic source, with ``-p`` ``overrides``."""
     rclpy = pytest.importorskip('rclpy')
     from imu_dcm_fusion.ros.node import ImuDcmFusionNode
+    args = ['embedded', '--ros-args']
+    for override in ('source:=topic', "state_file:=''", 'compiled_step:=false') + overrides:
+        args += ['-p', override]
+    rclpy.init(context=context, domain_id=harness.domain_id_for(os.getpid()), args=args)
+    return ImuDcmFusionNode(context=context, argv=args)
+
+
+@pytest.fixture
+def context():
+    rclpy = pytest.importorskip('rclpy')
     context = rclpy.Context()
-    rclpy.init(context=context, domain_id=harness.domain_id_for(os.getpid()),
-               args=['embedded', '--ros-args', '-p', 'source:=topic', '-p', "state_file:=''",
-                     '-p', 'compiled_step:=false', '-p', 'world_frame:=nwu',
-                     '-p', 'declination_deg:=3.0'])
-    node = ImuDcmFusionNode(context=context, argv=[])
+    yield context
+    context.try_shutdown()
+
+
+@pytest.fixture
+def node(context):
+    node = make_node(context, 'world_frame:=nwu', 'declination_deg:=3.0')
     yield node
     node.destroy_node()
-    context.try_shutdown()
+
+
+@pytest.mark.parametrize('override, message', [
+    ('world_frame:=xyz', "bad parameter world_frame (from -p world_frame:=xyz): world_frame "
+     "must be one of enu, ned, nwu, got 'xyz'"),
+    ('declination_deg:=200.0', 'declination_deg')])
+def test_a_bad_frame_parameter_at_start_is_a_clear_error(context, override, message):
+    from imu_dcm_fusion.ros.node import EXIT_BAD_PARAMETERS, StartupError
+    with pytest.raises(StartupError) as raised:
+        make_node(context, override)
+    assert raised.value.exit_code == EXIT_BAD_PARAMETERS
+    assert message in str(raised.value)
 
 
 def test_the_node_takes_refuses_and_applies_the_frame_parameters(node):

@@ -112,9 +112,10 @@ class ImuDcmFusionNode(Node):
                                 reliable) if values['publish_linear_acceleration'] else None),
             readers=self._readers)
         try:
-            frame, declination_rad = self._world_frame(values)
+            frame = world_frame.parse(values['world_frame'])
         except ValueError as error:
-            raise StartupError(f'bad parameter: {error}', EXIT_BAD_PARAMETERS) from None
+            raise StartupError(f'bad parameter world_frame{self._origin("world_frame")}: '
+                               f'{error}', EXIT_BAD_PARAMETERS) from None
         for topic in ('body/imu/data', 'imu/linear_acceleration'):
             self._readers.setdefault(topic, 0)
         dcm_filter = fusion.DcmFilter(settings)
@@ -137,7 +138,9 @@ class ImuDcmFusionNode(Node):
             accel_stddev_m_s2=values['accel_stddev_m_s2'],
             body_frame_id=values['body_frame_id'],
             mounting=self._mounting(values), sensor_model=model,
-            offset_keeper=self._offset_keeper, frame=frame, declination_rad=declination_rad)
+            offset_keeper=self._offset_keeper, frame=frame,
+            # rclpy keeps it within its range, +-180 deg.
+            declination_rad=math.radians(values['declination_deg']))
         self._diag_time_s = time.monotonic()
         self._diag_thread_cpu_s = time.thread_time()
 
@@ -226,14 +229,6 @@ class ImuDcmFusionNode(Node):
         return values
 
     @staticmethod
-    def _world_frame(values):
-        """Return the world frame and the declination (rad) the values name; ValueError if bad."""
-        frame = world_frame.parse(values['world_frame'])
-        declination_rad = math.radians(values['declination_deg'])
-        world_frame.output_rotation(frame, declination_rad)  # checks the angle
-        return frame, declination_rad
-
-    @staticmethod
     def _mounting(values):
         return mounting.Mounting(*(values[name] for name in MOUNTING_PARAMETERS))
 
@@ -246,13 +241,12 @@ class ImuDcmFusionNode(Node):
                 self.pipeline.filter.settings.replace(**changes)
             except ValueError as error:
                 return SetParametersResult(successful=False, reason=str(error))
-        frame_changes = {p.name: p.value for p in params if p.name in WORLD_FRAME_PARAMETERS}
-        if frame_changes:
-            try:
-                self._world_frame({**{name: self.get_parameter(name).value
-                                      for name in WORLD_FRAME_PARAMETERS}, **frame_changes})
-            except ValueError as error:
-                return SetParametersResult(successful=False, reason=str(error))
+        for p in params:
+            if p.name == 'world_frame':
+                try:
+                    world_frame.parse(p.value)
+                except ValueError as error:
+                    return SetParametersResult(successful=False, reason=str(error))
         faults = [p.name for p in params if p.name in sources.SIM_FAULTS]
         if faults and (self._device is None or self._device.emulator is None):
             return SetParametersResult(successful=False, reason=', '.join(faults)
@@ -282,8 +276,8 @@ class ImuDcmFusionNode(Node):
             flow.mounting = self._mounting({name: self.get_parameter(name).value
                                             for name in MOUNTING_PARAMETERS})
         if values.keys() & set(WORLD_FRAME_PARAMETERS):
-            frame, declination_rad = self._world_frame({
-                name: self.get_parameter(name).value for name in WORLD_FRAME_PARAMETERS})
+            frame = world_frame.parse(self.get_parameter('world_frame').value)
+            declination_rad = math.radians(self.get_parameter('declination_deg').value)
             flow.set_world_frame(frame, declination_rad)
             self.get_logger().info(f'output frame {frame.value}, declination '
                                    f'{math.degrees(declination_rad):g} deg')
