@@ -268,6 +268,40 @@ def signed_heading_error_deg(q_est, q_true):
     return error.as_euler('ZYX', degrees=True)[:, 0]
 
 
+def assert_heads_as_the_iron_free_board(board, model, seed, label, capsys):
+    """Check that ``model`` calibrates ``board`` to the heading of a board without iron.
+
+    Both boards (the part's noise only on the second) on a trial of the
+    same motion through the filter's defaults: the calibrated heading
+    error within 1 deg RMSE of the iron-free board's, sample by sample,
+    while the raw field heads more than 3 deg off (the test can fail).
+    Used by ``test_node_live_calibration.py`` too.
+    """
+    iron_free = dataclasses.replace(board, hard_iron_t=(0.0, 0.0, 0.0),
+                                    soft_iron=simulator.IDENTITY_MATRIX)
+    motion = motions.WanderMotion(tilt_amplitude_rad=math.radians(35.0),
+                                  yaw_rate_rad_s=math.radians(25.0))
+    errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians((0.6, -0.4, 0.5))))
+    trials = {name: simulator.simulate(motion, 100.0, 120.0, errors, seed=seed,
+                                       field=field)
+              for name, field in (('board', board), ('iron free', iron_free))}
+    truth = trials['board'].truth_wxyz
+    heading = {}
+    for name, rec, field in (('raw', trials['board'], trials['board'].mag_t),
+                             ('calibrated', trials['board'], model.mag(trials['board'].mag_t)),
+                             ('iron free', trials['iron free'], trials['iron free'].mag_t)):
+        q = fusion.DcmFilter().update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s, mag=field)
+        heading[name] = signed_heading_error_deg(q, truth)
+    rmse = {name: float(np.sqrt(np.mean(e ** 2))) for name, e in heading.items()}
+    gap = float(np.sqrt(np.mean((heading['calibrated'] - heading['iron free']) ** 2)))
+    with capsys.disabled():
+        print(f'\n{label}: heading RMSE deg '
+              f'{ {k: round(v, 2) for k, v in rmse.items()} }, calibrated - iron free {gap:.2f}')
+    assert rmse['raw'] > 3.0
+    assert gap < 1.0
+    assert rmse['calibrated'] < rmse['iron free'] + 1.0
+
+
 @pytest.mark.parametrize('part, seed', [('ak8963', 31), ('hmc5883l', 32), ('qmc5883l', 33)])
 def test_a_board_calibrated_live_heads_as_the_iron_free_board(tmp_path, capsys, monkeypatch,
                                                               part, seed):
@@ -287,29 +321,8 @@ def test_a_board_calibrated_live_heads_as_the_iron_free_board(tmp_path, capsys, 
                              '--out', str(out)], capsys)
     assert code == 0, err
     model = sensor_model.from_params(written(out))
-    iron_free = dataclasses.replace(board, hard_iron_t=(0.0, 0.0, 0.0),
-                                    soft_iron=simulator.IDENTITY_MATRIX)
-    motion = motions.WanderMotion(tilt_amplitude_rad=math.radians(35.0),
-                                  yaw_rate_rad_s=math.radians(25.0))
-    errors = simulator.SensorErrors(gyro_bias_rad_s=tuple(np.radians((0.6, -0.4, 0.5))))
-    trials = {name: simulator.simulate(motion, 100.0, 120.0, errors, seed=seed + 100,
-                                       field=field)
-              for name, field in (('board', board), ('iron free', iron_free))}
-    truth = trials['board'].truth_wxyz
-    heading = {}
-    for name, rec, field in (('raw', trials['board'], trials['board'].mag_t),
-                             ('calibrated', trials['board'], model.mag(trials['board'].mag_t)),
-                             ('iron free', trials['iron free'], trials['iron free'].mag_t)):
-        q = fusion.DcmFilter().update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s, mag=field)
-        heading[name] = signed_heading_error_deg(q, truth)
-    rmse = {name: float(np.sqrt(np.mean(e ** 2))) for name, e in heading.items()}
-    gap = float(np.sqrt(np.mean((heading['calibrated'] - heading['iron free']) ** 2)))
-    with capsys.disabled():
-        print(f'\n{part} board {seed}: heading RMSE deg '
-              f'{ {k: round(v, 2) for k, v in rmse.items()} }, calibrated - iron free {gap:.2f}')
-    assert rmse['raw'] > 3.0  # the iron matters: the test can fail
-    assert gap < 1.0
-    assert rmse['calibrated'] < rmse['iron free'] + 1.0
+    assert_heads_as_the_iron_free_board(board, model, seed + 100, f'{part} board {seed}',
+                                        capsys)
 
 
 def test_mag_only_from_a_bag_reads_the_given_field_topic(tmp_path, capsys):

@@ -25,13 +25,15 @@ import yaml
 import node_harness as harness
 from imu_dcm_fusion import cli
 from imu_dcm_fusion.calibration import calibration_settings
-from imu_dcm_fusion.core import motions, simulator
+from imu_dcm_fusion.core import motions, sensor_model, simulator
 from imu_dcm_fusion.offline import recording_csv
+from test_calibrate_magnetometer import assert_heads_as_the_iron_free_board
 
 pytest.importorskip('rclpy')
 
 BOARD_SEED = 6   # -49, 48, 52 mg: one of the larger datasheet boards
 NODE_GYRO_OFFSET_DEG_S = (2.5, -1.8, 1.2)   # the node's default sim.gyro_offset_deg_s
+MAG_BOARD_SEED = 34
 
 
 def live(install, domain_id, tmp_path, *args, timeout_s):
@@ -82,6 +84,31 @@ def test_live_flow_calibrates_the_emulated_board(start_node, install, domain_id,
               f'inclination RMSE deg {scores}')
     assert scores['raw'] > 1.0
     assert scores['calibrated'] <= scores['ideal'] + 0.1
+
+
+def test_live_field_step_calibrates_the_emulated_magnetometer(start_node, install, domain_id,
+                                                              tmp_path, capsys):
+    """An emulated MPU-9250 whose AK8963 sits among hard and soft iron drawn in the envelope.
+
+    Tumbled by the emulator, read through the driver, published raw on
+    ``imu/mag_raw`` and fitted by ``calibrate --live --mag-only``: that
+    board then heads within 1 deg RMSE of an iron-free one.
+    """
+    board = simulator.datasheet_magnetometer(np.random.default_rng(MAG_BOARD_SEED), 'ak8963')
+    hard_iron_ut = [round(float(v) * 1e6, 3) for v in board.hard_iron_t]
+    soft_iron = [round(float(v), 6) for row in board.soft_iron for v in row]
+    node = start_node('source:=sim', 'sim.chip:=mpu9250', 'sim.motion:=tumble',
+                      f'sim.mag_hard_iron_ut:={hard_iron_ut}', f'sim.mag_soft_iron:={soft_iron}')
+    out = tmp_path / 'mag.yaml'
+    done = live(install, domain_id, tmp_path, '--mag-only', '--timeout', '300',
+                '--out', str(out), timeout_s=400)
+    assert done.returncode == 0, done.stderr + node.log()
+    assert 'sphere of directions visited' in done.stderr
+    params = yaml.safe_load(out.read_text())['/**']['ros__parameters']['calibration']
+    model = sensor_model.from_params({f'calibration.{k}': v for k, v in params.items()})
+    assert np.linalg.norm(model.mag_offset_t - np.array(hard_iron_ut) * 1e-6) < 1e-6
+    assert_heads_as_the_iron_free_board(board, model, 7, f'emulated AK8963 {MAG_BOARD_SEED}',
+                                        capsys)
 
 
 def test_no_messages_is_exit_2_and_no_file(install, domain_id, tmp_path):

@@ -30,7 +30,7 @@ from imu_dcm_fusion.ros.node_support import ParamSpec
 
 
 SOURCES = ('sim', 'mpu6050', 'topic')
-SIM_MOTIONS = ('swing', 'static', 'poses', 'hinge_proximal', 'hinge_distal')
+SIM_MOTIONS = ('swing', 'static', 'poses', 'tumble', 'hinge_proximal', 'hinge_distal')
 
 
 # The default part's datasheet noise densities over a 100 Hz bandwidth
@@ -128,7 +128,8 @@ NODE_SPECS = (
     ParamSpec('sim.motion', 'swing', 'Source sim: the emulated motion (swing: +-90 deg about '
               'x, y, z after 5 s at rest; poses: 5 s still in each of the six faces up, '
               'four corners, the faces again, 2 s turns between: for calibrate --live; '
-              'hinge_proximal, hinge_distal: the sensor on either segment of the simulated '
+              'tumble: turning through every direction, never still: for calibrate --live '
+              '--mag; hinge_proximal, hinge_distal: the sensor on either segment of the simulated '
               'hinge sim.hinge_*, on the wall clock, so that two nodes emulate one hinge).',
               read_only=True, choices=SIM_MOTIONS),
     ParamSpec('sim.sample_clock_error', 0.0, 'Source sim: the emulated chip\'s sample clock '

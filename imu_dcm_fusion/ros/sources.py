@@ -431,6 +431,10 @@ def emulated_motion(name):
         # The faces again at the end, for a calibration that joined after the first.
         return motions.PoseMotion.from_up(
             motions.FACES + motions.CORNERS + motions.FACES, hold_s=5.0, move_s=2.0)
+    if name == 'tumble':
+        # Through every direction within a minute, as calibrate --live --mag asks the user.
+        return motions.WanderMotion(tilt_amplitude_rad=math.pi,
+                                    yaw_rate_rad_s=math.radians(30.0))
     return motions.StaticMotion()
 
 
