@@ -23,14 +23,14 @@ setting is described where it is validated.
 import math
 
 from imu_dcm_fusion.calibration import offset_store
-from imu_dcm_fusion.core import sensor_model
+from imu_dcm_fusion.core import sensor_model, world_frame
 from imu_dcm_fusion.device import registers
 from imu_dcm_fusion.device.magnetometer import MAGNETOMETERS
 from imu_dcm_fusion.ros.node_support import ParamSpec
 
 
 SOURCES = ('sim', 'mpu6050', 'topic')
-SIM_MOTIONS = ('swing', 'static', 'poses', 'hinge_proximal', 'hinge_distal')
+SIM_MOTIONS = ('swing', 'static', 'poses', 'tumble', 'hinge_proximal', 'hinge_distal')
 
 
 # The default part's datasheet noise densities over a 100 Hz bandwidth
@@ -65,6 +65,15 @@ NODE_SPECS = (
     ParamSpec('level_time_s', 2.0, '~/level: the window, s, over which the robot stands level '
               'and still while the mounting\'s roll and pitch are learnt.',
               value_range=(0.1, 60.0)),
+    ParamSpec('world_frame', world_frame.WorldFrame.ENU.value, 'World frame of the published '
+              'orientation (imu/data, body/imu/data, imu/rpy): enu (x east, y north, z up: '
+              'REP 103), ned (x north, y east, z down) or nwu (x north, y west, z up); rates '
+              'and specific force stay in the sensor\'s axes.',
+              choices=tuple(frame.value for frame in world_frame.WorldFrame)),
+    ParamSpec('declination_deg', 0.0, 'Magnetic declination, deg, east of true north positive: '
+              'the published north is true north, the magnetic north turned by it (with a '
+              'magnetometer and initial_heading magnetic; 6-axis it only offsets the yaw).',
+              value_range=(-180.0, 180.0)),
     ParamSpec('publish_linear_acceleration', False, 'Also publish the acceleration without '
               'gravity on imu/linear_acceleration (geometry_msgs/AccelWithCovarianceStamped, '
               'sensor frame).', read_only=True),
@@ -119,7 +128,8 @@ NODE_SPECS = (
     ParamSpec('sim.motion', 'swing', 'Source sim: the emulated motion (swing: +-90 deg about '
               'x, y, z after 5 s at rest; poses: 5 s still in each of the six faces up, '
               'four corners, the faces again, 2 s turns between: for calibrate --live; '
-              'hinge_proximal, hinge_distal: the sensor on either segment of the simulated '
+              'tumble: turning through every direction, never still: for calibrate --live '
+              '--mag; hinge_proximal, hinge_distal: the sensor on either segment of the simulated '
               'hinge sim.hinge_*, on the wall clock, so that two nodes emulate one hinge).',
               read_only=True, choices=SIM_MOTIONS),
     ParamSpec('sim.sample_clock_error', 0.0, 'Source sim: the emulated chip\'s sample clock '
@@ -185,3 +195,4 @@ NODE_SPECS = (
               + sensor_model.PARAMETERS[name][1:] + '.', read_only=True)
     for name, default in sensor_model.to_params(sensor_model.IDENTITY).items())
 MOUNTING_PARAMETERS = ('mounting.roll_deg', 'mounting.pitch_deg', 'mounting.yaw_deg')
+WORLD_FRAME_PARAMETERS = ('world_frame', 'declination_deg')
