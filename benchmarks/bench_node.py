@@ -96,7 +96,7 @@ def time_callback(count=20000, repeats=5):
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     context = rclpy.Context()
     # A benchmark keeps no gyro offset; the compiled step is taken below, not on a thread.
-    rclpy.init(context=context, domain_id=harness.domain_id_for(os.getpid()),
+    rclpy.init(context=context, domain_id=harness.session_domain_id(),
                args=['bench', '--ros-args', '-p', 'source:=topic', '-p', 'calibration_time:=0.1',
                      '-p', "state_file:=''", '-p', 'compiled_step:=false'])
     node = ImuDcmFusionNode(context=context, argv=[])
@@ -260,7 +260,7 @@ def main(argv=None):
     if args.mode == 'callback':
         return time_callback()
 
-    domain_id = harness.domain_id_for(os.getpid())
+    domain_id = harness.session_domain_id()
     with tempfile.TemporaryDirectory(prefix='bench_node_') as tmp:
         install = harness.build_workspace(Path(tmp) / 'ws')
         env = harness.node_environment(install, domain_id)

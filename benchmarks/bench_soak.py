@@ -158,7 +158,7 @@ class Monitor:
 
 def soak(args):
     """Run the soak and the burst; print the figures; return 0 when all limits hold."""
-    domain_id = harness.domain_id_for(os.getpid())
+    domain_id = harness.session_domain_id()
     with tempfile.TemporaryDirectory(prefix='bench_soak_') as tmp:
         install = harness.build_workspace(Path(tmp) / 'ws')
         env = harness.node_environment(install, domain_id)

@@ -73,7 +73,7 @@ def install(tmp_path_factory):
 def domain_id():
     """Return this test run's own ROS_DOMAIN_ID, so parallel runs never cross-talk."""
     import node_harness
-    return node_harness.domain_id_for(os.getpid())
+    return node_harness.session_domain_id()
 
 
 @pytest.fixture

@@ -21,6 +21,7 @@ runs the node's sample pipeline in this process (the test and
 ``benchmarks/bench_soak.py fuzz``).
 """
 
+import fcntl
 import math
 import os
 import random
@@ -98,9 +99,33 @@ def node_environment(install, domain_id, ros_home=None):
     return env
 
 
-def domain_id_for(pid):
-    """Return a ROS_DOMAIN_ID from a process id, within the usable 1-101 range."""
-    return 1 + pid % 101
+_DOMAIN_LOCK = []
+
+
+def session_domain_id():
+    """Return this process's own ROS_DOMAIN_ID (1-101), held against every other test run.
+
+    Two runs on one machine (a developer's and a CI job's, or two
+    worktrees) must not hear each other's nodes.  An id is taken by an
+    exclusive lock on a file named for it, kept until the process ends; the
+    search starts at one drawn from the process id.
+    """
+    if not _DOMAIN_LOCK:
+        start = os.getpid() % 101
+        for k in range(101):
+            domain_id = 1 + (start + k) % 101
+            path = Path(tempfile.gettempdir()) / f'imu_dcm_fusion_ros_domain_{domain_id}.lock'
+            lock = open(path, 'w')
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                lock.close()
+                continue
+            _DOMAIN_LOCK.append((domain_id, lock))
+            break
+        else:
+            raise RuntimeError('every ROS_DOMAIN_ID 1-101 is held by another test run')
+    return _DOMAIN_LOCK[0][0]
 
 
 class NodeProcess:

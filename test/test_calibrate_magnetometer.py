@@ -19,7 +19,6 @@ import dataclasses
 import io
 import json
 import math
-import os
 import threading
 
 import node_harness
@@ -238,7 +237,7 @@ def publishing(fields_t, topic):
 
 def on_test_domain(monkeypatch):
     """Talk on this test run's own ROS domain, on this machine only."""
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(node_harness.domain_id_for(os.getpid())))
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(node_harness.session_domain_id()))
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 

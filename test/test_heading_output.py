@@ -20,7 +20,6 @@ and node run in this process.
 """
 
 import math
-import os
 
 import numpy as np
 import pytest
@@ -323,7 +322,7 @@ def make_node(context, *overrides):
     args = ['embedded', '--ros-args']
     for override in ('source:=topic', "state_file:=''", 'compiled_step:=false') + overrides:
         args += ['-p', override]
-    rclpy.init(context=context, domain_id=harness.domain_id_for(os.getpid()), args=args)
+    rclpy.init(context=context, domain_id=harness.session_domain_id(), args=args)
     return ImuDcmFusionNode(context=context, argv=args)
 
 
