@@ -120,6 +120,10 @@ def test_scalar_closed_forms_match_scipy(rng):
                                    atol=1e-9)
         same_rotation(np.array(quaternion_scalar.from_euler_zyx(roll, pitch, yaw)), a,
                       atol=1e-12)
+        rotvec = to_scipy(a).as_rotvec()
+        np.testing.assert_allclose(quaternion_scalar.to_rotation_vector(tuple(a)), rotvec,
+                                   atol=1e-9)
+        same_rotation(np.array(quaternion_scalar.from_rotation_vector(*rotvec)), a, atol=1e-12)
 
 
 def test_scalar_tilt_turns_the_measured_gravity_up(rng):

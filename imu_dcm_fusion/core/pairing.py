@@ -44,7 +44,8 @@ import dataclasses
 import enum
 import math
 
-from imu_dcm_fusion.core.quaternion_scalar import multiply
+from imu_dcm_fusion.core.quaternion_scalar import (
+    from_rotation_vector, multiply, to_rotation_vector)
 
 LEAD, OTHER = 0, 1
 
@@ -209,24 +210,6 @@ def check_sample(sample, unit_tolerance=1e-3):
     return None
 
 
-# Scalar quaternion arithmetic: the array functions of core.quaternion cost
-# about 50 times more per single quaternion, and this runs twice per sample.
-def _exp(rx, ry, rz):
-    """Return the quaternion of a rotation vector (as core.quaternion.from_rotation_vector)."""
-    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
-    # sin(angle / 2) / angle, by its series where the quotient loses digits.
-    scale = math.sin(0.5 * angle) / angle if angle > 1e-6 else 0.5 - angle * angle / 48.0
-    return (math.cos(0.5 * angle), scale * rx, scale * ry, scale * rz)
-
-
-def _log(q):
-    """Return the rotation vector of a unit quaternion (as core.quaternion.to_rotation_vector)."""
-    w, x, y, z = q if q[0] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])
-    norm = math.sqrt(x * x + y * y + z * z)
-    scale = 2.0 * math.atan2(norm, w) / norm if norm > 1e-12 else 2.0
-    return scale * x, scale * y, scale * z
-
-
 def interpolate(before, after, t_ns):
     """Return the state at ``t_ns`` between two samples (``before.t_ns <= t_ns <= after.t_ns``).
 
@@ -238,9 +221,9 @@ def interpolate(before, after, t_ns):
         return dataclasses.replace(before, t_ns=t_ns)
     f = (t_ns - before.t_ns) / span
     q0 = before.q_wxyz
-    rx, ry, rz = _log(multiply((q0[0], -q0[1], -q0[2], -q0[3]), after.q_wxyz))
+    rx, ry, rz = to_rotation_vector(multiply((q0[0], -q0[1], -q0[2], -q0[3]), after.q_wxyz))
     return StreamSample(
-        t_ns, multiply(q0, _exp(f * rx, f * ry, f * rz)),
+        t_ns, multiply(q0, from_rotation_vector(f * rx, f * ry, f * rz)),
         tuple(a + f * (b - a) for a, b in zip(before.gyro_rad_s, after.gyro_rad_s)),
         tuple(a + f * (b - a) for a, b in zip(before.accel_m_s2, after.accel_m_s2)))
 
@@ -249,7 +232,8 @@ def hold(sample, t_ns):
     """Return ``sample`` carried forward to ``t_ns`` by its own rate (``q ⊗ exp(ω dt)``)."""
     dt_s = (t_ns - sample.t_ns) * 1e-9
     wx, wy, wz = sample.gyro_rad_s
-    return StreamSample(t_ns, multiply(sample.q_wxyz, _exp(wx * dt_s, wy * dt_s, wz * dt_s)),
+    turn = from_rotation_vector(wx * dt_s, wy * dt_s, wz * dt_s)
+    return StreamSample(t_ns, multiply(sample.q_wxyz, turn),
                         sample.gyro_rad_s, sample.accel_m_s2)
 
 

@@ -18,7 +18,9 @@
 functions take one quaternion ``(w, x, y, z)`` as a tuple and plain floats,
 so that both the filter's step (:mod:`imu_dcm_fusion.core.kernel`, plain
 Python or compiled by numba) and the per-message mounting
-(:mod:`imu_dcm_fusion.core.mounting`) use one written form of each formula.
+(:mod:`imu_dcm_fusion.core.mounting`) and the stream pairing
+(:mod:`imu_dcm_fusion.core.pairing`) use one written form of each formula;
+on a single quaternion the array functions cost some 50 times more.
 The conventions are those of :mod:`quaternion`: Hamilton product,
 body->world rotation, z-y-x Euler angles (Eq. 4) and ``pitch =
 -asin(DCM13)`` (Eq. 16).  Each expression is written the way the kernel's
@@ -100,3 +102,21 @@ def tilt_rad(ax, ay, az):
     ``|a| (-sin p, sin r cos p, cos r cos p)``.
     """
     return math.atan2(ay, az), math.atan2(-ax, math.sqrt(ay * ay + az * az))
+
+
+@_jitable
+def from_rotation_vector(rx, ry, rz):
+    """Return the quaternion of a rotation vector (axis times angle, rad)."""
+    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
+    # sin(angle / 2) / angle, by its series where the quotient loses digits.
+    scale = math.sin(0.5 * angle) / angle if angle > 1e-6 else 0.5 - angle * angle / 48.0
+    return (math.cos(0.5 * angle), scale * rx, scale * ry, scale * rz)
+
+
+@_jitable
+def to_rotation_vector(q):
+    """Return the rotation vector (angle in [0, pi]) of a unit ``(w, x, y, z)``."""
+    w, x, y, z = q if q[0] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])
+    norm = math.sqrt(x * x + y * y + z * z)
+    scale = 2.0 * math.atan2(norm, w) / norm if norm > 1e-12 else 2.0
+    return scale * x, scale * y, scale * z
