@@ -57,6 +57,7 @@ Exit codes: 0 clean shutdown; 1 an unexpected error; 2 bad parameters or
 command line (named with where they came from).
 """
 
+import copy
 import dataclasses
 import functools
 import sys
@@ -80,6 +81,8 @@ from imu_dcm_fusion.ros.node_support import ParamSpec
 from imu_dcm_fusion.ros.sources import EXIT_BAD_PARAMETERS, StartupError
 
 NODE_NAME = 'joint_angles'
+# The parameter file that lists every name, for the errors about unknown ones.
+CONFIG_NAME = 'config/joint_angles.yaml'
 UNKNOWN_AXIS = [0.0, 0.0, 0.0]
 AXIS_PARAMETERS = ('axis_prox', 'axis_dist')
 PAIRING_PREFIX = 'pairing.'
@@ -185,8 +188,9 @@ class JointAnglesNode(Node):
         super().__init__(node_name, automatically_declare_parameters_from_overrides=True,
                          **kwargs)
         self._argv = argv
+        qos_overrides = support.release_qos_overrides(self)
         values, self._ignored_parameters = support.declare_parameters(
-            self, all_specs(), argv, 'config/joint_angles.yaml')
+            self, all_specs(), argv, CONFIG_NAME)
         self._values = dict(values)
         try:
             settings = joint_settings(values)
@@ -194,9 +198,12 @@ class JointAnglesNode(Node):
         except ValueError as error:
             raise StartupError(f'bad parameter: {error}', EXIT_BAD_PARAMETERS) from None
         reliable = QoSProfile(depth=10)
-        joint_pub = self.create_publisher(JointState, 'joint_states', reliable)
+        # rclpy writes a topic's qos_overrides into the profile it is given: each its own copy.
+        joint_pub = self.create_publisher(JointState, 'joint_states', copy.copy(reliable),
+                                          qos_overriding_options=support.QOS_OVERRIDING)
         orientation_pub = self.create_publisher(QuaternionStamped, 'joint/orientation',
-                                                reliable)
+                                                copy.copy(reliable),
+                                                qos_overriding_options=support.QOS_OVERRIDING)
 
         def publish_joint_state(sec, nanosec, names, positions, velocities):
             msg = JointState(name=names, position=positions, velocity=velocities)
@@ -228,9 +235,12 @@ class JointAnglesNode(Node):
         for index, name in enumerate(joint_pipeline.STREAMS):
             topic = f'{name}/imu/data'
             self.create_subscription(
-                Imu, topic, functools.partial(self.pipeline.take_cdr, index), qos, raw=True,
-                event_callbacks=SubscriptionEventCallbacks(
-                    incompatible_qos=functools.partial(self._on_incompatible_qos, topic)))
+                Imu, topic, functools.partial(self.pipeline.take_cdr, index), copy.copy(qos),
+                raw=True, event_callbacks=SubscriptionEventCallbacks(
+                    incompatible_qos=functools.partial(self._on_incompatible_qos, topic)),
+                qos_overriding_options=support.QOS_OVERRIDING)
+        shared = support.refuse_qos_overrides(self, qos_overrides, argv, CONFIG_NAME)
+        self._ignored_parameters = ', '.join(filter(None, (self._ignored_parameters, shared)))
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', reliable)
         self.create_service(Trigger, '~/estimate_axis', self._on_estimate_axis)
         self.create_service(Trigger, '~/set_reference', self._on_set_reference)

@@ -23,6 +23,7 @@ docs/node.md; each parameter's text is its spec
 (:mod:`imu_dcm_fusion.ros.node_params`).
 """
 
+import copy
 import functools
 import math
 import sys
@@ -58,6 +59,8 @@ DEVICE_FRAME_ID = 'imu_link'
 IDLE_SPIN_S = 0.1
 # How often ~/calibrate requests are taken and overdue ones answered, s.
 SERVICE_POLL_S = 0.1
+# The parameter file that lists every name, for the errors about unknown ones.
+CONFIG_NAME = 'config/imu_dcm_fusion.yaml'
 
 
 class ImuDcmFusionNode(Node):
@@ -87,6 +90,7 @@ class ImuDcmFusionNode(Node):
                          **kwargs)
         self._argv = argv
         self._filter_fields = [s.name for s in self._filter_specs()]
+        qos_overrides = support.release_qos_overrides(self)
         values = self._declare(self.parameter_specs())
         try:
             settings = sources.settings_from_values(filter_settings.FilterSettings, values)
@@ -150,19 +154,14 @@ class ImuDcmFusionNode(Node):
             qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=values['input_queue_depth'],
                              reliability=ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.VOLATILE)
-            self.create_subscription(
-                Imu, 'imu/data_raw', self.pipeline.take_cdr, qos, raw=True,
-                event_callbacks=SubscriptionEventCallbacks(incompatible_qos=functools.partial(
-                    self._on_incompatible_qos, 'imu/data_raw')))
+            self._subscription(Imu, 'imu/data_raw', self.pipeline.take_cdr, qos)
             if values['magnetometer'] != 'none':
                 # Its own subscription, at its own rate: the IMU stream never waits for it.
-                self.create_subscription(
-                    MagneticField, 'imu/mag', self.pipeline.field.take_cdr, qos, raw=True,
-                    event_callbacks=SubscriptionEventCallbacks(
-                        incompatible_qos=functools.partial(self._on_incompatible_qos,
-                                                           'imu/mag')))
+                self._subscription(MagneticField, 'imu/mag', self.pipeline.field.take_cdr, qos)
         else:
             self._open_device(values)
+        shared = support.refuse_qos_overrides(self, qos_overrides, self._argv, CONFIG_NAME)
+        self._ignored_parameters = ', '.join(filter(None, (self._ignored_parameters, shared)))
 
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/zero_heading', self._on_zero_heading)
@@ -192,10 +191,24 @@ class ImuDcmFusionNode(Node):
             self._readers[topic] = info.current_count
 
         self._readers[topic] = 0
-        return self.create_publisher(
+        return self._overridable_publisher(
             msg_type, topic, qos, event_callbacks=PublisherEventCallbacks(
                 incompatible_qos=functools.partial(self._on_incompatible_qos, topic),
                 matched=on_matched)).publish
+
+    def _overridable_publisher(self, msg_type, topic, qos, **kwargs):
+        """Return a new publisher whose QoS its ``qos_overrides`` parameters may change."""
+        # rclpy writes the overrides into the profile it is given: each its own copy.
+        return self.create_publisher(msg_type, topic, copy.copy(qos),
+                                     qos_overriding_options=support.QOS_OVERRIDING, **kwargs)
+
+    def _subscription(self, msg_type, topic, take_cdr, qos):
+        """Subscribe ``take_cdr`` to ``topic``'s raw bytes; QoS overridable, mismatches counted."""
+        self.create_subscription(
+            msg_type, topic, take_cdr, copy.copy(qos), raw=True,
+            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=functools.partial(
+                self._on_incompatible_qos, topic)),
+            qos_overriding_options=support.QOS_OVERRIDING)
 
     # -- parameters ------------------------------------------------------------------
 
@@ -225,7 +238,7 @@ class ImuDcmFusionNode(Node):
 
     def _declare(self, specs):
         values, self._ignored_parameters = support.declare_parameters(
-            self, specs, self._argv, 'config/imu_dcm_fusion.yaml')
+            self, specs, self._argv, CONFIG_NAME)
         return values
 
     @staticmethod
@@ -300,10 +313,10 @@ class ImuDcmFusionNode(Node):
                                    f'({stamps.FULL_SCALE_SHARE:g} of the accelerometer range)')
         self.create_timer(values['poll_period_s'], self._device.poll)
         if values['publish_raw']:
-            self._outputs.raw = self.create_publisher(Imu, 'imu/data_raw',
-                                                      QoSProfile(depth=10)).publish
-        temperature_pub = self.create_publisher(Temperature, 'imu/temperature',
-                                                QoSProfile(depth=10))
+            self._outputs.raw = self._overridable_publisher(Imu, 'imu/data_raw',
+                                                            QoSProfile(depth=10)).publish
+        temperature_pub = self._overridable_publisher(Temperature, 'imu/temperature',
+                                                      QoSProfile(depth=10))
 
         def publish_temperature(sec, nanosec, frame_id, temperature_c):
             msg = Temperature(temperature=float(temperature_c), variance=0.0)
@@ -314,11 +327,11 @@ class ImuDcmFusionNode(Node):
         self._outputs.temperature = publish_temperature
         if self._device.magnetometer is not None or self._device.waiting:
             field = self.pipeline.field
-            field.publish = self.create_publisher(MagneticField, 'imu/mag',
-                                                  QoSProfile(depth=10)).publish
+            field.publish = self._overridable_publisher(MagneticField, 'imu/mag',
+                                                        QoSProfile(depth=10)).publish
             if values['publish_raw']:
-                field.publish_raw = self.create_publisher(MagneticField, 'imu/mag_raw',
-                                                          QoSProfile(depth=10)).publish
+                field.publish_raw = self._overridable_publisher(
+                    MagneticField, 'imu/mag_raw', QoSProfile(depth=10)).publish
 
     def _on_incompatible_qos(self, topic, info):
         self.pipeline.incompatible_qos[topic] += 1

@@ -26,6 +26,8 @@ import re
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
+from rclpy.qos import QoSPolicyKind
+from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.time_source import USE_SIM_TIME_NAME
 from rclpy.type_description_service import START_TYPE_DESCRIPTION_SERVICE_PARAM
 
@@ -189,6 +191,71 @@ def overridden_names(node):
 
     """
     return set(node.list_parameters([], 0).names) - RCLPY_OWN_PARAMETERS
+
+
+QOS_OVERRIDES_PREFIX = 'qos_overrides.'
+# What a qos_overrides.<topic>.<publisher|subscription>.<policy> parameter may
+# set on the node's data topics: rclpy's default policies (history, depth,
+# reliability, as imu_tools' filters take them) and durability.
+QOS_OVERRIDING = QoSOverridingOptions((QoSPolicyKind.HISTORY, QoSPolicyKind.DEPTH,
+                                       QoSPolicyKind.RELIABILITY, QoSPolicyKind.DURABILITY))
+
+
+def release_qos_overrides(node):
+    """Undeclare the ``qos_overrides.*`` overrides of ``node``; return their names.
+
+    Made with ``automatically_declare_parameters_from_overrides``, the node
+    holds them as plain parameters; undeclared, each is declared again, read
+    only and described, by the publisher or subscription that takes it
+    (``qos_overriding_options``, :data:`QOS_OVERRIDING`), its value still the
+    override.  Those that no endpoint took are then the unknown ones, for
+    :func:`refuse_qos_overrides` once the node made its endpoints.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+
+    Returns
+    -------
+    list of str
+
+    """
+    names = sorted(n for n in overridden_names(node) if n.startswith(QOS_OVERRIDES_PREFIX))
+    for name in names:
+        node.undeclare_parameter(name)
+    return names
+
+
+def refuse_qos_overrides(node, names, argv, config_name):
+    """Refuse the ``qos_overrides`` among ``names`` that none of the node's endpoints took.
+
+    A topic the node does not have (a typo, a topic this configuration does
+    not publish) or a policy not in :data:`QOS_OVERRIDING` is an unknown
+    parameter, as in :func:`declare_parameters`.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    names : sequence of str
+        From :func:`release_qos_overrides`.
+    argv : sequence of str or None
+    config_name : str
+        As for :func:`declare_parameters`.
+
+    Returns
+    -------
+    str
+        The names warned of (set only in sections for all nodes),
+        comma-separated ('' for none).
+
+    Raises
+    ------
+    imu_dcm_fusion.ros.sources.StartupError
+        For any other unknown name, with exit code ``EXIT_BAD_PARAMETERS``.
+
+    """
+    return ', '.join(_refuse_unknown(node, [n for n in names if not node.has_parameter(n)],
+                                     argv, config_name))
 
 
 def ros_args(argv):
@@ -428,21 +495,31 @@ def declare_parameters(node, specs, argv, config_name):
             raise StartupError(f'bad parameter {spec.name}{origin_note(spec.name, argv, fqn)}: '
                                f'{error}', EXIT_BAD_PARAMETERS) from None
     unknown = sorted(overridden - {spec.name for spec in specs})
+    shared = _refuse_unknown(node, unknown, argv, config_name)
+    for name in shared:
+        node.undeclare_parameter(name)  # as if never given: another node's
+    return values, ', '.join(shared)
+
+
+def _refuse_unknown(node, unknown, argv, config_name):
+    """Raise for the names of ``unknown`` not only from sections for all nodes; warn of those.
+
+    Returns the names warned of.
+    """
+    fqn = node.get_fully_qualified_name()
     shared = [n for n in unknown if set_only_for_all_nodes(n, argv, fqn)]
     unknown = [n for n in unknown if n not in shared]
     if unknown:
         raise StartupError('unknown parameter ' + ', '.join(
             f'{name!r}{origin_note(name, argv, fqn)}' for name in unknown)
             + f' (see {config_name} for the names)', EXIT_BAD_PARAMETERS)
-    for name in shared:
-        node.undeclare_parameter(name)  # as if never given: another node's
     if shared:
         node.get_logger().warn(
             'ignored parameter ' + ', '.join(f'{name!r}{origin_note(name, argv, fqn)}'
                                              for name in shared)
             + ': set for all nodes and not one of this node\'s (another node\'s, or a '
             f'typo? see {config_name} for the names)')
-    return values, ', '.join(shared)
+    return shared
 
 
 TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'bool (true/false)',
