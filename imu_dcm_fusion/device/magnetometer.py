@@ -44,6 +44,7 @@ import time
 import numpy as np
 
 from imu_dcm_fusion.device import mag_registers as mreg
+from imu_dcm_fusion.device.device_state import DeviceState
 from imu_dcm_fusion.device.i2c_faults import Backoff
 
 START_ATTEMPTS = 3
@@ -135,7 +136,7 @@ class Magnetometer:
         self.backoff = backoff if backoff is not None else Backoff()
         self.counters = MagnetometerCounters()
         self.last_error = ''
-        self._state = 'idle'
+        self._state = DeviceState.IDLE
         self._consecutive_errors = 0
         self._retry_at_s = 0.0
         self._configured_once = False
@@ -205,7 +206,7 @@ class Magnetometer:
         if self._configured_once:
             self.counters.reconfigurations += 1
         self._configured_once = True
-        self._state = 'streaming'
+        self._state = DeviceState.STREAMING
         self._previous_poll_s = self._last_news_s = self.clock_s()
 
     def _id_of_checked(self):
@@ -231,7 +232,7 @@ class Magnetometer:
         ``field_t`` is a 3-tuple in tesla, in the IMU's axes.  At most one
         sample a poll: the parts hold one sample each.
         """
-        if self._state == 'recovering':
+        if self._state is DeviceState.RECOVERING:
             if self.clock_s() < self._retry_at_s:
                 return []
             try:
@@ -266,8 +267,13 @@ class Magnetometer:
         return [(t_s, self.profile.to_imu(chip_t))]
 
     def _recover(self, at_once=False):
-        self._state = 'recovering'
+        self._state = DeviceState.RECOVERING
         self._retry_at_s = self.clock_s() + (0.0 if at_once else self.backoff.next_delay_s())
+
+    @property
+    def state(self):
+        """Return the driver's :class:`~imu_dcm_fusion.device.device_state.DeviceState`."""
+        return self._state
 
     def diagnostics(self):
         """Return the part, its state, counters and the last error as a flat dict."""

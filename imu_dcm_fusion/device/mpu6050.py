@@ -58,6 +58,7 @@ import numpy as np
 
 from imu_dcm_fusion.device import clock as stamp_clock
 from imu_dcm_fusion.device import registers as reg
+from imu_dcm_fusion.device.device_state import DeviceState
 from imu_dcm_fusion.device.i2c_faults import (
     Backoff, BUS_LOST_ERRNOS, ChipSettingsError, describe_os_error, DeviceIdError, LOST_BUS,
     Mpu6050Error)
@@ -131,7 +132,7 @@ class Mpu6050:
         self.counters = Mpu6050Counters()
         self.last_error = None
         self.streaming = False
-        self._state = 'idle'
+        self._state = DeviceState.IDLE
         self._retry_at_s = None
         self._consecutive_errors = 0
         self._needs_fifo_reset = False
@@ -169,6 +170,11 @@ class Mpu6050:
         return cls(bus, settings, bus_factory=factory, **kwargs)
 
     # -- bus access: every OSError becomes an Mpu6050Error ---------------------------
+
+    @property
+    def state(self):
+        """Return the driver's :class:`~imu_dcm_fusion.device.device_state.DeviceState`."""
+        return self._state
 
     @property
     def bus_lost(self):
@@ -320,7 +326,7 @@ class Mpu6050:
             raise Mpu6050Error(f'configuration read back as {readback}, wrote '
                                f'{list(values.values())}', register=reg.SMPLRT_DIV)
         self.sleep_s(STARTUP_WAIT_S)
-        self._state = 'configured'
+        self._state = DeviceState.CONFIGURED
 
     def start(self, attempts=START_ATTEMPTS, first_wait_s=START_RETRY_S):
         """Configure and start the FIFO, retrying transfer errors; for start-up.
@@ -356,7 +362,7 @@ class Mpu6050:
         last error meanwhile.  A wrong WHO_AM_I is retried too (the error
         names the part found): a chip is being plugged in.
         """
-        self._state = 'waiting'
+        self._state = DeviceState.WAITING
         self._retry_at_s = self.clock_s()
 
     def start_fifo(self):
@@ -365,7 +371,7 @@ class Mpu6050:
         self._pending_lost = 0
         self._reset_fifo(count_lost=False)
         self.streaming = True
-        self._state = 'streaming'
+        self._state = DeviceState.STREAMING
 
     def _reset_fifo(self, count_lost=True):
         """Empty and re-enable the FIFO (sequence of InvenSense's reference driver)."""
@@ -414,7 +420,7 @@ class Mpu6050:
         self.configure()
         if self.streaming:
             self._reset_fifo(count_lost=True)
-            self._state = 'streaming'
+            self._state = DeviceState.STREAMING
         self.counters.reconnects += 1
 
     # -- reading ---------------------------------------------------------------------
@@ -558,12 +564,12 @@ class Mpu6050:
         SampleBatch
 
         """
-        if self._state in ('recovering', 'waiting'):
+        if self._state in (DeviceState.RECOVERING, DeviceState.WAITING):
             if self.clock_s() < self._retry_at_s:
                 return empty_batch()
             state = self._state
             try:
-                if state == 'waiting':
+                if state is DeviceState.WAITING:
                     self.configure()
                     self.start_fifo()
                 else:
@@ -579,7 +585,7 @@ class Mpu6050:
             # A lost bus never heals: no point in retrying the FIFO on it.
             if (err.errno is None or self.bus_lost
                     or self._consecutive_errors >= self.errors_before_reinit):
-                self._state = 'recovering'
+                self._state = DeviceState.RECOVERING
                 self._retry_at_s = self.clock_s() + self.backoff.next_delay_s()
             return empty_batch()
 
@@ -608,5 +614,5 @@ class Mpu6050:
     def close(self):
         """Close the bus."""
         self.streaming = False
-        self._state = 'closed'
+        self._state = DeviceState.CLOSED
         self.bus.close()

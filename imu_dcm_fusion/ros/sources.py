@@ -27,6 +27,7 @@ import math
 import time
 
 from imu_dcm_fusion.device import i2c_faults, magnetometer, mpu6050_settings
+from imu_dcm_fusion.device.device_state import DeviceState
 from imu_dcm_fusion.ros import stamps
 
 EXIT_OK = 0
@@ -269,7 +270,7 @@ class DeviceSource:
                 self._log.warn(f'{error}: running 6-axis')
         self._poll_magnetometer()
         if not len(batch):
-            if self._lost_s is None and device.diagnostics()['state'] == 'recovering':
+            if self._lost_s is None and device.state is DeviceState.RECOVERING:
                 self._lost_s = time.monotonic()
                 self._flow.warn('device lost', f'device lost: {device.last_error}; '
                                 're-initialising with back-off')
