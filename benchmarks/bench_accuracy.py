@@ -166,7 +166,8 @@ def sample_period(rec):
 
 def run_ours(rec, settings):
     """Run ``DcmFilter(settings).update_batch`` over a recording."""
-    return fusion.DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+    return fusion.DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2,
+                                                   rec.dt_s).quaternion_wxyz
 
 
 def run_vqf(rec, offline=False, params=None):

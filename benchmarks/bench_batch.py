@@ -68,7 +68,7 @@ def load(path, samples):
 def ours(compiled):
     """Return a runner of a fresh ``DcmFilter().update_batch`` (numba or Python)."""
     def run(gyro, accel, dt):
-        fusion.DcmFilter().update_batch(gyro, accel, dt, compiled=compiled)
+        fusion.DcmFilter().update_batch(gyro, accel, dt, compiled=compiled).quaternion_wxyz
     return run
 
 

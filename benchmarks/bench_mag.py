@@ -107,8 +107,9 @@ def sample_period(rec):
 
 def run_ours(rec, settings=None, with_field=True):
     """Run ``DcmFilter`` over a recording, with its field or 6-axis."""
-    return fusion.DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s,
-                                                   mag=rec.mag_t if with_field else None)
+    return fusion.DcmFilter(settings).update_batch(
+        rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s,
+        mag=rec.mag_t if with_field else None).quaternion_wxyz
 
 
 def run_vqf(rec, offline=False):

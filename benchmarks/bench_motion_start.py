@@ -168,10 +168,10 @@ def run_xio_fusion(rec):
 
 ROWS = {
     'ours (defaults)': lambda rec: fusion.DcmFilter().update_batch(
-        rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s),
+        rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s).quaternion_wxyz,
     'ours, offset_in_motion=False': lambda rec: fusion.DcmFilter(
         filter_settings.FilterSettings(offset_in_motion=False)).update_batch(
-            rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s),
+            rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s).quaternion_wxyz,
     'VQF online (defaults)': run_vqf,
     'VQF offline NON-CAUSAL reference': lambda rec: run_vqf(rec, offline=True),
     'x-io Fusion + Bias (defaults)': run_xio_fusion,

@@ -47,7 +47,8 @@ def bench_module():
 def mean_inclination_rmse_deg(recordings, settings=None):
     scores = []
     for rec in recordings:
-        q = DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+        q = DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2,
+                                             rec.dt_s).quaternion_wxyz
         scores.append(metrics.score(q, rec)['inclination_rmse_deg'])
     return float(np.mean(scores)), scores
 
@@ -101,7 +102,7 @@ def wander_trial(offset_deg_s, seed, linear_accel_m_s2=0.0, duration_s=300.0):
 def test_a_10_deg_s_offset_is_learnt_in_continuous_motion_without_a_rest(offset_deg_s, seed):
     rec = wander_trial(offset_deg_s, seed)
     f = DcmFilter()
-    q = f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+    q = f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s).quaternion_wxyz
     assert f.status.calibration is Calibration.MOVING
     inclination = np.degrees(metrics.inclination_error_rad(q, rec.truth_wxyz))
     assert inclination[rec.time_s > 60.0].max() < 1.0
@@ -128,10 +129,10 @@ def test_a_start_during_linear_acceleration_is_not_learnt_as_offset():
         quaternion.from_accelerometer(rec.accel_m_s2[0]), rec.truth_wxyz[0]))
     assert first > 5.0
     f = DcmFilter()
-    q = f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+    q = f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s).quaternion_wxyz
     assert np.degrees(np.abs(f.status.gyro_offset_rad_s)).max() < 0.2
     without = DcmFilter(FilterSettings(offset_in_motion=False)).update_batch(
-        rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+        rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s).quaternion_wxyz
     ours, plain = (metrics.score(x, rec)['inclination_rmse_deg'] for x in (q, without))
     assert ours < 1.5 * plain, (ours, plain)
 
@@ -142,7 +143,7 @@ def test_batch_paths_agree_with_the_estimator_at_work():
     for compiled in (False, True):
         f = DcmFilter()
         results.append((f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s,
-                                       compiled=compiled), f.status))
+                                       compiled=compiled).quaternion_wxyz, f.status))
     np.testing.assert_array_equal(results[0][0], results[1][0])
     assert results[0][1] == results[1][1]
 
@@ -215,7 +216,7 @@ def test_slow_turn_about_a_horizontal_axis_is_not_a_rest():
 
     rec = simulator.simulate(SlowRoll(), RATE_HZ, 65.0, seed=7)
     f = DcmFilter()
-    q = f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+    q = f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s).quaternion_wxyz
     assert np.degrees(np.abs(f.status.gyro_offset_rad_s)).max() < 0.05
     later = rec.time_s > t0
     assert not f.status.at_rest

@@ -22,7 +22,8 @@ from imu_dcm_fusion.core import filter_settings, fusion, metrics
 def mean_inclination_rmse_deg(recordings, settings):
     scores = []
     for rec in recordings:
-        q = fusion.DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+        q = fusion.DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2,
+                                                    rec.dt_s).quaternion_wxyz
         scores.append(metrics.score(q, rec)['inclination_rmse_deg'])
     return float(np.mean(scores)), scores
 

@@ -35,8 +35,9 @@ def scored(broad_recordings):
     for rec in broad_recordings:
         assert rec.mag_t is not None, rec.name
         q9 = fusion.DcmFilter().update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s,
-                                             mag=rec.mag_t)
-        q6 = fusion.DcmFilter().update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+                                             mag=rec.mag_t).quaternion_wxyz
+        q6 = fusion.DcmFilter().update_batch(rec.gyro_rad_s, rec.accel_m_s2,
+                                             rec.dt_s).quaternion_wxyz
         rows.append((Path(rec.name).name[:2], metrics.score(q9, rec), metrics.score(q6, rec)))
     return rows
 
@@ -67,9 +68,9 @@ def test_the_field_costs_no_inclination(scored):
 def test_without_the_field_a_broad_trial_runs_six_axis_bit_for_bit(broad_recordings):
     """No field, NaN rows and update() per sample give the 6-axis estimates exactly."""
     rec = broad_recordings[8]
-    q6 = fusion.DcmFilter().update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+    q6 = fusion.DcmFilter().update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s).quaternion_wxyz
     q_nan = fusion.DcmFilter().update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s,
-                                            mag=np.full((len(rec), 3), np.nan))
+                                            mag=np.full((len(rec), 3), np.nan)).quaternion_wxyz
     np.testing.assert_array_equal(q6, q_nan)
     f = fusion.DcmFilter()
     n = 2000

@@ -30,7 +30,8 @@ STATIC_S = 300.0
 
 
 def run(settings, rec):
-    return DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+    return DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2,
+                                            rec.dt_s).quaternion_wxyz
 
 
 def static_trial(bias_deg_s=(0.5, -0.3, 0.8), seed=1):
@@ -65,7 +66,8 @@ def test_gyro_only_drifts_by_bias_times_time(static_rec):
 
 def test_gyro_only_drifts_by_the_residual_offset_after_calibration(static_rec):
     f = DcmFilter(FilterSettings.paper(estimator='gyro', calibration_time=1.0))
-    q = f.update_batch(static_rec.gyro_rad_s, static_rec.accel_m_s2, static_rec.dt_s)
+    q = f.update_batch(static_rec.gyro_rad_s, static_rec.accel_m_s2,
+                       static_rec.dt_s).quaternion_wxyz
     residual = np.array(f.status.gyro_offset_rad_s) - np.radians([0.5, -0.3, 0.8])
     # The offset is the mean of ~200 samples of white noise ...
     sigma = constants.MPU6050_GYRO_NOISE_DENSITY_RAD_S * math.sqrt(RATE_HZ / 2)
@@ -213,6 +215,7 @@ def test_bad_samples_are_reported_and_do_not_corrupt_the_state(gyro, accel, dt, 
     before = f.quaternion_wxyz
     est = f.update(gyro, accel, dt)
     assert est.status.rejected == reason
+    assert isinstance(est.status.rejected, fusion.Rejection)
     assert all(math.isfinite(v) for v in est.quaternion_wxyz)
     if reason != 'no gravity direction':
         assert est.quaternion_wxyz == before
@@ -261,7 +264,7 @@ def test_rest_detection_follows_an_offset_that_drifts():
     rec.gyro_rad_s += np.radians(np.clip((rec.time_s[:, None] - 60.0) / 120.0, 0.0, 1.0)
                                  * ramp_deg_s)
     f = DcmFilter(FilterSettings())
-    q = f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+    q = f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s).quaternion_wxyz
     np.testing.assert_allclose(np.degrees(f.status.gyro_offset_rad_s),
                                np.array([0.5, -0.3, 0.8]) + ramp_deg_s, atol=0.01)
     assert f.status.at_rest
@@ -292,7 +295,7 @@ def test_slow_turn_is_not_learnt_as_offset():
 
     rec = simulator.simulate(SlowTurn(), rate_hz, t[-1], seed=6)
     f = DcmFilter(FilterSettings())
-    q = f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+    q = f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s).quaternion_wxyz
     assert np.degrees(np.abs(f.status.gyro_offset_rad_s)).max() < 0.05
     heading = np.degrees(metrics.heading_error_rad(q[-1], rec.truth_wxyz[-1]))
     assert heading < 1.0
@@ -348,11 +351,11 @@ def test_zero_min_accel_with_an_all_zero_accelerometer_sample_is_gyro_only(estim
     x, y, z, w = turn.as_quat()
     assert np.degrees(metrics.total_error_rad(estimates[1].quaternion_wxyz, (w, x, y, z))) < 1e-6
     for compiled in (False, True):
-        codes = np.empty(3, dtype=np.int64)
-        q = DcmFilter(settings).update_batch(gyro, accel, dt, compiled=compiled, outcomes=codes)
-        assert np.all(np.isfinite(q))
-        assert fusion.REASONS[codes[1]] == 'no gravity direction'
-        np.testing.assert_array_equal(q, [e.quaternion_wxyz for e in estimates])
+        result = DcmFilter(settings).update_batch(gyro, accel, dt, compiled=compiled)
+        assert np.all(np.isfinite(result.quaternion_wxyz))
+        assert result.rejections()[1] == 'no gravity direction'
+        np.testing.assert_array_equal(result.quaternion_wxyz,
+                                      [e.quaternion_wxyz for e in estimates])
 
 
 def _drifting_filter(**changes):
@@ -410,15 +413,19 @@ def test_an_aborted_calibration_keeps_the_integral_as_well_as_the_offset():
     assert estimate.status.integral == status.integral
 
 
-def test_outcome_codes_are_distinct_and_each_has_a_reason():
+def test_outcome_codes_are_distinct_and_each_has_its_own_rejection():
     from imu_dcm_fusion.core import kernel
     choices = {'GYRO', 'ACCEL', 'FULL', 'PI', 'IMP', 'COMP'}
     outcomes = {name: value for name, value in vars(kernel).items()
                 if name.isupper() and isinstance(value, int) and name not in choices
                 and not name.startswith(('P_', 'S_', 'N_', 'CAL_', 'MAG_', '_'))}
     assert len(set(outcomes.values())) == len(outcomes), outcomes
-    assert set(outcomes.values()) == set(fusion.REASONS)
-    assert fusion.GYRO_ONLY_REASONS == {'no gravity direction', 'accel saturated'}
+    assert set(outcomes.values()) == set(fusion.REJECTIONS)
+    assert set(fusion.REJECTIONS.values()) == set(fusion.Rejection)
+    assert len(fusion.Rejection) == len(outcomes)
+    assert fusion.GYRO_ONLY_REJECTIONS == {'no gravity direction', 'accel saturated'}
+    gyro_only = [r for r in fusion.Rejection if r.gyro_only]
+    assert gyro_only == [fusion.Rejection.NO_GRAVITY, fusion.Rejection.ACCEL_SATURATED]
 
 
 @pytest.mark.parametrize('step_rad', [0.01, 0.05])
@@ -466,7 +473,7 @@ def test_the_compiled_step_carries_on_the_python_steps_estimate_through_every_me
     both(1200, 1500)
     for compiled_batch in (False, True):
         parts = [f.update_batch(rec.gyro_rad_s[1500:1900], rec.accel_m_s2[1500:1900],
-                                rec.dt_s[1500:1900], compiled=compiled_batch)
+                                rec.dt_s[1500:1900], compiled=compiled_batch).quaternion_wxyz
                  for f in (python, compiled)]
         np.testing.assert_array_equal(parts[1], parts[0])
     both(1900, 2000)

@@ -21,6 +21,8 @@ import numpy as np
 
 from imu_dcm_fusion.core.filter_settings import Estimator, FilterSettings
 from imu_dcm_fusion.core.fusion import compiled_step, DcmFilter
+from imu_dcm_fusion.core.fusion import Rejection
+from test_batch_result import assert_batch_matches
 
 finite_rate = st.floats(-40.0, 40.0, allow_nan=False)             # beyond +-2000 deg/s
 finite_accel = st.floats(-200.0, 200.0, allow_nan=False)          # beyond +-16 g
@@ -95,11 +97,10 @@ def test_batch_path_matches_per_sample_updates(settings_, samples):
     accel = np.array([s[1] for s in samples], dtype=float)
     dt = np.array([s[2] for s in samples], dtype=float)
     per_sample = DcmFilter(settings_)
-    expected = [per_sample.update(g, a, d).quaternion_wxyz for g, a, d in zip(gyro, accel, dt)]
+    estimates = [per_sample.update(g, a, d) for g, a, d in zip(gyro, accel, dt)]
     for compiled in (False, None):
         batch = DcmFilter(settings_)
-        np.testing.assert_array_equal(batch.update_batch(gyro, accel, dt, compiled=compiled),
-                                      np.array(expected))
+        assert_batch_matches(batch.update_batch(gyro, accel, dt, compiled=compiled), estimates)
         assert batch.status == per_sample.status
 
 
@@ -164,22 +165,18 @@ def test_legal_settings_changed_mid_stream_never_raise_or_emit_nan_on_either_pat
             f.set_settings(settings_)
             if calibrate:
                 f.start_calibration()
-        expected = []
+        estimates = []
         for gyro, accel, dt in samples:
             estimate = per_sample.update(gyro, accel, dt)
             check_estimate(estimate)
-            expected.append(estimate.quaternion_wxyz)
+            estimates.append(estimate)
             assert compiled_later.update(gyro, accel, dt) == estimate
         gyro, accel, dt = _arrays(samples)
-        python_codes = np.empty(len(dt), dtype=np.int64)
-        compiled_codes = np.empty(len(dt), dtype=np.int64)
-        python_q = python_batch.update_batch(gyro, accel, dt, compiled=False,
-                                             outcomes=python_codes)
-        compiled_q = compiled_batch.update_batch(gyro, accel, dt, compiled=True,
-                                                 outcomes=compiled_codes)
-        np.testing.assert_array_equal(python_q, np.array(expected))
-        np.testing.assert_array_equal(compiled_q, python_q)
-        np.testing.assert_array_equal(compiled_codes, python_codes)
+        python = python_batch.update_batch(gyro, accel, dt, compiled=False)
+        compiled = compiled_batch.update_batch(gyro, accel, dt, compiled=True)
+        assert_batch_matches(python, estimates)
+        assert_batch_matches(compiled, estimates)
+        np.testing.assert_array_equal(compiled.outcome, python.outcome)
         for f in filters:
             assert f.status == per_sample.status
-            check_estimate(f._estimate(''))
+            check_estimate(f._estimate(Rejection.NONE))

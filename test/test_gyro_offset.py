@@ -40,7 +40,7 @@ def test_a_seeded_gyro_offset_survives_a_start_in_motion():
         f = fusion.DcmFilter()
         if seeded:
             f.set_gyro_offset(offset, math.radians(0.01))
-        q = f.update_batch(gyro, accel, dt)
+        q = f.update_batch(gyro, accel, dt).quaternion_wxyz
         assert f.status.calibration is fusion.Calibration.MOVING
         yaws[seeded] = math.degrees(quaternion.to_euler(q[-1])[2])
     truth = math.degrees(np.sum(rate[1:, 2]) * 0.01)

@@ -56,7 +56,7 @@ def swing_trial(field=FIELD, errors=simulator.SensorErrors(), seed=1, motion=Non
 def run(rec, settings=filter_settings.FilterSettings(), mag='recording'):
     f = fusion.DcmFilter(settings)
     q = f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s,
-                       mag=rec.mag_t if isinstance(mag, str) else mag)
+                       mag=rec.mag_t if isinstance(mag, str) else mag).quaternion_wxyz
     return q, f
 
 
@@ -190,10 +190,10 @@ def test_update_and_update_batch_agree_with_and_without_numba():
     mag[np.arange(n) % 3 != 0] = np.nan
     f_py = fusion.DcmFilter()
     q_py = f_py.update_batch(rec.gyro_rad_s[:n], rec.accel_m_s2[:n], rec.dt_s[:n], mag=mag,
-                             compiled=False)
+                             compiled=False).quaternion_wxyz
     f_nb = fusion.DcmFilter()
     q_nb = f_nb.update_batch(rec.gyro_rad_s[:n], rec.accel_m_s2[:n], rec.dt_s[:n], mag=mag,
-                             compiled=True)
+                             compiled=True).quaternion_wxyz
     # update() takes None for "no new sample", as well as a NaN row.
     per = [None if np.isnan(m[0]) else m for m in mag]
     q_update, statuses = per_sample(rec_cut(rec, n), mag=per)
@@ -264,7 +264,7 @@ def test_heading_settings_change_live_without_a_jump():
     f.set_settings(f.settings.replace(mag_gain=0.5, mag_norm_tolerance=0.05))
     assert f.quaternion_wxyz == before
     q = f.update_batch(rec.gyro_rad_s[half:], rec.accel_m_s2[half:], rec.dt_s[half:],
-                       mag=rec.mag_t[half:])
+                       mag=rec.mag_t[half:]).quaternion_wxyz
     assert np.max(np.abs(heading_error_deg(q, rec.truth_wxyz[half:]))) < 1.5
     assert f.status.mag == fusion.MagStatus.USED
 

@@ -69,7 +69,7 @@ def test_update_batch_equals_per_sample_update(swing_trials, compiled, estimator
     settings = filter_settings.FilterSettings(kp=0.3, ki=0.05, estimator=estimator,
                                               dcm_path='comp')
     batch = fusion.DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s,
-                                                    compiled=compiled)
+                                                    compiled=compiled).quaternion_wxyz
     np.testing.assert_array_equal(batch, per_sample(rec, settings))
 
 
@@ -78,7 +78,7 @@ def test_update_batch_equals_per_sample_update_on_a_broad_trial(broad_recordings
     expected = per_sample(rec, filter_settings.FilterSettings())
     for compiled in (True, False):
         q = fusion.DcmFilter().update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s,
-                                            compiled=compiled)
+                                            compiled=compiled).quaternion_wxyz
         np.testing.assert_array_equal(q, expected)
 
 

@@ -19,6 +19,7 @@ rclpy's serialisation in ``test_cdr.py``); the clock is a number the test
 moves; the oracle is the integral of the rates over the true steps.
 """
 
+import errno
 import math
 
 import numpy as np
@@ -27,8 +28,11 @@ import pytest
 from imu_dcm_fusion.core.constants import STANDARD_GRAVITY_M_S2
 from imu_dcm_fusion.core.filter_settings import FilterSettings
 from imu_dcm_fusion.core.fusion import DcmFilter
+from imu_dcm_fusion.device.device_state import DeviceState
+from imu_dcm_fusion.device.emulator import Mpu6050Emulator
+from imu_dcm_fusion.device.mpu6050 import Mpu6050
 from imu_dcm_fusion.ros import cdr
-from imu_dcm_fusion.ros.pipeline import OK, Outputs, SamplePipeline, WARN, ZERO_STAMP
+from imu_dcm_fusion.ros.pipeline import ERROR, OK, Outputs, SamplePipeline, WARN, ZERO_STAMP
 from imu_dcm_fusion.ros.stamps import PUBLISHER_CLOCK_RUN
 import node_harness as harness
 
@@ -259,3 +263,51 @@ def test_the_report_gives_the_offset_uncertainty_in_deg_s():
     rig.send(NOW_NS - NS + 10_000_000)
     sigma = [float(v) for v in rig.values()['gyro offset sigma (deg/s)'].strip('[]').split(',')]
     assert sigma == pytest.approx(np.degrees([0.001, 0.002, 0.003]), abs=2e-4)
+
+
+def test_the_filters_rejections_are_counted_under_their_words():
+    rig = Rig(settings=FilterSettings(calibration_time=0.0, accel_saturation_m_s2=19.0))
+    ms = 1_000_000
+    base = NOW_NS - 10 * NS
+    samples = [(SPIN_Z, FLAT), ((200.0, 0.0, 0.0), FLAT), (SPIN_Z, (0.0, 0.0, 2000.0)),
+               (SPIN_Z, (0.0, 0.0, 0.0)), (SPIN_Z, (0.0, 0.0, 19.5)), (SPIN_Z, FLAT)]
+    for k, (gyro, accel) in enumerate(samples):
+        rig.send(base + 10 * k * ms, gyro, accel)
+    values = rig.values()
+    # The words /diagnostics has always shown, written out: the oracle.
+    assert values['rejected: gyro out of range'] == 1
+    assert values['rejected: accel out of range'] == 1
+    assert values['caveat: gyro only: no gravity direction'] == 1
+    assert values['caveat: gyro only: accel saturated'] == 1
+    assert values['accepted'] + values['rejected total'] == values['inputs'] == 6
+    assert {key for key in values if key.startswith('rejected: ')} == {
+        'rejected: gyro out of range', 'rejected: accel out of range'}
+
+
+def test_the_device_state_is_its_word_on_diagnostics_and_a_lost_device_an_error():
+    emu = Mpu6050Emulator()
+    imu = Mpu6050(emu, clock_s=emu.time_s, sleep_s=emu.advance)
+    assert imu.state is DeviceState.IDLE
+    imu.configure()
+    imu.start_fifo()
+    rig = Rig()
+
+    def shown():
+        level, message, values = rig.flow.report(1.0, 0.0, imu.diagnostics(),
+                                                 topic_source=False)
+        # As the node writes every value into a diagnostic_msgs/KeyValue.
+        return level, message, str(values['device state'])
+
+    emu.advance(0.05)
+    imu.poll()
+    assert imu.state is DeviceState.STREAMING
+    assert shown()[2] == 'streaming'
+    emu.disconnect(errno.ENXIO)
+    for _ in range(20):
+        emu.advance(0.005)
+        imu.poll()
+    assert imu.state is DeviceState.RECOVERING
+    level, message, state = shown()
+    assert (level, state) == (ERROR, 'recovering') and 'device lost' in message
+    imu.close()
+    assert shown()[2] == 'closed'

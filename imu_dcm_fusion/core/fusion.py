@@ -76,19 +76,51 @@ _MAG_STATUS = {kernel.MAG_NONE: MagStatus.NONE, kernel.MAG_USED: MagStatus.USED,
                kernel.MAG_NEW_FIELD: MagStatus.NEW_FIELD}
 
 
-REASONS = {
-    kernel.USED: '',
-    kernel.NO_GRAVITY: 'no gravity direction',
-    kernel.ACCEL_SATURATED: 'accel saturated',
-    kernel.NON_FINITE: 'non-finite input',
-    kernel.GYRO_OUT_OF_RANGE: 'gyro out of range',
-    kernel.ACCEL_OUT_OF_RANGE: 'accel out of range',
-    kernel.NON_POSITIVE_DT: 'non-positive dt',
-    kernel.GAP: 'gap',
+class Rejection(enum.StrEnum):
+    """Why a sample, or its accelerometer part, was not used (``FilterStatus.rejected``).
+
+    The values are the words the node counts on ``/diagnostics``
+    (``rejected: gap``, ``gyro only: accel saturated``); a
+    :class:`enum.StrEnum`, so that each member is its word wherever a
+    string goes, and ``NONE`` is false.
+    """
+
+    NONE = ''
+    """All of the sample was used."""
+    NO_GRAVITY = 'no gravity direction'
+    """The accelerometer's norm was too small (free fall?): the gyro alone was integrated."""
+    ACCEL_SATURATED = 'accel saturated'
+    """An accelerometer axis was at full scale: the gyro alone was integrated."""
+    NON_FINITE = 'non-finite input'
+    """NaN or infinity in the sample: not used."""
+    GYRO_OUT_OF_RANGE = 'gyro out of range'
+    """A gyro reading above ``max_gyro_rad_s``: not used."""
+    ACCEL_OUT_OF_RANGE = 'accel out of range'
+    """An accelerometer reading above ``max_accel_m_s2``: not used."""
+    NON_POSITIVE_DT = 'non-positive dt'
+    """A repeated or backward time: not used."""
+    GAP = 'gap'
+    """An interval above ``max_dt_s``: not integrated."""
+
+    @property
+    def gyro_only(self):
+        """Return whether the gyro was still integrated (only the accelerometer left out)."""
+        return self in GYRO_ONLY_REJECTIONS
+
+
+REJECTIONS = {
+    kernel.USED: Rejection.NONE,
+    kernel.NO_GRAVITY: Rejection.NO_GRAVITY,
+    kernel.ACCEL_SATURATED: Rejection.ACCEL_SATURATED,
+    kernel.NON_FINITE: Rejection.NON_FINITE,
+    kernel.GYRO_OUT_OF_RANGE: Rejection.GYRO_OUT_OF_RANGE,
+    kernel.ACCEL_OUT_OF_RANGE: Rejection.ACCEL_OUT_OF_RANGE,
+    kernel.NON_POSITIVE_DT: Rejection.NON_POSITIVE_DT,
+    kernel.GAP: Rejection.GAP,
 }
-"""Reason reported in ``FilterStatus.rejected`` for each kernel outcome code."""
-GYRO_ONLY_REASONS = frozenset(REASONS[code] for code in kernel.GYRO_ONLY_OUTCOMES)
-"""Reasons after which the gyro was still integrated (only the accelerometer was left out)."""
+"""The :class:`Rejection` of each kernel outcome code."""
+GYRO_ONLY_REJECTIONS = frozenset(REJECTIONS[code] for code in kernel.GYRO_ONLY_OUTCOMES)
+"""Rejections after which the gyro was still integrated."""
 
 
 class Calibration(str, enum.Enum):
@@ -117,8 +149,9 @@ class FilterStatus(NamedTuple):
     """Offset subtracted from the gyro (Eq. 10), rad/s."""
     integral: tuple
     """Integral of the error (Eq. 15), s; times ``ki`` it is a rate correction."""
-    rejected: str
-    """Why this sample, or its accelerometer part, was not used; '' when all of it was."""
+    rejected: Rejection
+    """Why this sample, or its accelerometer part, was not used; ``Rejection.NONE`` ('')
+    when all of it was."""
     at_rest: bool
     """True while the rest detector sees the sensor at rest."""
     gyro_offset_sigma_rad_s: tuple
@@ -144,6 +177,30 @@ class Estimate(NamedTuple):
     euler_rad: tuple
     """``(roll, pitch, yaw)`` from the DCM (Eq. 16), rad."""
     status: FilterStatus
+
+
+class BatchResult(NamedTuple):
+    """What :meth:`DcmFilter.update_batch` gives after each sample (VQF's ``updateBatch``).
+
+    Row k of each field is what :meth:`DcmFilter.update` would report after
+    sample k: its ``quaternion_wxyz`` and the ``status`` fields of the same
+    names.
+    """
+
+    quaternion_wxyz: np.ndarray
+    """Orientation, body->ENU, shape (N, 4)."""
+    outcome: np.ndarray
+    """The kernel's outcome code of each sample, int64, shape (N,); see :meth:`rejections`."""
+    gyro_offset_rad_s: np.ndarray
+    """Offset subtracted from the gyro (Eq. 10), rad/s, shape (N, 3)."""
+    gyro_offset_sigma_rad_s: np.ndarray
+    """Standard deviation of the offset estimate per axis, rad/s, shape (N, 3)."""
+    at_rest: np.ndarray
+    """Whether the rest detector saw the sensor at rest, bool, shape (N,)."""
+
+    def rejections(self):
+        """Return each sample's :class:`Rejection` (``status.rejected``), a list of N."""
+        return [REJECTIONS[code] for code in self.outcome.tolist()]
 
 
 class DcmFilter:
@@ -354,7 +411,7 @@ class DcmFilter:
             outcome = step(self._state, self._params, float(gx), float(gy), float(gz),
                            float(ax), float(ay), float(az), float(mx), float(my), float(mz),
                            float(dt_s))
-        return self._estimate(REASONS[outcome])
+        return self._estimate(REJECTIONS[outcome])
 
     def _held(self, values):
         """Return a list of state or parameters in the form the step in use takes."""
@@ -396,15 +453,14 @@ class DcmFilter:
     @property
     def status(self):
         """Return the current :class:`FilterStatus`."""
-        return self._status('', self._plain())
+        return self._status(Rejection.NONE, self._plain())
 
     @property
     def quaternion_wxyz(self):
         """Return the current orientation, body->ENU, ``(w, x, y, z)``."""
         return tuple(self._plain()[kernel.S_QW:kernel.S_QZ + 1])
 
-    def update_batch(self, gyro_rad_s, accel_m_s2, dt_s, compiled=None, outcomes=None,
-                     mag=None):
+    def update_batch(self, gyro_rad_s, accel_m_s2, dt_s, compiled=None, mag=None):
         """Advance the filter over arrays of samples, exactly as :meth:`update` per sample would.
 
         Parameters
@@ -416,16 +472,15 @@ class DcmFilter:
         compiled : bool or None
             Use the numba-compiled loop (True), the Python one (False), or
             the compiled one when numba is installed (None).
-        outcomes : numpy.ndarray of int64, shape (N,), optional
-            Filled with each sample's outcome code (see :data:`REASONS`).
         mag : array_like, shape (N, 3), optional
             Field samples as for :meth:`update`; a row with a NaN is no new
             sample.  None: the 6-axis loop (unless a field was used before).
 
         Returns
         -------
-        numpy.ndarray, shape (N, 4)
-            The orientation after each sample.
+        BatchResult
+            The orientation, outcome, gyro offset, its uncertainty and the
+            rest flag after each sample.
 
         Raises
         ------
@@ -438,14 +493,18 @@ class DcmFilter:
         gyro = np.ascontiguousarray(gyro_rad_s, dtype=float)
         accel = np.ascontiguousarray(accel_m_s2, dtype=float)
         dt = np.ascontiguousarray(dt_s, dtype=float)
+        n = len(dt)
         if mag is None and self._state[kernel.S_MAG_STATE] != kernel.MAG_NONE:
-            mag = np.full((len(dt), 3), math.nan)
+            mag = np.full((n, 3), math.nan)
         if mag is not None:
             mag = np.ascontiguousarray(mag, dtype=float)
-            if mag.shape != (len(dt), 3):
-                raise ValueError(f'mag must have shape ({len(dt)}, 3), got {mag.shape}')
-        out = np.empty((len(dt), 4))
-        codes = np.empty(len(dt), dtype=np.int64) if outcomes is None else outcomes
+            if mag.shape != (n, 3):
+                raise ValueError(f'mag must have shape ({n}, 3), got {mag.shape}')
+        result = BatchResult(quaternion_wxyz=np.empty((n, 4)),
+                             outcome=np.empty(n, dtype=np.int64),
+                             gyro_offset_rad_s=np.empty((n, 3)),
+                             gyro_offset_sigma_rad_s=np.empty((n, 3)),
+                             at_rest=np.empty(n, dtype=np.bool_))
         name = 'run' if mag is None else 'run_mag'
         run = _compiled(name) if compiled is None or compiled else None
         if compiled and run is None:
@@ -454,13 +513,13 @@ class DcmFilter:
         if run is None:
             state = self._plain()
             getattr(kernel, name)(state, np.asarray(self._params).tolist(),
-                                  *[a.tolist() for a in arrays], dt.tolist(), out, codes)
+                                  *[a.tolist() for a in arrays], dt.tolist(), *result)
             self._state = self._held(state)
         else:
             state = np.array(self._state)
-            run(state, np.asarray(self._params, dtype=float), *arrays, dt, out, codes)
+            run(state, np.asarray(self._params, dtype=float), *arrays, dt, *result)
             self._state = state if self._step is not None else state.tolist()
-        return out
+        return result
 
 
 def _float_triple(name, values):

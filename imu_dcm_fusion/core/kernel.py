@@ -1079,22 +1079,25 @@ def turn_heading(state, angle_rad):
         state[S_MAG_NORTH] = _wrap(state[S_MAG_NORTH] - angle_rad)
 
 
-def run(state, params, gyro_rad_s, accel_m_s2, dt_s, out_wxyz, out_outcome):
+def run(state, params, gyro_rad_s, accel_m_s2, dt_s, out_wxyz, out_outcome, out_offset,
+        out_offset_sigma, out_at_rest):
     """Run :func:`update` over sequences of samples.
 
     ``gyro_rad_s`` and ``accel_m_s2`` hold N triples, ``dt_s`` N intervals
-    (lists or arrays); the orientation after each sample goes to row k of
-    the (N, 4) array ``out_wxyz`` and its outcome code to ``out_outcome``.
+    (lists or arrays).  After sample k, row k of each output holds what
+    :func:`_record` writes: the orientation (N, 4), the outcome code (N,),
+    the gyro offset and its standard deviation (N, 3), rad/s, and whether
+    the sensor is at rest (N,).
     """
     for k in range(len(dt_s)):
         g = gyro_rad_s[k]
         a = accel_m_s2[k]
         out_outcome[k] = update(state, params, g[0], g[1], g[2], a[0], a[1], a[2], dt_s[k])
-        for i in range(4):
-            out_wxyz[k, i] = state[i]
+        _record(state, k, out_wxyz, out_offset, out_offset_sigma, out_at_rest)
 
 
-def run_mag(state, params, gyro_rad_s, accel_m_s2, field, dt_s, out_wxyz, out_outcome):
+def run_mag(state, params, gyro_rad_s, accel_m_s2, field, dt_s, out_wxyz, out_outcome,
+            out_offset, out_offset_sigma, out_at_rest):
     """Run :func:`update_mag` over sequences of samples, as :func:`run` does.
 
     ``field`` holds N triples in the body frame; a row with a NaN is no
@@ -1106,5 +1109,16 @@ def run_mag(state, params, gyro_rad_s, accel_m_s2, field, dt_s, out_wxyz, out_ou
         m = field[k]
         out_outcome[k] = update_mag(state, params, g[0], g[1], g[2], a[0], a[1], a[2],
                                     m[0], m[1], m[2], dt_s[k])
-        for i in range(4):
-            out_wxyz[k, i] = state[i]
+        _record(state, k, out_wxyz, out_offset, out_offset_sigma, out_at_rest)
+
+
+@_jitable
+def _record(state, k, out_wxyz, out_offset, out_offset_sigma, out_at_rest):
+    """Write row k of the batch outputs from the state after a sample (see :func:`run`)."""
+    for i in range(4):
+        out_wxyz[k, i] = state[S_QW + i]
+    sigma = offset_sigma(state)
+    for i in range(3):
+        out_offset[k, i] = state[S_OFF + i]
+        out_offset_sigma[k, i] = sigma[i]
+    out_at_rest[k] = state[S_AT_REST] != 0.0

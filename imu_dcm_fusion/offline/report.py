@@ -45,7 +45,7 @@ TRUTH_ERRORS = ('roll', 'pitch', 'yaw', 'inclination', 'heading')
 def estimate(rec, settings):
     """Run a fresh filter over a recording (with its magnetometer, if any); return (N, 4)."""
     return fusion.DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s,
-                                                   mag=rec.mag_t)
+                                                   mag=rec.mag_t).quaternion_wxyz
 
 
 def estimates_by_estimator(rec, settings, estimators=tuple(filter_settings.Estimator)):

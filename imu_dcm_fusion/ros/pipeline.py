@@ -34,7 +34,8 @@ import time
 
 from imu_dcm_fusion.core import mounting as mount, quaternion_scalar
 from imu_dcm_fusion.core import input_checks, world_frame
-from imu_dcm_fusion.core.fusion import Calibration, GYRO_ONLY_REASONS, MagStatus
+from imu_dcm_fusion.core.fusion import Calibration, MagStatus
+from imu_dcm_fusion.device.device_state import DeviceState
 from imu_dcm_fusion.ros import cdr
 from imu_dcm_fusion.ros.field_input import FieldInput
 from imu_dcm_fusion.ros.stamps import (
@@ -450,7 +451,7 @@ class SamplePipeline:
         estimate = self.filter.update(gyro, accel, dt_s, mag=field_t)
         status = estimate.status
         if status.rejected:
-            if status.rejected not in GYRO_ONLY_REASONS:
+            if not status.rejected.gyro_only:
                 self.reject(status.rejected)  # the filter's state is untouched
                 return
             self.caveat('gyro only: ' + status.rejected)
@@ -709,10 +710,10 @@ class SamplePipeline:
         status = self.status
         settings = self.filter.settings
         problems = []  # (level, text)
-        if device_info.get('state') == 'recovering':
+        if device_info.get('state') == DeviceState.RECOVERING:
             problems.append((ERROR, 'device lost: ' + device_info['last_error']
                              + '; re-initialising with back-off'))
-        elif device_info.get('state') == 'waiting':
+        elif device_info.get('state') == DeviceState.WAITING:
             problems.append((ERROR, 'waiting for the device: ' + device_info['last_error']))
         elif input_hz == 0.0:
             problems.append((WARN, 'no input samples'))
