@@ -137,6 +137,19 @@ def test_an_override_no_endpoint_takes_is_refused(make_node, name):
     assert '-p' in str(error.value)
 
 
+@pytest.mark.parametrize('value, words', [
+    ('reliability:=bogus', 'bogus'),
+    ('depth:=abc', "expecting type 'INTEGER'"),
+    ('depth:=-3', 'imu/data'),
+])
+def test_a_bad_override_value_is_refused(make_node, value, words):
+    from imu_dcm_fusion.ros.sources import EXIT_BAD_PARAMETERS, StartupError
+    with pytest.raises(StartupError, match='bad qos_overrides for imu/data') as error:
+        make_node('-p', f'qos_overrides./imu/data.publisher.{value}')
+    assert error.value.exit_code == EXIT_BAD_PARAMETERS
+    assert words in str(error.value)
+
+
 def test_one_from_a_section_for_all_nodes_is_warned_of(make_node, tmp_path):
     import yaml
     path = tmp_path / 'all.yaml'

@@ -57,7 +57,6 @@ Exit codes: 0 clean shutdown; 1 an unexpected error; 2 bad parameters or
 command line (named with where they came from).
 """
 
-import copy
 import dataclasses
 import functools
 import sys
@@ -198,12 +197,10 @@ class JointAnglesNode(Node):
         except ValueError as error:
             raise StartupError(f'bad parameter: {error}', EXIT_BAD_PARAMETERS) from None
         reliable = QoSProfile(depth=10)
-        # rclpy writes a topic's qos_overrides into the profile it is given: each its own copy.
-        joint_pub = self.create_publisher(JointState, 'joint_states', copy.copy(reliable),
-                                          qos_overriding_options=support.QOS_OVERRIDING)
-        orientation_pub = self.create_publisher(QuaternionStamped, 'joint/orientation',
-                                                copy.copy(reliable),
-                                                qos_overriding_options=support.QOS_OVERRIDING)
+        joint_pub = support.create_overridable(self.create_publisher, JointState,
+                                               'joint_states', qos_profile=reliable)
+        orientation_pub = support.create_overridable(
+            self.create_publisher, QuaternionStamped, 'joint/orientation', qos_profile=reliable)
 
         def publish_joint_state(sec, nanosec, names, positions, velocities):
             msg = JointState(name=names, position=positions, velocity=velocities)
@@ -234,11 +231,11 @@ class JointAnglesNode(Node):
         self._incompatible_qos = {}
         for index, name in enumerate(joint_pipeline.STREAMS):
             topic = f'{name}/imu/data'
-            self.create_subscription(
-                Imu, topic, functools.partial(self.pipeline.take_cdr, index), copy.copy(qos),
-                raw=True, event_callbacks=SubscriptionEventCallbacks(
-                    incompatible_qos=functools.partial(self._on_incompatible_qos, topic)),
-                qos_overriding_options=support.QOS_OVERRIDING)
+            support.create_overridable(
+                self.create_subscription, Imu, topic,
+                functools.partial(self.pipeline.take_cdr, index), qos_profile=qos, raw=True,
+                event_callbacks=SubscriptionEventCallbacks(
+                    incompatible_qos=functools.partial(self._on_incompatible_qos, topic)))
         shared = support.refuse_qos_overrides(self, qos_overrides, argv, CONFIG_NAME)
         self._ignored_parameters = ', '.join(filter(None, (self._ignored_parameters, shared)))
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', reliable)

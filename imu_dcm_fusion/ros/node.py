@@ -23,7 +23,6 @@ docs/node.md; each parameter's text is its spec
 (:mod:`imu_dcm_fusion.ros.node_params`).
 """
 
-import copy
 import functools
 import math
 import sys
@@ -198,17 +197,15 @@ class ImuDcmFusionNode(Node):
 
     def _overridable_publisher(self, msg_type, topic, qos, **kwargs):
         """Return a new publisher whose QoS its ``qos_overrides`` parameters may change."""
-        # rclpy writes the overrides into the profile it is given: each its own copy.
-        return self.create_publisher(msg_type, topic, copy.copy(qos),
-                                     qos_overriding_options=support.QOS_OVERRIDING, **kwargs)
+        return support.create_overridable(self.create_publisher, msg_type, topic,
+                                          qos_profile=qos, **kwargs)
 
     def _subscription(self, msg_type, topic, take_cdr, qos):
         """Subscribe ``take_cdr`` to ``topic``'s raw bytes; QoS overridable, mismatches counted."""
-        self.create_subscription(
-            msg_type, topic, take_cdr, copy.copy(qos), raw=True,
+        support.create_overridable(
+            self.create_subscription, msg_type, topic, take_cdr, qos_profile=qos, raw=True,
             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=functools.partial(
-                self._on_incompatible_qos, topic)),
-            qos_overriding_options=support.QOS_OVERRIDING)
+                self._on_incompatible_qos, topic)))
 
     # -- parameters ------------------------------------------------------------------
 

@@ -19,6 +19,7 @@ shell; the input rules live in :mod:`imu_dcm_fusion.ros.stamps` and the sample
 pipeline in :mod:`imu_dcm_fusion.ros.pipeline`, both without ROS.
 """
 
+import copy
 import dataclasses
 import enum
 import inspect
@@ -26,6 +27,7 @@ import re
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
+from rclpy.exceptions import ParameterException
 from rclpy.qos import QoSPolicyKind
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.time_source import USE_SIM_TIME_NAME
@@ -199,6 +201,42 @@ QOS_OVERRIDES_PREFIX = 'qos_overrides.'
 # reliability, as imu_tools' filters take them) and durability.
 QOS_OVERRIDING = QoSOverridingOptions((QoSPolicyKind.HISTORY, QoSPolicyKind.DEPTH,
                                        QoSPolicyKind.RELIABILITY, QoSPolicyKind.DURABILITY))
+
+
+def create_overridable(create, *args, qos_profile, **kwargs):
+    """Make a publisher or subscription that takes its ``qos_overrides`` (:data:`QOS_OVERRIDING`).
+
+    Parameters
+    ----------
+    create : callable
+        The node's ``create_publisher`` or ``create_subscription``.
+    *args
+        Its positional arguments before the profile: ``msg_type``, ``topic``
+        (and the subscription's callback).
+    qos_profile : rclpy.qos.QoSProfile
+        The endpoint's profile without overrides; rclpy writes the
+        overrides into the profile it is given, so it gets a copy.
+    **kwargs
+        Its other keyword arguments.
+
+    Returns
+    -------
+    rclpy.publisher.Publisher or rclpy.subscription.Subscription
+
+    Raises
+    ------
+    imu_dcm_fusion.ros.sources.StartupError
+        With exit code ``EXIT_BAD_PARAMETERS`` for an override rclpy cannot
+        take (a policy value it does not know, a depth that is no integer,
+        a profile the middleware refuses).
+
+    """
+    try:
+        return create(*args, qos_profile=copy.copy(qos_profile),
+                      qos_overriding_options=QOS_OVERRIDING, **kwargs)
+    except (RuntimeError, ParameterException) as error:  # rclpy's types for a bad override
+        raise StartupError(f'bad qos_overrides for {args[1]}: {error}',
+                           EXIT_BAD_PARAMETERS) from None
 
 
 def release_qos_overrides(node):
