@@ -289,7 +289,8 @@ def assert_heads_as_the_iron_free_board(board, model, seed, label, capsys):
     for name, rec, field in (('raw', trials['board'], trials['board'].mag_t),
                              ('calibrated', trials['board'], model.mag(trials['board'].mag_t)),
                              ('iron free', trials['iron free'], trials['iron free'].mag_t)):
-        q = fusion.DcmFilter().update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s, mag=field)
+        q = fusion.DcmFilter().update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s,
+                                            mag=field).quaternion_wxyz
         heading[name] = signed_heading_error_deg(q, truth)
     rmse = {name: float(np.sqrt(np.mean(e ** 2))) for name, e in heading.items()}
     gap = float(np.sqrt(np.mean((heading['calibrated'] - heading['iron free']) ** 2)))

@@ -113,7 +113,7 @@ def twin(rec, settings=SETTINGS, mag=True):
     """Run the filter alone on the same samples: the ENU, magnetic-north orientation."""
     f = DcmFilter(settings)
     return f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s, compiled=False,
-                          mag=rec.mag_t if mag else None)
+                          mag=rec.mag_t if mag else None).quaternion_wxyz
 
 
 # -- world frame and declination ---------------------------------------------------
@@ -226,7 +226,7 @@ def test_zero_heading_turns_only_yaw_and_the_six_axis_filter_goes_on_as_its_twin
     # From there on it is the unzeroed filter turned by the same angle: the tilt loop and
     # the offset estimator never saw the turn.
     rest = f.update_batch(rec.gyro_rad_s[cut:], rec.accel_m_s2[cut:], rec.dt_s[cut:],
-                          compiled=False)
+                          compiled=False).quaternion_wxyz
     reference = twin(rec, settings, mag=False)[cut:]
     turned = Rotation.from_euler('z', -yaw_before) * rotation(reference)
     assert np.max(angle_deg(rotation(rest), turned)) < 1e-7
@@ -245,7 +245,7 @@ def test_zero_heading_with_a_field_holds_the_new_zero_against_a_gyro_drift():
     assert abs(math.degrees(yaw_before)) > 10.0  # a turn worth testing
     f.zero_heading()
     rest = f.update_batch(rec.gyro_rad_s[cut:], rec.accel_m_s2[cut:], rec.dt_s[cut:],
-                          mag=rec.mag_t[cut:])
+                          mag=rec.mag_t[cut:]).quaternion_wxyz
     # The twin's magnetic heading turned by the zeroing, to rounding: the field still corrects.
     reference = twin(rec, settings)[cut:]
     turned = Rotation.from_euler('z', -yaw_before) * rotation(reference)
