@@ -198,3 +198,15 @@ def test_a_node_clock_jumping_ahead_is_followed_at_once():
     after = shifted(clocks, shift, [5.005])
     assert after[0] == round(5.005 * NS) + clocks.node_minus_device_ns
     assert shift.steps_forward == 1 and shift.slews_back == 0
+
+
+def test_a_second_stream_on_the_device_clock_takes_the_shift_the_samples_get():
+    clocks = Clocks()
+    shift = stamps.DeviceTimeShift(clocks.device, clocks.node, max_slew=0.01)
+    assert shift.stamp_ns(4.9) == round(4.9 * NS) + clocks.node_minus_device_ns
+    imu = shifted(clocks, shift, [4.990, 4.995, 5.0])
+    clocks.node_minus_device_ns -= NS // 10  # the node clock steps back: the shift slews
+    imu = np.concatenate([imu, shifted(clocks, shift, [5.005, 5.010])])
+    # A field sample between the last two IMU samples is stamped between them.
+    assert imu[-2] < shift.stamp_ns(5.0075) < imu[-1]
+    assert shift.stamp_ns(5.010) == imu[-1]

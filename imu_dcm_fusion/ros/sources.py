@@ -116,7 +116,7 @@ class DeviceSource:
         except ValueError as error:
             raise StartupError(f'bad mpu6050 parameter: {error}', EXIT_BAD_PARAMETERS) from None
         self.chip = 'MPU-6050'  # the family, until WHO_AM_I names the part
-        self._flow, self._log, self._clock_ns = flow, log, clock_ns
+        self._flow, self._log = flow, log
         self.recalibrate_on_reconnect = values['recalibrate_on_reconnect']
         self.emulator = None
         self.magnetometer = None
@@ -232,10 +232,8 @@ class DeviceSource:
         if mag is None:
             return
         samples = mag.poll()
-        if samples:
-            offset_ns = self._clock_ns() - round(mag.clock_s() * 1e9)
-            for t_s, field_t in samples:
-                self._flow.field.take_device(round(t_s * 1e9) + offset_ns, field_t)
+        for t_s, field_t in samples:
+            self._flow.field.take_device(self.time_shift.stamp_ns(t_s), field_t)
 
     def _found(self):
         """Say which part the driver found, for the log."""

@@ -413,6 +413,18 @@ class DeviceTimeShift:
             self._at_s = float(time_s[-1])
         return stamps_ns + target_ns
 
+    def stamp_ns(self, time_s):
+        """Return the node-clock stamp (int ns) of one device time at the shift applied now.
+
+        For a second stream on the same device clock (the magnetometer
+        behind the chip): its stamps take the shift the IMU samples get,
+        with no reading and no slew step of their own, so that both streams
+        stay on one time base.
+        """
+        if self.target_ns is None:
+            self.measure()
+        return round(time_s * 1e9) + self._shift_ns
+
     @property
     def slewing_s(self):
         """How far the applied shift still is from the target, s (positive: stamps ahead)."""
