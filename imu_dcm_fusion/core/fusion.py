@@ -399,10 +399,15 @@ class DcmFilter:
             of it.
 
         """
+        if type(gyro_rad_s) is np.ndarray:
+            # Python floats at once: unpacking an array makes NumPy scalars, slow to convert.
+            gyro_rad_s = gyro_rad_s.tolist()
+        if type(accel_m_s2) is np.ndarray:
+            accel_m_s2 = accel_m_s2.tolist()
         gx, gy, gz = gyro_rad_s
         ax, ay, az = accel_m_s2
-        if mag is None and self._state[kernel.S_MAG_STATE] == kernel.MAG_NONE:
-            outcome = (self._step or kernel.update)(
+        if mag is None and self._state[_S_MAG_STATE] == _MAG_NONE:
+            outcome = (self._step or _update)(
                 self._state, self._params, float(gx), float(gy), float(gz),
                 float(ax), float(ay), float(az), float(dt_s))
         else:
@@ -423,37 +428,15 @@ class DcmFilter:
         return s if self._step is None else s.tolist()
 
     def _estimate(self, rejected):
+        # Built once per sample: positionally, from the state read once, with the
+        # layout's indices bound at import (see _new_tuple).
         s = self._plain()
-        return Estimate(tuple(s[kernel.S_QW:kernel.S_QZ + 1]), kernel.euler(s),
-                        self._status(rejected, s))
-
-    def _status(self, rejected, s):
-        return FilterStatus(
-            initialized=bool(s[kernel.S_INITIALIZED]),
-            calibration=self._calibration(s),
-            gyro_offset_rad_s=tuple(s[kernel.S_OFF:kernel.S_OFF + 3]),
-            integral=tuple(s[kernel.S_INT:kernel.S_INT + 3]),
-            rejected=rejected,
-            at_rest=bool(s[kernel.S_AT_REST]),
-            gyro_offset_sigma_rad_s=kernel.offset_sigma(s),
-            heading_sigma_rad=math.sqrt(s[kernel.S_HEADING_VAR]),
-            mag=_MAG_STATUS[s[kernel.S_MAG_STATE]],
-        )
-
-    def _calibration(self, s):
-        if s[kernel.S_CALIBRATING]:
-            return Calibration.RUNNING if s[kernel.S_CAL_COUNT] > 0 else Calibration.PENDING
-        result = s[kernel.S_CAL_RESULT]
-        if result == kernel.CAL_DONE:
-            return Calibration.DONE
-        if result == kernel.CAL_ABORTED_MOVING:
-            return Calibration.MOVING
-        return Calibration.OFF
+        return _new_tuple(Estimate, (tuple(s[_QUATERNION]), _euler(s), _status(rejected, s)))
 
     @property
     def status(self):
         """Return the current :class:`FilterStatus`."""
-        return self._status(Rejection.NONE, self._plain())
+        return _status(Rejection.NONE, self._plain())
 
     @property
     def quaternion_wxyz(self):
@@ -531,6 +514,39 @@ def _float_triple(name, values):
     if len(triple) != 3 or not all(math.isfinite(v) for v in triple):
         raise ValueError(f'{name} must be 3 finite numbers, got {values!r}')
     return triple
+
+
+# The per-sample path's names, bound once: update() runs at the IMU's rate.
+_update = kernel.update
+_euler = kernel.euler
+_offset_sigma = kernel.offset_sigma
+_S_MAG_STATE = kernel.S_MAG_STATE
+_MAG_NONE = kernel.MAG_NONE
+_QUATERNION = slice(kernel.S_QW, kernel.S_QZ + 1)
+_OFFSET = slice(kernel.S_OFF, kernel.S_OFF + 3)
+_INTEGRAL = slice(kernel.S_INT, kernel.S_INT + 3)
+# A NamedTuple from a tuple of its fields in order, without its keyword call.
+_new_tuple = tuple.__new__
+
+
+def _status(rejected, s):
+    """Return the :class:`FilterStatus` of the state ``s`` (a list), with this ``rejected``."""
+    return _new_tuple(FilterStatus, (
+        s[kernel.S_INITIALIZED] != 0.0, _calibration(s), tuple(s[_OFFSET]),
+        tuple(s[_INTEGRAL]), rejected, s[kernel.S_AT_REST] != 0.0, _offset_sigma(s),
+        math.sqrt(s[kernel.S_HEADING_VAR]), _MAG_STATUS[s[_S_MAG_STATE]]))
+
+
+def _calibration(s):
+    """Return the :class:`Calibration` of the state ``s``."""
+    if s[kernel.S_CALIBRATING]:
+        return Calibration.RUNNING if s[kernel.S_CAL_COUNT] > 0 else Calibration.PENDING
+    result = s[kernel.S_CAL_RESULT]
+    if result == kernel.CAL_DONE:
+        return Calibration.DONE
+    if result == kernel.CAL_ABORTED_MOVING:
+        return Calibration.MOVING
+    return Calibration.OFF
 
 
 def _compiled(name):

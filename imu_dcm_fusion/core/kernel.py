@@ -291,16 +291,23 @@ def _detect_rest(state, params, gx, gy, gz, ax, ay, az, dt_s):
     looks like an offset in 6D; :func:`_offset_at_rest` gates that part.
     """
     k = state[S_DECAY_REST]
-    g = (gx, gy, gz)
-    a = (ax, ay, az)
-    dg2 = 0.0
-    da2 = 0.0
-    for i in range(3):
-        state[S_REST_GYRO + i] += k * (g[i] - state[S_REST_GYRO + i])
-        state[S_REST_ACCEL + i] += k * (a[i] - state[S_REST_ACCEL + i])
-        dg2 += (g[i] - state[S_REST_GYRO + i]) ** 2
-        da2 += (a[i] - state[S_REST_ACCEL + i]) ** 2
+    # Per axis, as in a loop over them, written out: this runs every sample.
+    lgx, lgy, lgz = state[S_REST_GYRO], state[S_REST_GYRO + 1], state[S_REST_GYRO + 2]
     fx, fy, fz = state[S_REST_ACCEL], state[S_REST_ACCEL + 1], state[S_REST_ACCEL + 2]
+    lgx += k * (gx - lgx)
+    lgy += k * (gy - lgy)
+    lgz += k * (gz - lgz)
+    fx += k * (ax - fx)
+    fy += k * (ay - fy)
+    fz += k * (az - fz)
+    state[S_REST_GYRO] = lgx
+    state[S_REST_GYRO + 1] = lgy
+    state[S_REST_GYRO + 2] = lgz
+    state[S_REST_ACCEL] = fx
+    state[S_REST_ACCEL + 1] = fy
+    state[S_REST_ACCEL + 2] = fz
+    dg2 = (gx - lgx) ** 2 + (gy - lgy) ** 2 + (gz - lgz) ** 2
+    da2 = (ax - fx) ** 2 + (ay - fy) ** 2 + (az - fz) ** 2
     norm = math.sqrt(fx * fx + fy * fy + fz * fz)
     steady = (dg2 <= params[P_REST_GYRO_TOL] ** 2 and da2 <= params[P_REST_ACCEL_TOL] ** 2
               and norm >= params[P_MIN_ACCEL] and norm > 0.0)
@@ -317,8 +324,9 @@ def _detect_rest(state, params, gx, gy, gz, ax, ay, az, dt_s):
     if steady:
         state[S_REST_TIME] += dt_s
         weight = dt_s / state[S_REST_TIME]
-        for i in range(3):
-            state[S_REST_MEAN + i] += weight * (g[i] - state[S_REST_MEAN + i])
+        state[S_REST_MEAN] += weight * (gx - state[S_REST_MEAN])
+        state[S_REST_MEAN + 1] += weight * (gy - state[S_REST_MEAN + 1])
+        state[S_REST_MEAN + 2] += weight * (gz - state[S_REST_MEAN + 2])
     else:
         state[S_REST_TIME] = 0.0
     return state[S_REST_TIME] >= params[P_REST_MIN_TIME]
@@ -374,29 +382,33 @@ def offset_sigma(state):
 
 
 @_jitable
-def _cov_row(state, i, h):
-    """Row i of P times h."""
-    row = S_OFF_COV + _N_EST * i
-    return (state[row] * h[0] + state[row + 1] * h[1] + state[row + 2] * h[2]
-            + state[row + 3] * h[3] + state[row + 4] * h[4])
-
-
-@_jitable
 def _cov_times(state, h):
     """Product P h of the estimator's covariance with a 5-vector."""
-    return (_cov_row(state, 0, h), _cov_row(state, 1, h), _cov_row(state, 2, h),
-            _cov_row(state, 3, h), _cov_row(state, 4, h))
+    h0, h1, h2, h3, h4 = h
+    p = S_OFF_COV
+    return (state[p] * h0 + state[p + 1] * h1 + state[p + 2] * h2 + state[p + 3] * h3
+            + state[p + 4] * h4,
+            state[p + 5] * h0 + state[p + 6] * h1 + state[p + 7] * h2 + state[p + 8] * h3
+            + state[p + 9] * h4,
+            state[p + 10] * h0 + state[p + 11] * h1 + state[p + 12] * h2 + state[p + 13] * h3
+            + state[p + 14] * h4,
+            state[p + 15] * h0 + state[p + 16] * h1 + state[p + 17] * h2 + state[p + 18] * h3
+            + state[p + 19] * h4,
+            state[p + 20] * h0 + state[p + 21] * h1 + state[p + 22] * h2 + state[p + 23] * h3
+            + state[p + 24] * h4)
 
 
 @_jitable
 def _cov_subtract(state, k, a):
     """P -= (k a^T + a k^T) / 2; summed over a Kalman update's terms, that is K H P."""
     for i in range(_N_EST):
-        for j in range(i, _N_EST):
-            d = 0.5 * (k[i] * a[j] + a[i] * k[j])
-            state[S_OFF_COV + _N_EST * i + j] -= d
-            if j != i:
-                state[S_OFF_COV + _N_EST * j + i] -= d
+        ki, ai = k[i], a[i]
+        row = S_OFF_COV + _N_EST * i
+        state[row + i] -= 0.5 * (ki * ai + ai * ki)
+        for j in range(i + 1, _N_EST):
+            d = 0.5 * (ki * a[j] + ai * k[j])
+            state[row + j] -= d
+            state[S_OFF_COV + _N_EST * j + i] -= d
 
 
 @_jitable
@@ -421,8 +433,8 @@ def _offset_predict(state, params, dt_s):
     """Let the offset's variance grow by its random walk, up to ``P_OFFSET_SIGMA_MAX``."""
     walk = params[P_OFFSET_WALK] ** 2 * dt_s
     cap = params[P_OFFSET_SIGMA_MAX] ** 2
-    for i in range(3):
-        j = S_OFF_COV + (_N_EST + 1) * i
+    # The diagonal's offset entries, as constants: this runs every sample.
+    for j in (S_OFF_COV, S_OFF_COV + _N_EST + 1, S_OFF_COV + 2 * (_N_EST + 1)):
         if state[j] < cap:
             state[j] = min(state[j] + walk, cap)
 
@@ -522,12 +534,28 @@ def _gated_rest_update(state, hx, hy, hz, variance, tolerance, proof):
 
 @_jitable
 def _shadow_filter(state, k):
-    """Run the shadow's half of the earth-frame low-pass step, x += k (phi - x)."""
-    for j in range(6):
-        state[S_SHADOW_X + j] += k * (state[S_SHADOW_PHI + j] - state[S_SHADOW_X + j])
-    for j in range(2):
-        state[S_SHADOW_MX + j] += k * (state[S_SHADOW_MPHI + j] - state[S_SHADOW_MX + j])
-    state[S_SHADOW_FREE + 1] += k * (state[S_SHADOW_FREE] - state[S_SHADOW_FREE + 1])
+    """Run the shadow's half of the earth-frame low-pass step, x += k (phi - x).
+
+    Written out element by element, as :func:`_shadow_integrate`: it runs
+    every sample, and the plain Python step pays for each loop turn.
+    """
+    x, p = S_SHADOW_X, S_SHADOW_PHI
+    x0, x1, x2, x3, x4, x5 = state[x], state[x + 1], state[x + 2], state[x + 3], state[x + 4], \
+        state[x + 5]
+    p0, p1, p2, p3, p4, p5 = state[p], state[p + 1], state[p + 2], state[p + 3], state[p + 4], \
+        state[p + 5]
+    mx0, mx1, mp0, mp1 = state[S_SHADOW_MX], state[S_SHADOW_MX + 1], state[S_SHADOW_MPHI], \
+        state[S_SHADOW_MPHI + 1]
+    free, free_x = state[S_SHADOW_FREE], state[S_SHADOW_FREE + 1]
+    state[S_SHADOW_X] = x0 + k * (p0 - x0)
+    state[S_SHADOW_X + 1] = x1 + k * (p1 - x1)
+    state[S_SHADOW_X + 2] = x2 + k * (p2 - x2)
+    state[S_SHADOW_X + 3] = x3 + k * (p3 - x3)
+    state[S_SHADOW_X + 4] = x4 + k * (p4 - x4)
+    state[S_SHADOW_X + 5] = x5 + k * (p5 - x5)
+    state[S_SHADOW_MX] = mx0 + k * (mp0 - mx0)
+    state[S_SHADOW_MX + 1] = mx1 + k * (mp1 - mx1)
+    state[S_SHADOW_FREE + 1] = free_x + k * (free - free_x)
 
 
 @_jitable
@@ -536,13 +564,25 @@ def _shadow_integrate(state, r, kp, bx, by, bz, dt_s):
 
     ``bx, by, bz`` is the offset the gyro step has just subtracted.
     """
-    for row in range(2):
-        for col in range(3):
-            j = 3 * row + col
-            state[S_SHADOW_PHI + j] += dt_s * (r[3 * row + col] - kp * state[S_SHADOW_X + j])
-        driven = r[3 * row] * bx + r[3 * row + 1] * by + r[3 * row + 2] * bz
-        state[S_SHADOW_MPHI + row] += dt_s * (driven - kp * state[S_SHADOW_MX + row])
-    state[S_SHADOW_FREE] -= dt_s * kp * state[S_SHADOW_FREE + 1]
+    x, p = S_SHADOW_X, S_SHADOW_PHI
+    x0, x1, x2, x3, x4, x5 = state[x], state[x + 1], state[x + 2], state[x + 3], state[x + 4], \
+        state[x + 5]
+    p0, p1, p2, p3, p4, p5 = state[p], state[p + 1], state[p + 2], state[p + 3], state[p + 4], \
+        state[p + 5]
+    mx0, mx1, mp0, mp1 = state[S_SHADOW_MX], state[S_SHADOW_MX + 1], state[S_SHADOW_MPHI], \
+        state[S_SHADOW_MPHI + 1]
+    free, free_x = state[S_SHADOW_FREE], state[S_SHADOW_FREE + 1]
+    state[S_SHADOW_PHI] = p0 + dt_s * (r[0] - kp * x0)
+    state[S_SHADOW_PHI + 1] = p1 + dt_s * (r[1] - kp * x1)
+    state[S_SHADOW_PHI + 2] = p2 + dt_s * (r[2] - kp * x2)
+    state[S_SHADOW_PHI + 3] = p3 + dt_s * (r[3] - kp * x3)
+    state[S_SHADOW_PHI + 4] = p4 + dt_s * (r[4] - kp * x4)
+    state[S_SHADOW_PHI + 5] = p5 + dt_s * (r[5] - kp * x5)
+    driven = r[0] * bx + r[1] * by + r[2] * bz
+    state[S_SHADOW_MPHI] = mp0 + dt_s * (driven - kp * mx0)
+    driven = r[3] * bx + r[4] * by + r[5] * bz
+    state[S_SHADOW_MPHI + 1] = mp1 + dt_s * (driven - kp * mx1)
+    state[S_SHADOW_FREE] = free - dt_s * kp * free_x
 
 
 @_jitable
@@ -824,12 +864,16 @@ def euler(state):
 @_jitable
 def check_input(state, params, gx, gy, gz, ax, ay, az, dt_s):
     """Return ``USED`` if a sample may reach :func:`step`, else why it may not."""
-    for v in (gx, gy, gz, ax, ay, az, dt_s):
-        if not math.isfinite(v):
-            return NON_FINITE
-    if max(abs(gx), abs(gy), abs(gz)) > params[P_MAX_GYRO]:
+    # v - v is 0 for a finite v and NaN for an infinite or NaN one: one test
+    # for all seven (no fastmath, so the compiler keeps the subtractions).
+    if not math.isfinite((gx - gx) + (gy - gy) + (gz - gz) + (ax - ax) + (ay - ay)
+                         + (az - az) + (dt_s - dt_s)):
+        return NON_FINITE
+    limit = params[P_MAX_GYRO]
+    if abs(gx) > limit or abs(gy) > limit or abs(gz) > limit:
         return GYRO_OUT_OF_RANGE
-    if max(abs(ax), abs(ay), abs(az)) > params[P_MAX_ACCEL]:
+    limit = params[P_MAX_ACCEL]
+    if abs(ax) > limit or abs(ay) > limit or abs(az) > limit:
         return ACCEL_OUT_OF_RANGE
     if state[S_INITIALIZED] != 0.0:
         # Before the first sample there is no previous time to be behind.
