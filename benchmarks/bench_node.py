@@ -30,6 +30,11 @@ measurement window, as a share of one core), messages lost, and the
 end-to-end latency p50/p99 (receive time minus the stamp set at publish).
 The done-when of the node issue: at 1 kHz no loss and CPU <= 0.7x relay.
 
+``--mag-hz F`` also publishes a constant ``sensor_msgs/MagneticField`` on
+``imu/mag`` at F Hz (F at most the IMU rate; the relay does not subscribe to
+it), so that the node runs its heading term: the 9-axis cost next to the
+same relay.
+
 ``python benchmarks/bench_node.py relay`` is the relay itself.
 
 ``python benchmarks/bench_node.py callback`` times, in this process, the
@@ -152,8 +157,11 @@ def cpu_seconds(pid):
     return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS_HZ
 
 
-def measure(process, rate_hz, seconds, domain_id, settled=None):
+def measure(process, rate_hz, seconds, domain_id, settled=None, mag_hz=0.0):
     """Feed ``process`` at ``rate_hz`` for ``seconds`` after a warm-up; return the figures.
+
+    With ``mag_hz`` > 0 a field sample goes to ``imu/mag`` with every
+    ``rate_hz / mag_hz``-th IMU sample.
 
     ``settled(values)``, if given, is asked of each ``/diagnostics`` entry's
     values before feeding starts: the node's compiled step must be in use
@@ -163,7 +171,7 @@ def measure(process, rate_hz, seconds, domain_id, settled=None):
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.experimental import EventsExecutor
     from rclpy.qos import QoSProfile
-    from sensor_msgs.msg import Imu
+    from sensor_msgs.msg import Imu, MagneticField
 
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain_id)
@@ -174,6 +182,12 @@ def measure(process, rate_hz, seconds, domain_id, settled=None):
         received.append((harness.stamp_ns(msg), time.time_ns()))
 
     pub = node.create_publisher(Imu, 'imu/data_raw', QoSProfile(depth=1000))
+    mag_pub = node.create_publisher(MagneticField, 'imu/mag', QoSProfile(depth=1000))
+    mag_every = max(1, round(rate_hz / mag_hz)) if mag_hz > 0.0 else 0
+    field = MagneticField()
+    field.header.frame_id = 'imu_link'
+    # About the earth's field at mid latitudes, tesla, body frame of a level sensor.
+    field.magnetic_field.x, field.magnetic_field.y, field.magnetic_field.z = 2e-5, 0.0, -4e-5
     sub = node.create_subscription(Imu, 'imu/data', on_output, QoSProfile(depth=100000))
     ready = []
 
@@ -210,6 +224,9 @@ def measure(process, rate_hz, seconds, domain_id, settled=None):
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(time.time_ns(),
                                                                     1_000_000_000)
             pub.publish(msg)
+            if mag_every and k % mag_every == 0:
+                field.header.stamp = msg.header.stamp
+                mag_pub.publish(field)
         window['cpu1_s'] = cpu_seconds(process.pid)
         window['t1_s'] = time.monotonic()
         window['sent'] = total - int(WARMUP_S * rate_hz)
@@ -254,6 +271,8 @@ def main(argv=None):
     parser.add_argument('--python-step', action='store_true',
                         help='run the node with compiled_step false: no compiling to wait for '
                              '(minutes on a busy machine with a cold numba cache)')
+    parser.add_argument('--mag-hz', type=float, default=0.0,
+                        help='also publish a field on imu/mag at this rate, Hz (0: none)')
     args = parser.parse_args(argv)
     if args.mode == 'relay':
         return run_relay()
@@ -286,7 +305,8 @@ def main(argv=None):
                 settled = settled_by[name]
                 process = harness.NodeProcess(command, env, Path(tmp) / 'process.log')
                 try:
-                    r = measure(process, rate_hz, args.seconds, domain_id, settled)
+                    r = measure(process, rate_hz, args.seconds, domain_id, settled,
+                                min(args.mag_hz, rate_hz))
                     code = process.interrupt()
                 finally:
                     process.stop()

@@ -14,6 +14,9 @@
 
 """Per-sample cost of ``DcmFilter.update`` next to peers, on the same data in the same run.
 
+Ours twice: with the plain Python step, and with the numba-compiled step
+the node takes over once it is ready (``use_compiled_step``; compiled or
+loaded from numba's cache before timing, if numba is installed).
 Peers: ahrs' Mahony (pure Python/NumPy), x-io Fusion (``imufusion``, C) and VQF
 (``vqf``, C++), each called once per sample from Python as a node would.
 Run on demand (``pip install -r requirements-bench.txt``), from the
@@ -34,10 +37,16 @@ from bench_batch import best_time_s, load
 from imu_dcm_fusion.core import constants, fusion
 
 
-def ours(gyro, accel, dt_s):
+def ours(gyro, accel, dt_s, step=None):
     f = fusion.DcmFilter()
+    if step is not None:
+        f.use_compiled_step(step)
     for g, a in zip(gyro, accel):
         f.update(g, a, dt_s)
+
+
+def ours_compiled(gyro, accel, dt_s):
+    ours(gyro, accel, dt_s, fusion.compiled_step())
 
 
 def ahrs_mahony(gyro, accel, dt_s):
@@ -67,7 +76,8 @@ def vqf_update(gyro, accel, dt_s):
         f.getQuat6D()
 
 
-PEERS = {'imu_dcm_fusion DcmFilter.update': ours, 'ahrs Mahony.updateIMU': ahrs_mahony,
+PEERS = {'imu_dcm_fusion DcmFilter.update': ours,
+         'imu_dcm_fusion, compiled step': ours_compiled, 'ahrs Mahony.updateIMU': ahrs_mahony,
          'x-io Fusion (imufusion)': xio_fusion, 'VQF update (vqf)': vqf_update}
 
 
@@ -79,9 +89,12 @@ def main():
     args = parser.parse_args()
     gyro, accel, dt, _ = load(args.recording, args.samples)
     dt_s = float(dt[0])
+    peers = dict(PEERS)
+    if fusion.compiled_step() is None:  # compiles it, or loads it from the cache, once
+        del peers['imu_dcm_fusion, compiled step']
     # CPU time, not wall time: the per-sample cost, whatever else the machine does.
     results = {name: best_time_s(f, (gyro, accel, dt_s), args.repeats, time.process_time)
-               / len(gyro) * 1e6 for name, f in PEERS.items()}
+               / len(gyro) * 1e6 for name, f in peers.items()}
     reference = results['imu_dcm_fusion DcmFilter.update']
     print(f'{len(gyro)} samples, best of {args.repeats}, CPU time per sample')
     print(f'{"filter":<34} {"us/sample":>10} {"vs ours":>8}')
