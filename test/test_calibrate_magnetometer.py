@@ -294,9 +294,9 @@ def assert_heads_as_the_iron_free_board(board, model, seed, label, capsys):
         heading[name] = signed_heading_error_deg(q, truth)
     rmse = {name: float(np.sqrt(np.mean(e ** 2))) for name, e in heading.items()}
     gap = float(np.sqrt(np.mean((heading['calibrated'] - heading['iron free']) ** 2)))
+    rounded = {k: round(v, 2) for k, v in rmse.items()}
     with capsys.disabled():
-        print(f'\n{label}: heading RMSE deg '
-              f'{ {k: round(v, 2) for k, v in rmse.items()} }, calibrated - iron free {gap:.2f}')
+        print(f'\n{label}: heading RMSE deg {rounded}, calibrated - iron free {gap:.2f}')
     assert rmse['raw'] > 3.0
     assert gap < 1.0
     assert rmse['calibrated'] < rmse['iron free'] + 1.0
