@@ -16,6 +16,7 @@
 
 import pytest
 
+from imu_dcm_fusion.device import clock as stamp_clock
 import node_harness as harness
 
 pytest.importorskip('rclpy')
@@ -70,7 +71,9 @@ def test_imu_temperature_publishes_about_once_a_second_in_the_imu_frame(start_no
     assert all(m.header.frame_id == 'imu_link' for m in received)
     stamps = [harness.stamp_ns(m) for m in received]
     gaps_s = [(b - a) * 1e-9 for a, b in zip(stamps, stamps[1:])]
-    assert all(1.0 <= gap <= 1.5 for gap in gaps_s), gaps_s  # by the sample stamps
+    # By the sample stamps, 1 s of device time apart; their shift onto ROS time slews by at
+    # most MAX_SLEW of the device time (a starved poll's clock reading), so the gap may too.
+    assert all(1.0 - stamp_clock.MAX_SLEW <= gap <= 1.5 for gap in gaps_s), gaps_s
     _, values = peer.wait_diagnostics(lambda status, values: 'device temperature_c' in values,
                                       20.0, 'the temperature on /diagnostics')
     assert float(values['device temperature_c']) == pytest.approx(25.0, abs=0.01)
