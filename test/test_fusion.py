@@ -418,7 +418,8 @@ def test_outcome_codes_are_distinct_and_each_has_its_own_rejection():
     choices = {'GYRO', 'ACCEL', 'FULL', 'PI', 'IMP', 'COMP'}
     outcomes = {name: value for name, value in vars(kernel).items()
                 if name.isupper() and isinstance(value, int) and name not in choices
-                and not name.startswith(('P_', 'S_', 'N_', 'CAL_', 'MAG_', '_'))}
+                and not name.startswith(('P_', 'S_', 'R_', 'N_', 'CAL_', 'CALIBRATION_', 'MAG_',
+                                         '_'))}
     assert len(set(outcomes.values())) == len(outcomes), outcomes
     assert set(outcomes.values()) == set(fusion.REJECTIONS)
     assert set(fusion.REJECTIONS.values()) == set(fusion.Rejection)

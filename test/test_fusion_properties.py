@@ -179,4 +179,8 @@ def test_legal_settings_changed_mid_stream_never_raise_or_emit_nan_on_either_pat
         np.testing.assert_array_equal(compiled.outcome, python.outcome)
         for f in filters:
             assert f.status == per_sample.status
-            check_estimate(f._estimate(Rejection.NONE))
+            check_estimate(f.estimate)
+        if estimates:
+            last = estimates[-1]
+            assert per_sample.estimate == last._replace(
+                status=last.status._replace(rejected=Rejection.NONE))

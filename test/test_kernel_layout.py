@@ -12,10 +12,12 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The kernel's flat layout: parameter slots a permutation, state slots disjoint."""
+"""The kernel's flat layout: parameter slots a permutation, state and readout slots disjoint."""
 
 import re
 from pathlib import Path
+
+import pytest
 
 from imu_dcm_fusion.core import filter_settings, kernel
 
@@ -23,7 +25,7 @@ SOURCE = Path(kernel.__file__).read_text(encoding='utf-8')
 
 
 def declared(prefix):
-    """Return ``{name: (start, width)}`` of the ``P_`` or ``S_`` constants.
+    """Return ``{name: (start, width)}`` of the ``P_``, ``S_`` or ``R_`` constants.
 
     The width of a slot is read from its comment (``# 41..65 ...``), one
     when the comment names no range.
@@ -77,11 +79,14 @@ def test_each_setting_names_its_own_slot():
     assert sorted(slots) == list(range(kernel.N_PARAMS))
 
 
-def test_state_slices_do_not_overlap_and_fill_the_vector():
-    slots = declared('S_')
+@pytest.mark.parametrize('prefix, size', [('S_', kernel.N_STATE), ('R_', kernel.N_READOUT)])
+def test_slices_do_not_overlap_and_fill_the_vector(prefix, size):
     cells = []
-    for start, width in slots.values():
+    for start, width in declared(prefix).values():
         cells.extend(range(start, start + width))
-    assert sorted(cells) == list(range(kernel.N_STATE)), sorted(set(
+    assert sorted(cells) == list(range(size)), sorted(set(
         c for c in cells if cells.count(c) > 1))
+
+
+def test_the_initial_state_fills_the_state_vector():
     assert len(kernel.initial_state()) == kernel.N_STATE

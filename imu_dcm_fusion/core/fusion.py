@@ -138,6 +138,13 @@ class Calibration(str, enum.Enum):
     """No calibration was asked for."""
 
 
+_CALIBRATION = {kernel.CALIBRATION_OFF: Calibration.OFF,
+                kernel.CALIBRATION_PENDING: Calibration.PENDING,
+                kernel.CALIBRATION_RUNNING: Calibration.RUNNING,
+                kernel.CALIBRATION_DONE: Calibration.DONE,
+                kernel.CALIBRATION_MOVING: Calibration.MOVING}
+
+
 class FilterStatus(NamedTuple):
     """What the filter is doing, for diagnostics."""
 
@@ -227,6 +234,8 @@ class DcmFilter:
         # one on arrays: the state and parameters are held in the form the
         # step in use takes.
         self._step = None
+        # What update() reports, written by the step (see kernel.readout).
+        self._readout = [0.0] * kernel.N_READOUT
         self._params = self._settings.to_params()
         # A heading turned before the first field sample is kept by that sample.
         self._keep_heading = False
@@ -254,6 +263,7 @@ class DcmFilter:
         self._step = step
         self._state = np.array(self._state)
         self._params = np.array(self._params)
+        self._readout = np.zeros(kernel.N_READOUT)
 
     @property
     def settings(self):
@@ -407,16 +417,17 @@ class DcmFilter:
         gx, gy, gz = gyro_rad_s
         ax, ay, az = accel_m_s2
         if mag is None and self._state[_S_MAG_STATE] == _MAG_NONE:
-            outcome = (self._step or _update)(
+            outcome = (self._step or _update_read)(
                 self._state, self._params, float(gx), float(gy), float(gz),
-                float(ax), float(ay), float(az), float(dt_s))
+                float(ax), float(ay), float(az), float(dt_s), self._readout)
         else:
             mx, my, mz = (math.nan,) * 3 if mag is None else mag
-            step = kernel.update_mag if self._step is None else _compiled('update_mag')
+            step = _update_mag_read if self._step is None else _compiled('update_mag_read')
             outcome = step(self._state, self._params, float(gx), float(gy), float(gz),
                            float(ax), float(ay), float(az), float(mx), float(my), float(mz),
-                           float(dt_s))
-        return self._estimate(REJECTIONS[outcome])
+                           float(dt_s), self._readout)
+        r = self._readout if self._step is None else self._readout.tolist()
+        return _estimate(REJECTIONS[outcome], r)
 
     def _held(self, values):
         """Return a list of state or parameters in the form the step in use takes."""
@@ -427,16 +438,17 @@ class DcmFilter:
         s = self._state
         return s if self._step is None else s.tolist()
 
-    def _estimate(self, rejected):
-        # Built once per sample: positionally, from the state read once, with the
-        # layout's indices bound at import (see _new_tuple).
-        s = self._plain()
-        return _new_tuple(Estimate, (tuple(s[_QUATERNION]), _euler(s), _status(rejected, s)))
+    @property
+    def estimate(self):
+        """Return the current :class:`Estimate`, its ``status.rejected`` ``Rejection.NONE``."""
+        r = [0.0] * kernel.N_READOUT
+        kernel.readout(self._plain(), r)
+        return _estimate(Rejection.NONE, r)
 
     @property
     def status(self):
         """Return the current :class:`FilterStatus`."""
-        return _status(Rejection.NONE, self._plain())
+        return self.estimate.status
 
     @property
     def quaternion_wxyz(self):
@@ -517,36 +529,32 @@ def _float_triple(name, values):
 
 
 # The per-sample path's names, bound once: update() runs at the IMU's rate.
-_update = kernel.update
-_euler = kernel.euler
-_offset_sigma = kernel.offset_sigma
+_update_read = kernel.update_read
+_update_mag_read = kernel.update_mag_read
 _S_MAG_STATE = kernel.S_MAG_STATE
 _MAG_NONE = kernel.MAG_NONE
-_QUATERNION = slice(kernel.S_QW, kernel.S_QZ + 1)
-_OFFSET = slice(kernel.S_OFF, kernel.S_OFF + 3)
-_INTEGRAL = slice(kernel.S_INT, kernel.S_INT + 3)
+_QUATERNION = slice(kernel.R_QUATERNION, kernel.R_QUATERNION + 4)
+_EULER = slice(kernel.R_EULER, kernel.R_EULER + 3)
+_OFFSET = slice(kernel.R_OFF, kernel.R_OFF + 3)
+_INTEGRAL = slice(kernel.R_INT, kernel.R_INT + 3)
+_OFFSET_SIGMA = slice(kernel.R_OFF_SIGMA, kernel.R_OFF_SIGMA + 3)
 # A NamedTuple from a tuple of its fields in order, without its keyword call.
 _new_tuple = tuple.__new__
 
 
-def _status(rejected, s):
-    """Return the :class:`FilterStatus` of the state ``s`` (a list), with this ``rejected``."""
+def _estimate(rejected, r):
+    """Return the :class:`Estimate` of the readout ``r`` (a list), with this ``rejected``."""
+    # Built once per sample: positionally, from the readout converted once,
+    # with its indices bound at import (see _new_tuple).
+    return _new_tuple(Estimate, (tuple(r[_QUATERNION]), tuple(r[_EULER]), _status(rejected, r)))
+
+
+def _status(rejected, r):
+    """Return the :class:`FilterStatus` of the readout ``r`` (a list), with this ``rejected``."""
     return _new_tuple(FilterStatus, (
-        s[kernel.S_INITIALIZED] != 0.0, _calibration(s), tuple(s[_OFFSET]),
-        tuple(s[_INTEGRAL]), rejected, s[kernel.S_AT_REST] != 0.0, _offset_sigma(s),
-        math.sqrt(s[kernel.S_HEADING_VAR]), _MAG_STATUS[s[_S_MAG_STATE]]))
-
-
-def _calibration(s):
-    """Return the :class:`Calibration` of the state ``s``."""
-    if s[kernel.S_CALIBRATING]:
-        return Calibration.RUNNING if s[kernel.S_CAL_COUNT] > 0 else Calibration.PENDING
-    result = s[kernel.S_CAL_RESULT]
-    if result == kernel.CAL_DONE:
-        return Calibration.DONE
-    if result == kernel.CAL_ABORTED_MOVING:
-        return Calibration.MOVING
-    return Calibration.OFF
+        r[kernel.R_INITIALIZED] != 0.0, _CALIBRATION[r[kernel.R_CALIBRATION]],
+        tuple(r[_OFFSET]), tuple(r[_INTEGRAL]), rejected, r[kernel.R_AT_REST] != 0.0,
+        tuple(r[_OFFSET_SIGMA]), r[kernel.R_HEADING_SIGMA], _MAG_STATUS[r[kernel.R_MAG_STATE]]))
 
 
 def _compiled(name):
@@ -572,7 +580,7 @@ _COMPILED = {}
 
 
 def compiled_step():
-    """Return :func:`kernel.update` compiled by numba and ready to run, or None without numba.
+    """Return :func:`kernel.update_read` compiled by numba, ready to run; None without numba.
 
     For :meth:`DcmFilter.use_compiled_step`.  The first call in a process
     compiles it and the step with a field sample (seconds) or loads them
@@ -580,12 +588,13 @@ def compiled_step():
     touches no filter, so a program may call it on a thread of its own
     while a filter runs the Python step.
     """
-    step = _compiled('update')
+    step = _compiled('update_read')
     if step is not None:
         state = np.array(kernel.initial_state())
         params = np.array(FilterSettings().to_params())
-        step(state, params, 0.0, 0.0, 0.0, 0.0, 0.0, 9.8, 0.01)
+        out = np.zeros(kernel.N_READOUT)
+        step(state, params, 0.0, 0.0, 0.0, 0.0, 0.0, 9.8, 0.01, out)
         # The heading term's step too, which update() takes with a field sample.
-        _compiled('update_mag')(state, params, 0.0, 0.0, 0.0, 0.0, 0.0, 9.8, 0.0, 2e-5, -4e-5,
-                                0.01)
+        _compiled('update_mag_read')(state, params, 0.0, 0.0, 0.0, 0.0, 0.0, 9.8, 0.0, 2e-5,
+                                     -4e-5, 0.01, out)
     return step

@@ -151,6 +151,27 @@ S_MAG_SINCE = 107                            # time since the previous field sam
 S_HEADING_VAR = 108                          # variance of the heading, rad^2
 N_STATE = 109
 
+# Readout: what an estimate reports after a sample (see readout), one flat
+# row, so that the caller converts one short array instead of the state.
+R_QUATERNION = 0                             # 0..3 orientation, body->ENU
+R_EULER = 4                                  # 4..6 roll, pitch, yaw, rad (Eq. 16)
+R_OFF = 7                                    # 7..9 gyro offset, rad/s
+R_INT = 10                                   # 10..12 integral of the error, s
+R_OFF_SIGMA = 13                             # 13..15 offset's standard deviation, rad/s
+R_HEADING_SIGMA = 16                         # heading's standard deviation, rad
+R_INITIALIZED = 17                           # 1 once the first accel sample set roll/pitch
+R_AT_REST = 18                               # 1 while at rest
+R_CALIBRATION = 19                           # CALIBRATION_* below
+R_MAG_STATE = 20                             # MAG_* below
+N_READOUT = 21
+
+# The calibration window as the readout reports it.
+CALIBRATION_OFF = 0       # none asked for
+CALIBRATION_PENDING = 1   # waiting for its first sample
+CALIBRATION_RUNNING = 2   # averaging
+CALIBRATION_DONE = 3      # a full window at rest set the offset
+CALIBRATION_MOVING = 4    # aborted: the sensor moved
+
 # The estimator's vector: offset x, y, z (rad/s), first tilt error x, y (rad).
 _N_EST = 5
 
@@ -894,6 +915,39 @@ def update(state, params, gx, gy, gz, ax, ay, az, dt_s):
 
 
 @_jitable
+def readout(state, out):
+    """Write what an estimate reports after a sample into ``out`` (``R_*`` indices)."""
+    for i in range(4):
+        out[R_QUATERNION + i] = state[S_QW + i]
+    out[R_EULER], out[R_EULER + 1], out[R_EULER + 2] = euler(state)
+    sigma = offset_sigma(state)
+    for i in range(3):
+        out[R_OFF + i] = state[S_OFF + i]
+        out[R_INT + i] = state[S_INT + i]
+        out[R_OFF_SIGMA + i] = sigma[i]
+    out[R_HEADING_SIGMA] = math.sqrt(state[S_HEADING_VAR])
+    out[R_INITIALIZED] = state[S_INITIALIZED]
+    out[R_AT_REST] = state[S_AT_REST]
+    if state[S_CALIBRATING] != 0.0:
+        calibration = CALIBRATION_RUNNING if state[S_CAL_COUNT] > 0 else CALIBRATION_PENDING
+    elif state[S_CAL_RESULT] == CAL_DONE:
+        calibration = CALIBRATION_DONE
+    elif state[S_CAL_RESULT] == CAL_ABORTED_MOVING:
+        calibration = CALIBRATION_MOVING
+    else:
+        calibration = CALIBRATION_OFF
+    out[R_CALIBRATION] = calibration
+    out[R_MAG_STATE] = state[S_MAG_STATE]
+
+
+def update_read(state, params, gx, gy, gz, ax, ay, az, dt_s, out):
+    """:func:`update`, then :func:`readout` into ``out``: one call per sample for a caller."""
+    outcome = update(state, params, gx, gy, gz, ax, ay, az, dt_s)
+    readout(state, out)
+    return outcome
+
+
+@_jitable
 def _wrap(angle_rad):
     """Wrap an angle into [-pi, pi)."""
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
@@ -1097,6 +1151,13 @@ def update_mag(state, params, gx, gy, gz, ax, ay, az, mx, my, mz, dt_s):
     else:
         state[S_MAG_SINCE] += dt_s
     _heading_correction(state, params, dt_s)
+    return outcome
+
+
+def update_mag_read(state, params, gx, gy, gz, ax, ay, az, mx, my, mz, dt_s, out):
+    """:func:`update_mag`, then :func:`readout` into ``out``."""
+    outcome = update_mag(state, params, gx, gy, gz, ax, ay, az, mx, my, mz, dt_s)
+    readout(state, out)
     return outcome
 
 
