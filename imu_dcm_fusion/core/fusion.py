@@ -237,8 +237,6 @@ class DcmFilter:
         # What update() reports, written by the step (see kernel.readout).
         self._readout = [0.0] * kernel.N_READOUT
         self._params = self._settings.to_params()
-        # A heading turned before the first field sample is kept by that sample.
-        self._keep_heading = False
         self.reset()
 
     @property
@@ -282,15 +280,10 @@ class DcmFilter:
             raise TypeError('settings must be a FilterSettings')
         self._settings = settings
         self._params = self._held(settings.to_params())
-        if self._keep_heading:
-            self._params[kernel.P_MAG_INITIAL] = 0.0
         kernel.settings_changed(self._state)
 
     def reset(self):
         """Forget the orientation, offset and integral; calibrate again from the next sample."""
-        if self._keep_heading:
-            self._keep_heading = False
-            self._params = self._held(self._settings.to_params())
         self._state = self._held(kernel.initial_state())
         kernel.forget_offset(self._state, self._params)
         if self._settings.calibration_time > 0.0:
@@ -331,9 +324,6 @@ class DcmFilter:
                 or not math.isfinite(angle_rad):
             raise ValueError(f'angle_rad must be a finite number, got {angle_rad!r}')
         kernel.turn_heading(self._state, float(angle_rad))
-        if self._state[kernel.S_MAG_STATE] == kernel.MAG_NONE:
-            self._keep_heading = True
-            self._params[kernel.P_MAG_INITIAL] = 0.0
 
     def zero_heading(self):
         """Set the yaw (Eq. 16) to 0 now: :meth:`turn_heading` by minus the yaw."""

@@ -149,7 +149,8 @@ S_MAG_CAND_TIME = 105                        # how long the field has stayed nea
 S_MAG_CAND_TURN = 106                        # how far the sensor turned meanwhile, rad
 S_MAG_SINCE = 107                            # time since the previous field sample, s
 S_HEADING_VAR = 108                          # variance of the heading, rad^2
-N_STATE = 109
+S_HEADING_TURNED = 109                       # 1: turned before a field, its first sample keeps it
+N_STATE = 110
 
 # Readout: what an estimate reports after a sample (see readout), one flat
 # row, so that the caller converts one short array instead of the state.
@@ -1012,7 +1013,7 @@ def _field_in_earth(state, mx, my, mz):
 @_jitable
 def _start_heading(state, params, norm, dip, azimuth):
     """Take the first field sample: reference, and the heading or its zero."""
-    if params[P_MAG_INITIAL] != 0.0:
+    if params[P_MAG_INITIAL] != 0.0 and state[S_HEADING_TURNED] == 0.0:
         _turn_heading(state, azimuth)
         state[S_MAG_NORTH] = 0.0
     else:
@@ -1177,11 +1178,15 @@ def turn_heading(state, angle_rad):
     the heading's zero (``S_MAG_NORTH``, the field's azimuth at yaw 0)
     turns too: the field's azimuth and that zero move by the same angle, so
     the error the heading term sees is what it was, and the term holds the
-    turned heading instead of pulling it back.
+    turned heading instead of pulling it back.  Before the first field
+    sample, that sample keeps the turned heading (``S_HEADING_TURNED``)
+    instead of starting at the magnetic one.
     """
     _turn_heading(state, angle_rad)
     if state[S_MAG_STATE] != MAG_NONE:
         state[S_MAG_NORTH] = _wrap(state[S_MAG_NORTH] - angle_rad)
+    else:
+        state[S_HEADING_TURNED] = 1.0
 
 
 def run(state, params, gyro_rad_s, accel_m_s2, dt_s, out_wxyz, out_outcome, out_offset,
