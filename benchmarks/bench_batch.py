@@ -24,21 +24,26 @@ the ratio to VQF's C++ ``updateBatch``:
 * ours, the same kernel in plain Python (on the first ``--python-samples``);
 * VQF ``VQF(Ts).updateBatch(gyr, acc)`` (C++, 6D);
 * VQF ``offlineVQF`` (C++, forward-backward, 6D) and ``PyVQF.updateBatch``
-  (pure Python, on the first ``--python-samples``), for scale.
+  (pure Python, on the first ``--python-samples``), for scale;
+* with ``--parts``, ours numba-compiled again with the rest detector, the
+  offset estimator in motion and the earth-frame low-pass turned off in
+  turn: what each feature costs per sample.
 
 Run from the repository root (``pip install -r requirements-bench.txt``)::
 
-    PYTHONPATH=. python3 benchmarks/bench_batch.py [RECORDING] [--samples N] [--repeats R]
+    PYTHONPATH=. python3 benchmarks/bench_batch.py [RECORDING] [--samples N] [--repeats R] \
+        [--parts]
 """
 
 import argparse
+import dataclasses
 import os
 import time
 from pathlib import Path
 
 import numpy as np
 
-from imu_dcm_fusion.core import fusion, motions, simulator
+from imu_dcm_fusion.core import filter_settings, fusion, motions, simulator
 from imu_dcm_fusion.offline import bag
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -65,11 +70,23 @@ def load(path, samples):
     return gyro, accel, dt, rec.name
 
 
-def ours(compiled):
-    """Return a runner of a fresh ``DcmFilter().update_batch`` (numba or Python)."""
+def ours(compiled, settings=None):
+    """Return a runner of a fresh ``DcmFilter(settings).update_batch`` (numba or Python)."""
     def run(gyro, accel, dt):
-        fusion.DcmFilter().update_batch(gyro, accel, dt, compiled=compiled).quaternion_wxyz
+        fusion.DcmFilter(settings).update_batch(gyro, accel, dt, compiled=compiled)
     return run
+
+
+def parts():
+    """Return ``(label, settings)`` of the defaults with features turned off, for ``--parts``."""
+    defaults = filter_settings.FilterSettings()
+    off = {'rest detector off': {'rest_detection': False},
+           'offset in motion off': {'offset_in_motion': False},
+           'both off': {'rest_detection': False, 'offset_in_motion': False},
+           'both and low-pass off': {'rest_detection': False, 'offset_in_motion': False,
+                                     'accel_time_constant_s': 0.0}}
+    return [(f'  numba, {label}', dataclasses.replace(defaults, **changes))
+            for label, changes in off.items()]
 
 
 def vqf_batch(gyro, accel, dt):
@@ -115,6 +132,8 @@ def main():
     parser.add_argument('--python-samples', type=int, default=50_000,
                         help='samples for the pure-Python contenders')
     parser.add_argument('--repeats', type=int, default=5)
+    parser.add_argument('--parts', action='store_true',
+                        help='also time ours with features turned off (see above)')
     args = parser.parse_args()
     gyro, accel, dt, name = load(args.recording, args.samples)
     n_py = min(args.python_samples, len(dt))
@@ -127,6 +146,9 @@ def main():
         # PyVQF takes seconds per run: one run tells its scale.
         ('PyVQF updateBatch (Python)', pyvqf_batch, n_py, 1),
     ]
+    if args.parts:
+        contenders += [(label, ours(True, settings), len(dt), args.repeats)
+                       for label, settings in parts()]
     results = []
     for label, function, n, repeats in contenders:
         rate = throughput(function, gyro[:n], accel[:n], dt[:n], repeats)
