@@ -30,6 +30,7 @@ import threading
 import numpy as np
 import pytest
 
+from imu_dcm_fusion.device import clock as stamp_clock
 import node_harness as harness
 
 rclpy = pytest.importorskip('rclpy')
@@ -38,6 +39,8 @@ SIM_BASE_ARGS = ['--ros-args', '-p', 'sim.motion:=static', '-p', 'diagnostics_pe
 # The nodes of this process run the Python step, but for the test of the compiled one: a node
 # that ends while getting the compiled step leaves that work to the next test.
 SIM_ARGS = SIM_BASE_ARGS + ['-p', 'compiled_step:=false']
+# The emulated chip's sample period at 200 Hz.
+PERIOD_S = 0.005
 
 
 @pytest.fixture(autouse=True)
@@ -52,10 +55,18 @@ def inclination_deg(msg):
 
 
 def check_stream(messages):
-    """Level at rest, stamps increasing at the emulated chip's 200 Hz."""
-    stamps_s = np.array([harness.stamp_ns(m) for m in messages]) * 1e-9
-    assert np.all(np.diff(stamps_s) > 0)
-    assert np.median(np.diff(stamps_s)) == pytest.approx(0.005, rel=0.01)
+    """Level at rest, stamps increasing on the emulated chip's 200 Hz grid.
+
+    On the grid, not 5 ms apart: a reader in a starved process may miss
+    messages (the publisher keeps the last 10, rclpy's default depth), and
+    the stamp shift may slew by up to MAX_SLEW of the device time.
+    """
+    gaps_s = np.diff(np.array([harness.stamp_ns(m) for m in messages]) * 1e-9)
+    assert np.all(gaps_s > 0)
+    periods = np.round(gaps_s / PERIOD_S)
+    assert np.all(periods >= 1), gaps_s
+    assert np.all(np.abs(gaps_s - periods * PERIOD_S) <= stamp_clock.MAX_SLEW * periods * PERIOD_S
+                  + 1e-6), gaps_s
     assert max(inclination_deg(m) for m in messages[-100:]) < 1.0
 
 
