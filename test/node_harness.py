@@ -164,7 +164,10 @@ class NodeProcess:
         if self.process.poll() is None:
             self.process.send_signal(signal.SIGINT)
         try:
-            return self.process.wait(timeout=timeout_s)
+            code = self.process.wait(timeout=timeout_s)
+            if code != 0:  # pytest shows what a failed test printed
+                print(f'{self.log_path.name}: exit code {code} on SIGINT; the log:\n{self.log()}')
+            return code
         except subprocess.TimeoutExpired:
             self.process.kill()
             self.process.wait()

@@ -55,18 +55,17 @@ def inclination_deg(msg):
 
 
 def check_stream(messages):
-    """Level at rest, stamps increasing on the emulated chip's 200 Hz grid.
+    """Level at rest, stamps increasing at least the stamp clocks' smallest step apart.
 
-    On the grid, not 5 ms apart: a reader in a starved process may miss
-    messages (the publisher keeps the last 10, rclpy's default depth), and
-    the stamp shift may slew by up to MAX_SLEW of the device time.
+    Not a fixed 5 ms apart: a reader in a starved process may miss messages
+    (the publisher keeps the last 10, rclpy's default depth), a FIFO that
+    overflowed restarts on the host clock, and both the device's stamp servo
+    and the shift onto ROS time may slew by up to MAX_SLEW.
     """
     gaps_s = np.diff(np.array([harness.stamp_ns(m) for m in messages]) * 1e-9)
-    assert np.all(gaps_s > 0)
-    periods = np.round(gaps_s / PERIOD_S)
-    assert np.all(periods >= 1), gaps_s
-    assert np.all(np.abs(gaps_s - periods * PERIOD_S) <= stamp_clock.MAX_SLEW * periods * PERIOD_S
-                  + 1e-6), gaps_s
+    smallest_step_s = ((1 - stamp_clock.MAX_SLEW) * (1 - stamp_clock.MAX_RATE_ERROR
+                                                     - stamp_clock.MAX_SLEW) * PERIOD_S)
+    assert np.all(gaps_s >= smallest_step_s - 1e-9), gaps_s.min()
     assert max(inclination_deg(m) for m in messages[-100:]) < 1.0
 
 

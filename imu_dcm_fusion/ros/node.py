@@ -423,7 +423,9 @@ class ImuDcmFusionNode(Node):
     # -- lifecycle -------------------------------------------------------------------
 
     def destroy_node(self):
-        """Release the device, answer waiting ~/calibrate calls, store the gyro offset."""
+        """Stop compiling; release the device, answer ~/calibrate calls, store the offset."""
+        if self._step_compiler is not None:
+            self._step_compiler.cancel()
         self.pipeline.expire_calibrations(message='node shutting down')
         self._calibrate_service.destroy()
         self._level_service.destroy()
@@ -502,6 +504,10 @@ def run(make_node, logger_name, args=None, executor_type=None):
         code = error.exit_code
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:  # rcl's RCLError is not public
+        if rclpy.ok():
+            raise
+        # Ctrl-C shut the context down while the node was being made: a clean stop.
     finally:
         if node is not None:
             node.destroy_node()

@@ -25,6 +25,23 @@ from imu_dcm_fusion.core import fusion
 
 # Longest wait for the process compiling the filter step (a cold cache on a slow board), s.
 COMPILE_TIMEOUT_S = 600.0
+# Longest wait in :meth:`StepCompiler.cancel` for the loading thread to leave numba, s.
+CANCEL_WAIT_S = 60.0
+
+# What the child runs to fill numba's cache.
+COMPILE_STATEMENT = 'from imu_dcm_fusion.core import fusion; fusion.compiled_step()'
+# The child is niced and gone when its parent is (a node killed with SIGKILL
+# cannot stop it); it polls, as no portable call asks for the parent's death.
+# The parent's PID is given, not read: the parent may be gone before the child runs.
+_CHILD_PROLOGUE = """
+import os, threading, time
+def watch():
+    while os.getppid() == {parent_pid}:
+        time.sleep(1.0)
+    os._exit(1)
+threading.Thread(target=watch, daemon=True).start()
+os.nice(10)
+"""
 
 
 class StepCompiler:
@@ -35,6 +52,9 @@ class StepCompiler:
     in 0.18 s at 200 Hz).  So a child process, niced, compiles the step into
     numba's on-disk cache, and this thread then only loads it from there
     (about 0.3 s, with pauses of the node's thread under 30 ms measured).
+    A node that stops calls :meth:`cancel`: the child is ended and the
+    interpreter never exits while the thread is inside numba (LLVM torn
+    down under a running thread aborts the process).
 
     Attributes
     ----------
@@ -49,25 +69,52 @@ class StepCompiler:
         self.step = self.error = None
         self.seconds = 0.0
         self.done = threading.Event()
-        threading.Thread(target=self._compile, name='compile filter step', daemon=True).start()
+        self._lock = threading.Lock()
+        self._cancelled = False
+        self._child = None
+        self._thread = threading.Thread(target=self._compile, name='compile filter step',
+                                        daemon=True)
+        self._thread.start()
+
+    def cancel(self):
+        """End the compiling child and wait (at most CANCEL_WAIT_S) for the thread to stop."""
+        with self._lock:
+            self._cancelled = True
+            if self._child is not None and self._child.poll() is None:
+                self._child.kill()
+        self._thread.join(CANCEL_WAIT_S)
 
     def _compile(self):
         start_s = time.monotonic()
         try:
-            # The child imports this very package: the path this process has.
-            env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
-            child = subprocess.run(
-                [sys.executable, '-c', 'import os; os.nice(10); '
-                 'from imu_dcm_fusion.core import fusion; fusion.compiled_step()'],
-                env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                stderr=subprocess.PIPE, text=True, timeout=COMPILE_TIMEOUT_S)
-            if child.returncode != 0:
-                lines = child.stderr.strip().splitlines()
-                self.error = (f'the compiling process exited with code {child.returncode}'
-                              + (f': {lines[-1]}' if lines else ''))
-            else:
-                self.step = fusion.compiled_step()
+            with self._lock:
+                if self._cancelled:
+                    return
+                # The child imports this very package: the path this process has.
+                env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+                script = _CHILD_PROLOGUE.format(parent_pid=os.getpid()) + COMPILE_STATEMENT
+                self._child = subprocess.Popen(
+                    [sys.executable, '-c', script], env=env, stdin=subprocess.DEVNULL,
+                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            try:
+                _, stderr = self._child.communicate(timeout=COMPILE_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                self._child.kill()
+                self._child.communicate()
+                self.error = f'no compiled step after {COMPILE_TIMEOUT_S:.0f} s'
+                return
+            with self._lock:
+                if self._cancelled:
+                    return
+                if self._child.returncode != 0:
+                    lines = stderr.strip().splitlines()
+                    self.error = (f'the compiling process exited with code '
+                                  f'{self._child.returncode}'
+                                  + (f': {lines[-1]}' if lines else ''))
+                    return
+            self.step = fusion.compiled_step()
         except Exception as error:  # numba and llvmlite fail in many ways; Python stays
             self.error = error
-        self.seconds = time.monotonic() - start_s
-        self.done.set()
+        finally:
+            self.seconds = time.monotonic() - start_s
+            self.done.set()
