@@ -43,7 +43,7 @@ def processes_with(marker):
 
 
 def sleeping_statement(marker):
-    """A child that compiles for ten minutes, findable by ``marker``."""
+    """Return a child statement that "compiles" for ten minutes, found by ``marker``."""
     return f'import time; time.sleep(600)  # {marker}'
 
 
