@@ -169,8 +169,15 @@ class NodeProcess:
                 print(f'{self.log_path.name}: exit code {code} on SIGINT; the log:\n{self.log()}')
             return code
         except subprocess.TimeoutExpired:
-            self.process.kill()
-            self.process.wait()
+            # faulthandler (the EventsExecutor enables it) writes every thread's stack on SIGABRT.
+            self.process.send_signal(signal.SIGABRT)
+            try:
+                self.process.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+            print(f'{self.log_path.name}: still running {timeout_s} s after SIGINT; the log:\n'
+                  f'{self.log()}')
             raise
         finally:
             self._log.close()

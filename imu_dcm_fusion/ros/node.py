@@ -25,6 +25,7 @@ docs/node.md; each parameter's text is its spec
 
 import functools
 import math
+import os
 import sys
 import time
 
@@ -422,6 +423,11 @@ class ImuDcmFusionNode(Node):
 
     # -- lifecycle -------------------------------------------------------------------
 
+    @property
+    def compiling(self):
+        """Whether a thread of the node is inside numba (see :class:`StepCompiler`)."""
+        return self._step_compiler is not None and self._step_compiler.busy
+
     def destroy_node(self):
         """Stop compiling; release the device, answer ~/calibrate calls, store the offset."""
         if self._step_compiler is not None:
@@ -512,6 +518,11 @@ def run(make_node, logger_name, args=None, executor_type=None):
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    if getattr(node, 'compiling', False):
+        # No finalisation under a thread running LLVM: it can abort the process.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
     return code
 
 

@@ -26,7 +26,7 @@ from imu_dcm_fusion.core import fusion
 # Longest wait for the process compiling the filter step (a cold cache on a slow board), s.
 COMPILE_TIMEOUT_S = 600.0
 # Longest wait in :meth:`StepCompiler.cancel` for the loading thread to leave numba, s.
-CANCEL_WAIT_S = 60.0
+CANCEL_WAIT_S = 2.0
 
 # What the child runs to fill numba's cache.
 COMPILE_STATEMENT = 'from imu_dcm_fusion.core import fusion; fusion.compiled_step()'
@@ -52,9 +52,11 @@ class StepCompiler:
     in 0.18 s at 200 Hz).  So a child process, niced, compiles the step into
     numba's on-disk cache, and this thread then only loads it from there
     (about 0.3 s, with pauses of the node's thread under 30 ms measured).
-    A node that stops calls :meth:`cancel`: the child is ended and the
-    interpreter never exits while the thread is inside numba (LLVM torn
-    down under a running thread aborts the process).
+    A node that stops calls :meth:`cancel`: the child is ended; a thread
+    still inside numba then (loading, or compiling where the cache could not
+    be used) cannot be stopped, and :attr:`busy` says so: the process must
+    not finalise the interpreter under it (LLVM torn down under a running
+    thread can abort), :func:`~imu_dcm_fusion.ros.node.run` ends it at once.
 
     Attributes
     ----------
@@ -75,6 +77,11 @@ class StepCompiler:
         self._thread = threading.Thread(target=self._compile, name='compile filter step',
                                         daemon=True)
         self._thread.start()
+
+    @property
+    def busy(self):
+        """Whether the thread is still at work (after :meth:`cancel`: inside numba)."""
+        return self._thread.is_alive()
 
     def cancel(self):
         """End the compiling child and wait (at most CANCEL_WAIT_S) for the thread to stop."""
