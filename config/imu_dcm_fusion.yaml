@@ -222,11 +222,11 @@
     # Source sim.
     sim:
       # Source sim: the emulated motion (swing: +-90 deg about x, y, z after 5 s at rest; poses: 5
-      # s still in each of the six faces up, four corners, the faces again, 2 s turns between: for
-      # calibrate --live; tumble: turning through every direction, never still: for calibrate
-      # --live --mag; hinge_proximal, hinge_distal: the sensor on either segment of the simulated
-      # hinge sim.hinge_*, on the wall clock, so that two nodes emulate one hinge). One of:
-      # 'swing', 'static', 'poses', 'tumble', 'hinge_proximal', 'hinge_distal'. Read-only.
+      # s still in each of the six faces up and four corners, 2 s turns between, the round five
+      # times: for calibrate --live; tumble: turning through every direction, never still: for
+      # calibrate --live --mag; hinge_proximal, hinge_distal: the sensor on either segment of the
+      # simulated hinge sim.hinge_*, on the wall clock, so that two nodes emulate one hinge). One
+      # of: 'swing', 'static', 'poses', 'tumble', 'hinge_proximal', 'hinge_distal'. Read-only.
       motion: swing
       # Source sim: the emulated chip's sample clock runs fast by this fraction (-0.005: 0.5 %
       # slow), as every chip's own oscillator does; the stamps follow the host clock regardless.

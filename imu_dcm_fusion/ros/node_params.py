@@ -126,8 +126,8 @@ NODE_SPECS = (
               '(6-axis), or a part that must answer: ak8963, hmc5883l, qmc5883l.',
               read_only=True, choices=MAGNETOMETERS),
     ParamSpec('sim.motion', 'swing', 'Source sim: the emulated motion (swing: +-90 deg about '
-              'x, y, z after 5 s at rest; poses: 5 s still in each of the six faces up, '
-              'four corners, the faces again, 2 s turns between: for calibrate --live; '
+              'x, y, z after 5 s at rest; poses: 5 s still in each of the six faces up and '
+              'four corners, 2 s turns between, the round five times: for calibrate --live; '
               'tumble: turning through every direction, never still: for calibrate --live '
               '--mag; hinge_proximal, hinge_distal: the sensor on either segment of the simulated '
               'hinge sim.hinge_*, on the wall clock, so that two nodes emulate one hinge).',

@@ -421,15 +421,20 @@ def _attach_magnetometer(emulated, motion, values, origin):
         behind_aux=SIM_MAGNETOMETER_BEHIND_AUX[part])
 
 
+# Rounds of the six faces and four corners in sim.motion poses (70 s each).
+SIM_POSE_ROUNDS = 5
+
+
 def emulated_motion(name):
     """Return the motion of ``sim.motion`` (one of ``node_params.SIM_MOTIONS`` but the hinge's)."""
     from imu_dcm_fusion.core import motions
     if name == 'swing':
         return motions.SwingMotion()
     if name == 'poses':
-        # The faces again at the end, for a calibration that joined after the first.
+        # Round after round, as a user asked again: a calibration that joined late, or
+        # missed a pose's 3 s of rest on a loaded host, finds it the next round.
         return motions.PoseMotion.from_up(
-            motions.FACES + motions.CORNERS + motions.FACES, hold_s=5.0, move_s=2.0)
+            (motions.FACES + motions.CORNERS) * SIM_POSE_ROUNDS, hold_s=5.0, move_s=2.0)
     if name == 'tumble':
         # Through every direction within a minute, as calibrate --live --mag asks the user.
         return motions.WanderMotion(tilt_amplitude_rad=math.pi,
