@@ -53,7 +53,8 @@ def test_cancel_ends_the_compiling_child_and_the_thread(monkeypatch):
     compiler = step_compiler.StepCompiler()
     harness.wait_for(lambda: processes_with(marker.encode()), 60.0, 'the compiling child')
     compiler.cancel()
-    assert compiler.done.is_set() and compiler.step is None
+    # cancel() waits 2 s at most; a starved thread may take longer to see its child gone.
+    assert compiler.done.wait(60.0) and compiler.step is None
     harness.wait_for(lambda: not processes_with(marker.encode()), 60.0, 'the child to end')
 
 
