@@ -151,8 +151,9 @@ class NodeProcess:
         return self.process.pid
 
     def log(self):
-        """Return everything the node printed so far."""
-        self._log.flush()
+        """Return everything the node printed so far (also once it is stopped)."""
+        if not self._log.closed:
+            self._log.flush()
         return self.log_path.read_text()
 
     def wait(self, timeout_s):
