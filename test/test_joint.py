@@ -214,9 +214,12 @@ def test_joint_held_still_keeps_the_heading_and_recovers():
     prox, dist = simulate_pair(hinge, 50.0, 140.0)
     out, _ = joint_angles.joint_angles(prox, dist)
     q_est = np.stack([out[c] for c in ('qw', 'qx', 'qy', 'qz')], axis=1)
-    true_rel = to_scipy(prox.truth_wxyz).inv() * to_scipy(dist.truth_wxyz)
-    error_deg = np.degrees((to_scipy(q_est).inv() * true_rel).magnitude())
-    t = prox.time_s
+    # No output until the axis and with it the relative heading are known; long before the hold.
+    known = np.all(np.isfinite(q_est), axis=1)
+    assert known[prox.time_s >= 10.0].all() and not known[0]
+    true_rel = to_scipy(prox.truth_wxyz[known]).inv() * to_scipy(dist.truth_wxyz[known])
+    error_deg = np.degrees((to_scipy(q_est[known]).inv() * true_rel).magnitude())
+    t = prox.time_s[known]
     # The filters' tilt errors in the swings come and go; the heading must not run away.
     assert metrics.rmse(error_deg, (t >= 40.0) & (t < 100.0)) < 2.0
     assert metrics.rmse(error_deg, t >= 110.0) < 2.0

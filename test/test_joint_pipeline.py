@@ -70,10 +70,14 @@ class Recorder:
             lambda *args: self.states.append(args), lambda *args: self.orientations.append(args))
 
 
-def pipeline(recorder, now_s, **kwargs):
+def pipeline(recorder, now_s, given_axes_of=None, **kwargs):
+    """Return a pipeline whose estimator finds the axis, or is given ``given_axes_of``'s."""
+    settings = joint.JointSettings() if given_axes_of is None else joint.JointSettings(
+        axis_prox=tuple(given_axes_of.axis_prox_sensor),
+        axis_dist=tuple(given_axes_of.axis_dist_sensor))
     return joint_pipeline.JointPipeline(
-        joint.JointEstimator(), pairing.StreamPairer(), recorder.outputs(), harness.ListLog(),
-        lambda: round(now_s * 1e9), **kwargs)
+        joint.JointEstimator(settings), pairing.StreamPairer(), recorder.outputs(),
+        harness.ListLog(), lambda: round(now_s * 1e9), **kwargs)
 
 
 def feed(flow, proximal, distal, flush_every=17):
@@ -104,8 +108,14 @@ def test_two_streams_make_the_joint_of_the_truth_with_increasing_stamps():
     assert np.all(np.diff(t) > 0.0)
     t_q = np.array([stamp_s(*o[:2]) for o in recorder.orientations])
     assert np.all(np.diff(t_q) > 0.0)
-    # Every proximal sample but the one before the distal's first comes out.
-    assert len(recorder.orientations) == len(prox[0]) - 1
+    # Every proximal sample but the one before the distal's first is paired; from the moment
+    # the axis estimate gives the relative heading (3 s of motion) each pair comes out, on
+    # both topics with the same stamps; the pairs before it are counted.
+    level, message, values = flow.report(40.0)
+    before_heading = values['not published: relative heading not known yet']
+    assert before_heading > 0
+    assert len(recorder.orientations) + before_heading == len(prox[0]) - 1
+    assert [s[:2] for s in recorder.states] == [o[:2] for o in recorder.orientations]
     assert {o[2] for o in recorder.orientations} == {'prox_link'}
     assert {tuple(s[2]) for s in recorder.states} == {('joint',)}
 
@@ -131,9 +141,8 @@ def test_two_streams_make_the_joint_of_the_truth_with_increasing_stamps():
     assert np.degrees(np.sqrt(np.mean(residual ** 2))) < 1.0
     assert np.degrees(np.sqrt(np.mean((sign * rate[late] - true_rate) ** 2))) < 2.0
 
-    level, message, values = flow.report(40.0)
     assert values['axis state'] == 'estimated' and values['heading state'] == 'tracking'
-    assert values['pairs interpolated'] == len(recorder.orientations)
+    assert values['pairs interpolated'] == len(prox[0]) - 1
     assert values['unpaired: distal not started'] == 1
     assert float(values['proximal input rate (Hz)']) == pytest.approx(200.0, rel=0.01)
     assert float(values['distal input rate (Hz)']) == pytest.approx(143.0, rel=0.01)
@@ -157,7 +166,7 @@ def test_bad_inputs_are_counted_by_stream_and_reason_never_raised():
     bad = [b'\x00\x01\x00\x00garbage', b'', serialize_message(raw), serialize_message(nan),
            serialize_message(unnormal), serialize_message(future), good_p[10]]
     recorder = Recorder()
-    flow = pipeline(recorder, T0_S + 2.0)
+    flow = pipeline(recorder, T0_S + 2.0, given_axes_of=hinge)
     feed(flow, zip(prox[0][:50], good_p[:50]), zip(dist[0][:50], good_d[:50]))
     for index in (PROXIMAL, DISTAL):
         for data in bad:
@@ -179,7 +188,7 @@ def test_a_silent_distal_stream_is_reported_and_holds_nothing_back():
     prox = stream(hinge.proximal_sensor(), 200.0, T0_S, T0_S + 3.0, 0.0)
     dist = stream(hinge.distal_sensor(), 100.0, T0_S + 2.0, T0_S + 3.0, 0.0)
     recorder = Recorder()
-    flow = pipeline(recorder, T0_S + 3.0)
+    flow = pipeline(recorder, T0_S + 3.0, given_axes_of=hinge)
     proximal = list(zip(prox[0], messages(*prox, 'p')))
     feed(flow, proximal[:400], [])
     level, message, values = flow.report(2.0)

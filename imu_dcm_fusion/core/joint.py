@@ -33,6 +33,9 @@ online (:mod:`~imu_dcm_fusion.core.relative_heading`) and outputs
 * after a reference pose, the ISB angles (Wu et al. 2002) of the distal
   segment relative to the proximal one, :func:`isb_angles_rad`.
 
+None of them before ``delta`` is known (NaN): without it the two filters'
+worlds are an unknown turn apart.
+
 Usage::
 
     joint = JointEstimator()                          # axes estimated from the motion
@@ -194,13 +197,15 @@ class JointEstimate(NamedTuple):
     """The estimator's output after one pair of samples."""
 
     q_rel_wxyz: tuple
-    """Relative orientation, distal sensor -> proximal sensor, as ``settings.output`` says."""
+    """Relative orientation, distal sensor -> proximal sensor, as ``settings.output`` says;
+    NaN while ``delta`` is unknown (no axis yet, or a given axis not yet off vertical)."""
     q_rel_free_wxyz: tuple
-    """``conj(q_prox) ⊗ Rz(delta) ⊗ q_dist``: heading-corrected, unconstrained."""
+    """``conj(q_prox) ⊗ Rz(delta) ⊗ q_dist``: heading-corrected, unconstrained; NaN as above."""
     hinge_angle_rad: float
-    """Rotation about ``axis_prox`` from the reference; NaN while no axis is known."""
+    """Rotation about ``axis_prox`` from the reference; NaN as above."""
     heading_rad: float
-    """``delta``, the turn of the distal filter's world onto the proximal one's."""
+    """``delta``, the turn of the distal filter's world onto the proximal one's; NaN while
+    unknown."""
     heading_sigma_rad: float
     """Its standard deviation (that of a uniform angle while unknown)."""
     axis_prox: Optional[tuple]
@@ -562,6 +567,7 @@ class JointEstimator:
         q_p, q_d = rows[:, 1:5], rows[:, 11:15]
         rot_p, rot_d = quaternion.rotation_matrix(q_p), quaternion.rotation_matrix(q_d)
         heading = np.zeros(n)
+        known = np.zeros(n, dtype=bool)
         sigma = np.full(n, UNKNOWN_SIGMA_RAD)
         axes = np.full((n, 2, 3), np.nan)
         quality = np.zeros(n)
@@ -571,12 +577,12 @@ class JointEstimator:
             if finite[i]:
                 self._advance(rows[i], rot_p[i], rot_d[i])
             h = self._heading
-            heading[i], sigma[i] = h.heading_rad, h.sigma_rad
+            heading[i], sigma[i], known[i] = h.heading_rad, h.sigma_rad, h.known
             quality[i] = self._axis_quality
             if self._axes is None:
                 continue
             axes[i] = self._axes
-            if self._reference_pending and finite[i]:
+            if self._reference_pending and finite[i] and known[i]:
                 self._take_reference(rot_p[i], rot_d[i], q_p[i], q_d[i], heading[i])
             if self._reference is not None:
                 zero[i], frames[i] = self._reference
@@ -597,8 +603,11 @@ class JointEstimator:
             quaternion.conjugate(np.nan_to_num(frames[:, 0], nan=1.0)),
             quaternion.multiply(q_out, np.nan_to_num(frames[:, 1], nan=1.0))))
         isb[~np.isfinite(frames[:, 0, 0])] = np.nan
+        # Without delta the two filters' worlds are an unknown turn apart: no output, rather
+        # than one wrong by that turn that a consumer could not tell from a right one.
         for value in (q_out, q_free, angle, isb):
-            value[~finite] = np.nan
+            value[~(finite & known)] = np.nan
+        heading[~known] = np.nan
         return (q_out, q_free, angle, heading, sigma, np.where(has_axes[:, None], j1, np.nan),
                 np.where(has_axes[:, None], j2, np.nan), quality, isb, self.status())
 

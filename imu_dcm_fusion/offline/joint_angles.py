@@ -36,7 +36,8 @@ from imu_dcm_fusion.core import fusion, joint, metrics, pairing, quaternion
 COLUMNS = ('time', 'qw', 'qx', 'qy', 'qz', 'hinge_angle_rad', 'flexion_rad', 'adduction_rad',
            'rotation_rad', 'heading_rad', 'heading_sigma_rad')
 """Output columns: the relative orientation (distal sensor -> proximal sensor), the angles,
-the relative heading of the two filters' worlds and its standard deviation."""
+the relative heading of the two filters' worlds and its standard deviation; all but the time
+and the standard deviation NaN until the relative heading is known (``core.joint``)."""
 
 
 def filter_segment(rec, settings=None):

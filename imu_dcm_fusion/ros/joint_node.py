@@ -28,11 +28,12 @@ by more than that), and the pair goes to the joint estimator
 heading, hinge angle).
 
 Outputs: ``joint_states`` (``sensor_msgs/JointState``: ``joint_name``, the
-hinge angle in rad and its rate in rad/s, once an axis is known),
-``joint/orientation`` (``geometry_msgs/QuaternionStamped``: the distal
-sensor's orientation relative to the proximal sensor's,
-``q_rel = conj(q_prox) ⊗ q_dist`` after the heading correction, in the
-proximal input's frame_id unless ``frame_id`` is set) and ``/diagnostics``
+hinge angle in rad and its rate in rad/s) and ``joint/orientation``
+(``geometry_msgs/QuaternionStamped``: the distal sensor's orientation
+relative to the proximal sensor's, ``q_rel = conj(q_prox) ⊗ q_dist`` after
+the heading correction, in the proximal input's frame_id unless
+``frame_id`` is set), both from the first pair whose relative heading is
+known (an axis, given or estimated, off vertical), and ``/diagnostics``
 (axis estimate and quality, heading correction state and uncertainty,
 pairing statistics, inputs refused by stream and reason).  Every output
 carries the stamp of its proximal sample; the stamps published are

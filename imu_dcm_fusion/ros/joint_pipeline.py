@@ -41,6 +41,7 @@ STREAMS = ('proximal', 'distal')
 NO_ORIENTATION_COVARIANCE = -1.0
 ZERO_STAMP = 'zero stamp: receive time used'
 NOT_AFTER_PUBLISHED = 'stamp not after the last published'
+NO_RELATIVE_HEADING = 'relative heading not known yet'
 
 
 @dataclasses.dataclass
@@ -269,18 +270,16 @@ class JointPipeline:
             self.not_published[NOT_AFTER_PUBLISHED] += 1
             return
         if not all(map(math.isfinite, q_rel)):
-            self.not_published['no relative orientation'] += 1
+            # The pairer refuses non-finite samples, so this is the estimator's own NaN.
+            self.not_published[NO_RELATIVE_HEADING] += 1
             return
         self._last_published_ns = t_ns
         sec, nanosec = divmod(t_ns, 1_000_000_000)
         frame_id = self.frame_id or self.streams[PROXIMAL].frame_id.decode('utf-8', 'replace')
         self.outputs.orientation(sec, nanosec, frame_id, q_rel)
-        if math.isfinite(angle):
-            rate = hinge_rate_rad_s(q_rel_free, axis_prox, pair.lead.gyro_rad_s,
-                                    pair.other.gyro_rad_s)
-            self.outputs.joint_state(sec, nanosec, [self.joint_name], [angle], [rate])
-        else:
-            self.not_published['joint_states: no axis yet'] += 1
+        rate = hinge_rate_rad_s(q_rel_free, axis_prox, pair.lead.gyro_rad_s,
+                                pair.other.gyro_rad_s)
+        self.outputs.joint_state(sec, nanosec, [self.joint_name], [angle], [rate])
         self.published.total += 1
 
     # -- services --------------------------------------------------------------------
@@ -393,10 +392,11 @@ class JointPipeline:
                 values['axis proximal'] = _vector(estimate.axis_prox)
                 values['axis distal'] = _vector(estimate.axis_dist)
                 values['axis quality'] = f'{estimate.axis_quality:.3f}'
-            values['relative heading (deg)'] = f'{math.degrees(estimate.heading_rad):.2f}'
-            values['relative heading sigma (deg)'] = \
-                f'{math.degrees(estimate.heading_sigma_rad):.2f}'
-            values['hinge angle (deg)'] = f'{math.degrees(estimate.hinge_angle_rad):.2f}'
+            if math.isfinite(estimate.heading_rad):
+                values['relative heading (deg)'] = f'{math.degrees(estimate.heading_rad):.2f}'
+                values['relative heading sigma (deg)'] = \
+                    f'{math.degrees(estimate.heading_sigma_rad):.2f}'
+                values['hinge angle (deg)'] = f'{math.degrees(estimate.hinge_angle_rad):.2f}'
         if status.heading_state == 'unknown' and status.samples:
             problems.append((WARN, 'relative heading unknown yet'))
         return values
