@@ -131,6 +131,34 @@ def ten_minutes():
     return hinge, prox, dist, out, estimator
 
 
+def test_nothing_comes_out_and_no_reference_is_taken_before_the_relative_heading():
+    def wxyz(x_deg, z_deg=0.0):
+        xyzw = Rotation.from_euler('XZ', (x_deg, z_deg), degrees=True).as_quat()
+        return tuple(xyzw[[3, 0, 1, 2]])
+
+    # A given axis, vertical in both worlds: the hinge constraint says nothing of the heading.
+    estimator = joint.JointEstimator(joint.JointSettings(axis_prox=(0.0, 0.0, 1.0),
+                                                         axis_dist=(0.0, 0.0, 1.0)))
+    estimator.set_reference()
+    still, gravity = (0.0, 0.0, 0.0), (0.0, 0.0, 9.81)
+    for k in range(5):  # upright, the hinge at 30 deg
+        estimate = estimator.update(0.01 * k, wxyz(0.0), still, gravity, wxyz(0.0, 30.0), still,
+                                    gravity)
+        assert not np.any(np.isfinite(estimate.q_rel_wxyz + estimate.q_rel_free_wxyz))
+        assert math.isnan(estimate.hinge_angle_rad) and math.isnan(estimate.heading_rad)
+        assert estimate.status.heading_state == 'unknown' and not estimate.status.reference_set
+    # Both segments tipped over together, the hinge at 60 deg: the axis is horizontal, delta is
+    # 0, and the reference is this pose, the first with a heading (not the 30 deg before it).
+    estimate = estimator.update(0.05, wxyz(90.0), still, gravity, wxyz(90.0, 60.0), still,
+                                gravity)
+    assert estimate.status.reference_set and estimate.status.heading_state == 'tracking'
+    assert estimate.heading_rad == pytest.approx(0.0, abs=1e-9)
+    assert estimate.hinge_angle_rad == pytest.approx(0.0, abs=1e-9)
+    expected = Rotation.from_euler('z', 60.0, degrees=True)
+    got = Rotation.from_quat(np.asarray(estimate.q_rel_wxyz)[[1, 2, 3, 0]])
+    assert (expected.inv() * got).magnitude() < 1e-9
+
+
 def test_axis_is_within_2_deg_after_30_s_of_motion(ten_minutes):
     hinge, prox, _, out, _ = ten_minutes
     i = np.searchsorted(prox.time_s, 30.0)
