@@ -313,10 +313,10 @@ def test_two_emulated_chips_on_one_hinge_stream_joint_states_near_the_truth(
                for motion in (hinge.proximal_sensor(), hinge.distal_sensor())]
     estimate = Rotation.from_quat([[m.quaternion.x, m.quaternion.y, m.quaternion.z,
                                     m.quaternion.w] for m in orientations])
-    # Settled from the first joint_states, as the angle: until the axis and with it the relative
-    # heading are known, joint/orientation is the heading-uncorrected one (docs/joints.md), and
-    # how long the axis takes depends on where in the wall-clock motion the nodes start (3 to
-    # over 20 s: an axis sign left ambiguous by the first seconds' motion).
+    # Settled from the first joint_states, as the angle: both topics start once the axis and
+    # with it the relative heading are known, and how long that takes depends on where in the
+    # wall-clock motion the nodes start (3 to over 20 s: an axis sign left ambiguous by the
+    # first seconds' motion).
     settled_q = t_q >= t[0] + SETTLED_S
     relative_figures = figures(np.degrees(((q_truth[0].inv() * q_truth[1]).inv()
                                            * estimate).magnitude())[settled_q])
