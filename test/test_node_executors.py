@@ -26,6 +26,7 @@ sample rate is the emulated chip's (checked from the stamps).
 import math
 import os
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -173,6 +174,38 @@ def test_main_loop_stops_cleanly_when_shutdown_races_a_publishing_callback(domai
         node.destroy_node()
         context.try_shutdown()
     assert not rclpy.ok(context=context)
+
+
+def test_timers_due_after_shutdown_return_quietly(domain_id):
+    """Ctrl-C shuts the context down while the executor still holds due timers.
+
+    The ``EventsExecutor`` logs what such a timer raises as FATAL, with a
+    traceback, rather than raising it from ``spin_once``: the poll's publish
+    into the dead context must not raise at all.
+    """
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import Imu
+    from imu_dcm_fusion.ros.node import ImuDcmFusionNode
+    context = rclpy.Context()
+    rclpy.init(context=context, args=['embedded'] + SIM_ARGS, domain_id=domain_id)
+    node = ImuDcmFusionNode(context=context, argv=[])
+    published = []
+    node.create_subscription(Imu, 'imu/data', published.append, 100)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        harness.wait_for(lambda: executor.spin_once(timeout_sec=0.01) or len(published) >= 20,
+                         30.0, 'imu/data before the shutdown')
+        context.try_shutdown()
+        ticks = [timer.callback for timer in node.timers]
+        # The emulated FIFO fills on the wall clock: the poll has samples to publish.
+        time.sleep(0.1)
+        for tick in ticks:
+            assert tick() is None
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
 
 
 @pytest.mark.parametrize('executor_name', ['fastest', 'SingleThreadedExecutor'])

@@ -169,3 +169,37 @@ def test_rclpys_own_parameters_are_all_it_declares(context):
         assert node_support.RCLPY_OWN_PARAMETERS <= set(node.list_parameters([], 0).names)
     finally:
         node.destroy_node()
+
+
+def test_a_quiet_node_raises_before_the_shutdown_and_not_after(context):
+    """A publish that fails while the context is up is a fault; after its shutdown it is not."""
+    from rclpy.node import Node
+    from std_msgs.msg import Empty
+    from imu_dcm_fusion.ros import rclpy_adapter
+
+    class QuietNode(rclpy_adapter.QuietAtShutdown, Node):
+        pass
+    node = QuietNode('quiet', context=context)
+    publisher = node.create_publisher(Empty, 'ticks', 1)
+    ticks = []
+
+    def tick(message=None):
+        ticks.append(message)
+        publisher.publish(message if message is not None else 'not an Empty')
+
+    def shut_down_then_publish():
+        context.try_shutdown()  # Ctrl-C while a callback runs
+        tick(Empty())
+    timer = node.create_timer(1.0, tick)
+    subscription = node.create_subscription(Empty, 'ticks_in', tick, 1)
+    racing = node.create_timer(1.0, shut_down_then_publish)
+    try:
+        with pytest.raises(TypeError):
+            timer.callback()
+        subscription.callback(Empty())
+        assert racing.callback() is None and not context.ok()
+        assert len(ticks) == 3
+        assert timer.callback() is None and subscription.callback(Empty()) is None
+        assert len(ticks) == 3  # neither ran
+    finally:
+        node.destroy_node()

@@ -75,7 +75,7 @@ from std_srvs.srv import Trigger
 
 from imu_dcm_fusion.core import joint, pairing
 from imu_dcm_fusion.ros import node_support as support
-from imu_dcm_fusion.ros import joint_pipeline
+from imu_dcm_fusion.ros import joint_pipeline, rclpy_adapter
 from imu_dcm_fusion.ros.node import run
 from imu_dcm_fusion.ros.node_support import ParamSpec
 from imu_dcm_fusion.ros.sources import EXIT_BAD_PARAMETERS, StartupError
@@ -164,7 +164,7 @@ def pairing_settings(values):
         for f in dataclasses.fields(pairing.PairingSettings)})
 
 
-class JointAnglesNode(Node):
+class JointAnglesNode(rclpy_adapter.QuietAtShutdown, Node):
     """Pair two IMU orientation streams and publish the joint between them.
 
     Parameters

@@ -63,7 +63,7 @@ SERVICE_POLL_S = 0.1
 CONFIG_NAME = 'config/imu_dcm_fusion.yaml'
 
 
-class ImuDcmFusionNode(Node):
+class ImuDcmFusionNode(rclpy_adapter.QuietAtShutdown, Node):
     """Run :class:`~imu_dcm_fusion.core.fusion.DcmFilter` on IMU samples and publish the result.
 
     Parameters

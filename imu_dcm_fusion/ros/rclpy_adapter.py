@@ -14,8 +14,8 @@
 
 """All the node takes from rclpy beyond its stable public API, in one place.
 
-Two things, each for a reason the public API cannot meet in rclpy 7.1
-(Jazzy); ``test/test_rclpy_adapter.py`` runs both against the installed
+Three things, each for a reason the public API cannot meet in rclpy 7.1
+(Jazzy); ``test/test_rclpy_adapter.py`` runs them against the installed
 rclpy, so the first release that changes them fails there, not in the field:
 
 - :class:`DeferredService`, a service whose reply is sent later, built on
@@ -27,6 +27,13 @@ rclpy, so the first release that changes them fails there, not in the field:
   (about half the node's CPU per message of the ``SingleThreadedExecutor``:
   docs/benchmarks.md), or the stable ``SingleThreadedExecutor`` where this
   rclpy has none.
+- :class:`QuietAtShutdown`, a node whose timer and subscription callbacks
+  return quietly once its context is shut down.  Ctrl-C shuts the context
+  down while the executor may still hold a due timer; the timer's publish
+  then fails (``publisher's context is invalid``), and the
+  ``EventsExecutor`` logs that as FATAL with a traceback instead of
+  raising it from ``spin_once``, where :func:`~imu_dcm_fusion.ros.node.spin`
+  would take it for the clean stop it is.
 """
 
 import functools
@@ -55,6 +62,52 @@ def fastest_executor(context):
     except ImportError:
         return SingleThreadedExecutor(context=context)
     return EventsExecutor(context=context)
+
+
+def quiet_after_shutdown(context, callback):
+    """Wrap an executor callback: a no-op once ``context`` is shut down, a failure then quiet.
+
+    Parameters
+    ----------
+    context : rclpy.context.Context
+    callback : callable
+
+    Returns
+    -------
+    callable
+        Returns what ``callback`` returns, or None after the shutdown.
+
+    """
+    @functools.wraps(callback)
+    def guarded(*args):
+        if not context.ok():
+            return None
+        try:
+            return callback(*args)
+        except Exception:  # rcl's RCLError is not public
+            if context.ok():
+                raise
+            return None  # the shutdown came while the callback ran
+    return guarded
+
+
+class QuietAtShutdown:
+    """Mixin for a :class:`rclpy.node.Node`: its timers and subscriptions stop quietly at shutdown.
+
+    Put before ``Node`` among the bases; every callback given to
+    ``create_timer`` and ``create_subscription`` is wrapped by
+    :func:`quiet_after_shutdown` with the node's context.
+    """
+
+    def create_timer(self, timer_period_sec, callback, *args, **kwargs):
+        """Create a timer as ``Node.create_timer`` does, its callback quiet after shutdown."""
+        return super().create_timer(
+            timer_period_sec, quiet_after_shutdown(self.context, callback), *args, **kwargs)
+
+    def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
+        """Create a subscription as ``Node.create_subscription`` does, quiet after shutdown."""
+        return super().create_subscription(
+            msg_type, topic, quiet_after_shutdown(self.context, callback), *args, **kwargs)
 
 
 class DeferredService:
