@@ -240,6 +240,23 @@ def test_a_stored_offset_is_used_and_kept_when_the_calibration_aborts():
     assert np.degrees(np.abs(error)).max() < 0.1
 
 
+def test_no_state_goes_subnormal_in_an_hour_at_rest():
+    """An hour still, after a calibration: every state entry stays zero or a normal float.
+
+    The loop's free response to the first tilt error decays as
+    ``exp(-kp t)``; unflushed, it sat at 3e-322 after twenty minutes, where
+    each operation on it takes an x86 core a microcode assist.
+    """
+    pytest.importorskip('numba')
+    rec = still_trial((0.5, -0.3, 0.8), 3600.0, roll_rad=0.3)
+    f = DcmFilter()
+    f.start_calibration()
+    f.update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s, compiled=True)
+    state = np.asarray(f._state)  # the kernel's own numbers, not what it reports
+    subnormal = (state != 0.0) & (np.abs(state) < np.finfo(float).tiny)
+    assert not subnormal.any(), np.flatnonzero(subnormal)
+
+
 def test_set_gyro_offset_per_axis_uncertainty_and_bad_values():
     f = DcmFilter()
     f.set_gyro_offset([0.01, 0.02, -0.03], [0.001, 0.002, 0.003])

@@ -224,6 +224,14 @@ _CAL_MIN_SAMPLES = 4
 _OFFSET_UPDATE_PERIOD_S = 0.02
 _OFFSET_UPDATE_DUE_S = _OFFSET_UPDATE_PERIOD_S - 1e-9
 
+# The loop's free response to the first tilt error decays as exp(-kp t);
+# left alone it reaches the subnormal floats after some twenty minutes,
+# where every operation on it costs an x86 core a microcode assist (of the
+# order of a hundred cycles: the batch ran 1.8x slower) and where rounding
+# stalls it short of zero for good.  Below this it is set to zero: 1e-100
+# of a tilt error under a radian is nothing beside the loop's tilt noise.
+_FREE_RESPONSE_FLOOR = 1e-100
+
 
 def initial_state():
     """Return a fresh state list: identity orientation, zero offset, not initialised."""
@@ -604,7 +612,11 @@ def _shadow_integrate(state, r, kp, bx, by, bz, dt_s):
     state[S_SHADOW_MPHI] = mp0 + dt_s * (driven - kp * mx0)
     driven = r[3] * bx + r[4] * by + r[5] * bz
     state[S_SHADOW_MPHI + 1] = mp1 + dt_s * (driven - kp * mx1)
-    state[S_SHADOW_FREE] = free - dt_s * kp * free_x
+    free -= dt_s * kp * free_x
+    if abs(free) < _FREE_RESPONSE_FLOOR and abs(free_x) < _FREE_RESPONSE_FLOOR:
+        free = 0.0
+        state[S_SHADOW_FREE + 1] = 0.0
+    state[S_SHADOW_FREE] = free
 
 
 @_jitable
