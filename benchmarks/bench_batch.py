@@ -17,8 +17,8 @@
 A recording (default: the first BROAD trial in ``../shared/data/broad``, or
 a simulated swing trial without it) is repeated end to end to about
 ``--samples`` samples.  Each contender runs over it in the same process;
-the table gives samples per second (best wall time of ``--repeats``) and
-the ratio to VQF's C++ ``updateBatch``:
+the table gives samples per second (best wall time of ``--repeats``, taken
+round robin) and the ratio to VQF's C++ ``updateBatch``:
 
 * ours, numba-compiled (compiled once before timing);
 * ours, the same kernel in plain Python (on the first ``--python-samples``);
@@ -117,9 +117,22 @@ def best_time_s(function, args, repeats, clock=time.perf_counter):
     return best
 
 
-def throughput(function, gyro, accel, dt, repeats):
-    """Return samples per second, from the best wall time of ``repeats`` runs."""
-    return len(dt) / best_time_s(function, (gyro, accel, dt), repeats)
+def best_rates(contenders, gyro, accel, dt):
+    """Return each contender's samples per second, from its best wall time.
+
+    The repeats go round robin, every contender once per round: a machine
+    whose speed drifts (a shared host) then slows all of them alike, and
+    the ratios hold where sequential best-ofs would compare different
+    minutes.
+    """
+    best_s = [float('inf')] * len(contenders)
+    for round_ in range(max(repeats for *_, repeats in contenders)):
+        for i, (_, function, n, repeats) in enumerate(contenders):
+            if round_ < repeats:
+                start = time.perf_counter()
+                function(gyro[:n], accel[:n], dt[:n])
+                best_s[i] = min(best_s[i], time.perf_counter() - start)
+    return [n / best for (_, _, n, _), best in zip(contenders, best_s)]
 
 
 def main():
@@ -149,10 +162,8 @@ def main():
     if args.parts:
         contenders += [(label, ours(True, settings), len(dt), args.repeats)
                        for label, settings in parts()]
-    results = []
-    for label, function, n, repeats in contenders:
-        rate = throughput(function, gyro[:n], accel[:n], dt[:n], repeats)
-        results.append((label, n, repeats, rate))
+    results = [(label, n, repeats, rate) for (label, _, n, repeats), rate
+               in zip(contenders, best_rates(contenders, gyro, accel, dt))]
     reference = results[2][3]
     print(f'data: {name}, tiled to {len(dt)} samples')
     print(f'{"contender":<38} {"samples":>9} {"best of":>7} {"samples/s":>12} {"us/sample":>10} '
