@@ -54,7 +54,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from imu_dcm_fusion.core import jitable, kernel
+from imu_dcm_fusion.core import kernel
 from imu_dcm_fusion.core.filter_settings import FilterSettings
 
 
@@ -555,7 +555,6 @@ def _compiled(name):
     if name not in _COMPILED:
         try:
             import numba
-            jitable.register_with_numba()
         except ImportError:
             _COMPILED[name] = None
         else:
