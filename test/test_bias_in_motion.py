@@ -154,6 +154,23 @@ def still_trial(offset_deg_s, duration_s, roll_rad=0.0, pitch_rad=0.0, seed=5):
     return simulator.simulate(motion, RATE_HZ, duration_s, errors, seed=seed)
 
 
+@pytest.mark.parametrize('changes, interval_s', [
+    ({'offset_in_motion': False}, 0.1),
+    ({'offset_in_motion': False, 'rest_time_constant_s': 0.25}, 0.05),
+    ({'rest_detection': False}, 0.1),
+    ({'rest_detection': False, 'accel_time_constant_s': 0.3}, 0.06)])
+def test_the_offset_is_updated_five_times_per_time_constant_it_reads(changes, interval_s):
+    """The offset moves at its Kalman updates only: their interval is the shorter tau over 5."""
+    rec = still_trial((1.0, -2.0, 0.5), 12.0, roll_rad=0.2)
+    settings = FilterSettings(calibration_time=0.0).replace(**changes)
+    result = DcmFilter(settings).update_batch(rec.gyro_rad_s, rec.accel_m_s2, rec.dt_s)
+    moved = np.flatnonzero(np.any(np.diff(result.gyro_offset_rad_s, axis=0) != 0.0, axis=1))
+    later = rec.time_s[moved + 1] > 4.0
+    assert later.sum() > 20
+    intervals_s = np.diff(rec.time_s[moved + 1][later])
+    np.testing.assert_allclose(np.median(intervals_s), interval_s, atol=0.5 / RATE_HZ)
+
+
 def test_uncertainty_is_large_when_unknown_and_small_after_a_calibration():
     rec = still_trial((0.5, -0.3, 0.8), 3.0)
     f = DcmFilter()

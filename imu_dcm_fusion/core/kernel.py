@@ -214,15 +214,22 @@ _SERIES_NORM2_TOL = 1e-4
 # A motion check against a mean of a single sample would only see noise.
 _CAL_MIN_SAMPLES = 4
 
-# The offset's Kalman updates run at most this often, each with the
-# information of the time since the previous one (their variances scale as
-# 1 / time).  What they read is smooth on that scale (the rest detector's
-# 0.5 s low-pass; a tilt loop with a time constant of seconds), so 50 Hz
-# loses nothing and keeps the per-sample cost of a fast sensor low.  The
-# slack makes a rate whose period divides it fire on the same sample
-# whatever the last bit of its dt (stamps in ns or in s).
-_OFFSET_UPDATE_PERIOD_S = 0.02
-_OFFSET_UPDATE_DUE_S = _OFFSET_UPDATE_PERIOD_S - 1e-9
+# The offset's Kalman updates run this many times per time constant of the
+# low-passes they read (the rest detector's, and the earth-frame accel's of
+# the tilt loop), each with the information of the time since the previous
+# one (their variances scale as 1 / time).  Five per time constant see the
+# signals move by under a fifth of a step between updates: with the
+# defaults that is 10 Hz, and BROAD, the pendulum's segments and the
+# simulated trials score alike from 50 Hz down to 5 Hz (docs/bias.md), while
+# each update skipped saves a fast sensor's samples their share of it (the
+# batch: a quarter of its time per sample at 50 Hz).  The slack makes a rate
+# whose period divides the interval fire on the same sample whatever the
+# last bit of its dt (stamps in ns or in s).
+_OFFSET_UPDATES_PER_TIME_CONSTANT = 5.0
+_OFFSET_UPDATE_SLACK_S = 1e-9
+# Never more often than the former fixed 50 Hz: an update's noise variance
+# grows as 1 / its interval, infinite for the tiniest time constants.
+_MIN_OFFSET_UPDATE_INTERVAL_S = 0.02
 
 # The loop's free response to the first tilt error decays as exp(-kp t);
 # left alone it reaches the subnormal floats after some twenty minutes,
@@ -467,6 +474,18 @@ def _offset_predict(state, params, dt_s):
     for j in (S_OFF_COV, S_OFF_COV + _N_EST + 1, S_OFF_COV + 2 * (_N_EST + 1)):
         if state[j] < cap:
             state[j] = min(state[j] + walk, cap)
+
+
+@_jitable
+def _offset_update_due_s(params):
+    """Return the time from one of the offset's Kalman updates to the next, s."""
+    tau_s = params[P_REST_TAU]
+    if 0.0 < params[P_ACCEL_TAU] < tau_s:
+        tau_s = params[P_ACCEL_TAU]
+    # A product, not a quotient: this runs every sample.
+    interval_s = max(tau_s * (1.0 / _OFFSET_UPDATES_PER_TIME_CONSTANT),
+                     _MIN_OFFSET_UPDATE_INTERVAL_S)
+    return interval_s - _OFFSET_UPDATE_SLACK_S
 
 
 @_jitable
@@ -817,11 +836,12 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
     at_rest = False
     if params[P_REST] != 0.0:
         at_rest = _detect_rest(state, params, gx, gy, gz, ax, ay, az, dt_s) and not calibrating
+    due_s = _offset_update_due_s(params)
     if not calibrating:
         _offset_predict(state, params, dt_s)
         if at_rest:
             state[S_REST_DUE] += dt_s
-            if state[S_REST_DUE] >= _OFFSET_UPDATE_DUE_S:
+            if state[S_REST_DUE] >= due_s:
                 _offset_at_rest(state, params, state[S_REST_DUE])
                 state[S_REST_DUE] = 0.0
         else:
@@ -844,7 +864,7 @@ def step(state, params, gx, gy, gz, ax, ay, az, dt_s):
             _shadow_filter(state, state[S_DECAY_ACCEL])
             if not calibrating:
                 state[S_MOTION_DUE] += dt_s
-                if state[S_MOTION_DUE] >= _OFFSET_UPDATE_DUE_S:
+                if state[S_MOTION_DUE] >= due_s:
                     _offset_in_motion(state, params, state[S_MOTION_DUE])
                     state[S_MOTION_DUE] = 0.0
 
