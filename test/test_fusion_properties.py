@@ -18,6 +18,7 @@ import math
 
 from hypothesis import given, settings, strategies as st
 import numpy as np
+import pytest
 
 from imu_dcm_fusion.core.filter_settings import Estimator, FilterSettings
 from imu_dcm_fusion.core.fusion import compiled_step, DcmFilter
@@ -184,3 +185,35 @@ def test_legal_settings_changed_mid_stream_never_raise_or_emit_nan_on_either_pat
             last = estimates[-1]
             assert per_sample.estimate == last._replace(
                 status=last.status._replace(rejected=Rejection.NONE))
+
+
+@pytest.mark.parametrize('rest_detection', [False, True])
+def test_uncertainties_that_square_to_zero_leave_the_offset_updates_without_a_division(
+        rest_detection):
+    """The smallest legal noises and uncertainty square to 0: no information, no 1 / 0."""
+    tiny = 5e-324
+    settings = FilterSettings(
+        calibration_time=0.0, rest_detection=rest_detection, rest_min_time_s=0.0,
+        rest_time_constant_s=tiny, rest_offset_noise_rad_s=0.0, tilt_noise_rad=tiny,
+        gyro_noise_density_rad_s=tiny, offset_random_walk_rad_s=0.0,
+        offset_sigma_max_rad_s=tiny, initial_tilt_sigma_rad=tiny)
+    samples = [((0.0, 0.0, 0.0), (0.0, 0.0, 9.81), 0.5)] * 4
+    f = DcmFilter(settings)
+    estimates = [f.update(gyro, accel, dt) for gyro, accel, dt in samples]
+    for estimate in estimates:
+        check_estimate(estimate)
+    for compiled in (False, True):
+        batch = DcmFilter(settings).update_batch(*_arrays(samples), compiled=compiled)
+        assert_batch_matches(batch, estimates)
+
+
+def test_a_time_constant_of_a_few_1e_324_does_not_update_the_offset_every_tiny_dt():
+    """The update interval has a floor: over 5e-324 s an update's noise variance is infinite."""
+    tiny = 5e-324
+    settings = FilterSettings(calibration_time=0.0, rest_detection=False,
+                              rest_time_constant_s=tiny, accel_time_constant_s=1.0,
+                              tilt_noise_rad=1.0, max_dt_s=1.0)
+    samples = [((0.0, 0.0, 0.0), (0.0, 0.0, 9.81), dt) for dt in (0.0, tiny, tiny, 0.005)]
+    f = DcmFilter(settings)
+    for gyro, accel, dt in samples:
+        check_estimate(f.update(gyro, accel, dt))

@@ -514,7 +514,12 @@ def _offset_calibrated(state, params):
 def _scalar_update(state, hx, hy, hz, z, variance):
     """Kalman update by one measurement of the offset, z = h . offset + noise."""
     a = _cov_times(state, (hx, hy, hz, 0.0, 0.0))
-    gain = 1.0 / (hx * a[0] + hy * a[1] + hz * a[2] + variance)
+    innovation_var = hx * a[0] + hy * a[1] + hz * a[2] + variance
+    if not innovation_var > 0.0:
+        # Only where settings of a few 1e-324 square to zero: an offset known
+        # exactly, measured without noise, has nothing to learn.
+        return
+    gain = 1.0 / innovation_var
     innovation = z - (hx * state[S_OFF] + hy * state[S_OFF + 1] + hz * state[S_OFF + 2])
     k = (a[0] * gain, a[1] * gain, a[2] * gain, a[3] * gain, a[4] * gain)
     _correct_estimate(state, (k[0] * innovation, k[1] * innovation, k[2] * innovation,
@@ -677,7 +682,10 @@ def _offset_in_motion(state, params, dt_s):
     s00 = (row0[0] * a0[0] + row0[1] * a0[1] + row0[2] * a0[2] + g * a0[3]) + w
     s01 = row0[0] * a1[0] + row0[1] * a1[1] + row0[2] * a1[2] + g * a1[3]
     s11 = (row1[0] * a1[0] + row1[1] * a1[1] + row1[2] * a1[2] + g * a1[4]) + w
-    inverse_det = 1.0 / (s00 * s11 - s01 * s01)
+    det = s00 * s11 - s01 * s01
+    if not det > 0.0:
+        return  # as in _scalar_update: nothing uncertain, nothing to learn
+    inverse_det = 1.0 / det
     # K = A S^-1 with A = P H^T; the estimate moves by K r, P by K A^T.
     c0, c1, c2 = s11 * inverse_det, -s01 * inverse_det, s00 * inverse_det
     k0 = (c0 * a0[0] + c1 * a1[0], c0 * a0[1] + c1 * a1[1], c0 * a0[2] + c1 * a1[2],
