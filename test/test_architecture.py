@@ -143,3 +143,16 @@ def test_every_module_outside_ros_imports_without_rclpy():
                           text=True, cwd=PACKAGE.parent, timeout=600)
     assert done.returncode == 0, done.stderr.strip().splitlines()[-1]
     assert done.stdout.count('imported') == len(names)
+
+
+def test_no_module_imports_numba_until_a_compiled_path_is_asked_for():
+    """Importing numba costs a node a second of its start and memory, also for the Python step."""
+    names = [name for name, _ in modules() if not name.endswith('__main__')]
+    code = ('import importlib, sys\n'
+            'for name in sys.argv[1:]:\n'
+            '    importlib.import_module(name)\n'
+            'print(sorted(m for m in sys.modules if m.split(".")[0] == "numba"))\n')
+    done = subprocess.run([sys.executable, '-c', code, *names], capture_output=True, text=True,
+                          cwd=PACKAGE.parent, timeout=600)
+    assert done.returncode == 0, done.stderr.strip().splitlines()[-1]
+    assert done.stdout.strip() == '[]'

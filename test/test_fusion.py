@@ -15,13 +15,15 @@
 """The filter against simulated ground truth: the paper's claims, calibration, settings."""
 
 import math
+import re
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from imu_dcm_fusion.core import (
-    constants, filter_settings, fusion, metrics, motions, quaternion, simulator)
+    compiled_kernel, constants, filter_settings, fusion, jitable, kernel, metrics, motions,
+    quaternion, simulator)
 from imu_dcm_fusion.core.filter_settings import FilterSettings
 from imu_dcm_fusion.core.fusion import Calibration, DcmFilter
 
@@ -414,7 +416,6 @@ def test_an_aborted_calibration_keeps_the_integral_as_well_as_the_offset():
 
 
 def test_outcome_codes_are_distinct_and_each_has_its_own_rejection():
-    from imu_dcm_fusion.core import kernel
     choices = {'GYRO', 'ACCEL', 'FULL', 'PI', 'IMP', 'COMP'}
     outcomes = {name: value for name, value in vars(kernel).items()
                 if name.isupper() and isinstance(value, int) and name not in choices
@@ -490,7 +491,7 @@ def test_the_compiled_step_carries_on_the_python_steps_estimate_through_every_me
 def test_without_numba_there_is_no_compiled_step_and_the_python_one_runs(monkeypatch):
     import sys
     monkeypatch.setitem(sys.modules, 'numba', None)  # import numba raises ImportError
-    monkeypatch.setattr(fusion, '_COMPILED', {})
+    monkeypatch.setattr(compiled_kernel, '_COMPILED', {})
     assert fusion.compiled_step() is None
     f = DcmFilter()
     assert not f.compiled
@@ -501,3 +502,29 @@ def test_without_numba_there_is_no_compiled_step_and_the_python_one_runs(monkeyp
     with pytest.raises(RuntimeError, match='numba is not installed'):
         f.update_batch(np.zeros((2, 3)), np.tile([0.0, 0.0, 9.81], (2, 1)), np.full(2, 0.005),
                        compiled=True)
+
+
+def kernel_functions_called(function, *arguments):
+    """Return the names of the kernel's functions that numba's build of ``function`` calls."""
+    import numba
+    jitable.register_with_numba()
+    dispatcher = numba.njit(cache=False, error_model='numpy')(function)
+    dispatcher(*arguments)
+    assembly = dispatcher.inspect_asm(dispatcher.signatures[0])
+    names = set()
+    for symbol in re.finditer(r'_ZN14imu_dcm_fusion4core6kernel(\d+)', assembly):
+        names.add(assembly[symbol.end():symbol.end() + int(symbol.group(1))])
+    return names - {function.__name__}
+
+
+def test_the_compiled_batch_loop_has_the_whole_step_inlined():
+    """Under compiled_kernel's rule no call into the kernel is left in the batch loop.
+
+    At numba's own threshold ten stay calls (the step, the rest detector,
+    the integration, the offset's updates...); which, depends on what the
+    process compiled before, so only the rule's outcome is checked.
+    """
+    pytest.importorskip('numba')
+    with compiled_kernel._inlining_every_call():
+        called = kernel_functions_called(kernel.run, *compiled_kernel._first_call_arguments('run'))
+    assert called == set()

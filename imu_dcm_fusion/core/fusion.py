@@ -55,6 +55,7 @@ from typing import NamedTuple
 import numpy as np
 
 from imu_dcm_fusion.core import kernel
+from imu_dcm_fusion.core.compiled_kernel import compiled as _compiled
 from imu_dcm_fusion.core.filter_settings import FilterSettings
 
 
@@ -547,44 +548,16 @@ def _status(rejected, r):
         tuple(r[_OFFSET_SIGMA]), r[kernel.R_HEADING_SIGMA], _MAG_STATUS[r[kernel.R_MAG_STATE]]))
 
 
-def _compiled(name):
-    """Return the kernel's function ``name`` compiled by numba, or None without numba.
-
-    numba compiles it at its first call (or loads it from its on-disk cache).
-    """
-    if name not in _COMPILED:
-        try:
-            import numba
-        except ImportError:
-            _COMPILED[name] = None
-        else:
-            # error_model='numpy' drops the zero-division checks: the kernel
-            # never divides by zero, which the settings property tests check
-            # (the Python path would raise), so results stay bit-identical.
-            _COMPILED[name] = numba.njit(cache=True, error_model='numpy')(
-                getattr(kernel, name))
-    return _COMPILED[name]
-
-
-_COMPILED = {}
-
-
 def compiled_step():
     """Return :func:`kernel.update_read` compiled by numba, ready to run; None without numba.
 
     For :meth:`DcmFilter.use_compiled_step`.  The first call in a process
     compiles it and the step with a field sample (seconds) or loads them
-    from numba's on-disk cache; it
-    touches no filter, so a program may call it on a thread of its own
-    while a filter runs the Python step.
+    from numba's on-disk cache; it touches no filter, so a program may call
+    it on a thread of its own while a filter runs the Python step.
     """
     step = _compiled('update_read')
     if step is not None:
-        state = np.array(kernel.initial_state())
-        params = np.array(FilterSettings().to_params())
-        out = np.zeros(kernel.N_READOUT)
-        step(state, params, 0.0, 0.0, 0.0, 0.0, 0.0, 9.8, 0.01, out)
         # The heading term's step too, which update() takes with a field sample.
-        _compiled('update_mag_read')(state, params, 0.0, 0.0, 0.0, 0.0, 0.0, 9.8, 0.0, 2e-5,
-                                     -4e-5, 0.01, out)
+        _compiled('update_mag_read')
     return step

@@ -33,16 +33,9 @@ modules, every piece would import the layout of every other.
 
 import math
 
+from imu_dcm_fusion.core.jitable import jitable as _jitable
 from imu_dcm_fusion.core.quaternion_scalar import (
     euler_zyx, from_euler_zyx, multiply, rotate, rotate_back, rotation_matrix, tilt_rad)
-
-try:
-    # Lets numba compile these functions when a jitted caller uses them,
-    # while they stay plain Python functions for everyone else.
-    from numba.extending import register_jitable as _jitable
-except ImportError:  # numba is optional
-    def _jitable(function):
-        return function
 
 # Estimator variants of the paper (Table 1, Fig. 2).
 GYRO = 0    # integrate the offset-corrected gyro only (Eq. 10)

@@ -29,13 +29,7 @@ results were first computed, so that they stay bit for bit the same.
 
 import math
 
-try:
-    # numba compiles these wherever a jitted caller uses them; for everyone
-    # else they stay plain Python functions.
-    from numba.extending import register_jitable as _jitable
-except ImportError:  # numba is optional
-    def _jitable(function):
-        return function
+from imu_dcm_fusion.core.jitable import jitable as _jitable
 
 
 @_jitable
