@@ -156,15 +156,15 @@ def test_a_bad_emulated_mounting_is_refused_with_its_parameter():
     assert error.value.exit_code == sources.EXIT_BAD_PARAMETERS
 
 
-def test_two_emulated_hinge_chips_started_apart_read_one_hinge_at_their_stamps():
+def median_hinge_gyro_error_deg_s(chips, apart_s=0.0):
+    """Stream emulated hinge chips, made ``apart_s`` apart; return each one's gyro error.
+
+    ``chips`` maps 'proximal' and/or 'distal' to the chip's configuration
+    changes.  The error is the median of |gyro - truth at the stamps - offset|
+    over the first 600 samples, deg/s: the truth is the hinge on the wall
+    clock, the same for every chip.
+    """
     from imu_dcm_fusion.core import simulator
-    # Two chips of one hinge, started 0.3 s apart, each with its own clock, offset and mounting.
-    chips = {'proximal': dict(sim__motion='hinge_proximal', sim__sample_clock_error=0.004,
-                              sim__gyro_offset_deg_s=[2.0, -2.0, 1.5],
-                              sim__mounting_rpy_deg=[10.0, -5.0, 30.0], sim__seed=1),
-             'distal': dict(sim__motion='hinge_distal', sim__sample_clock_error=-0.006,
-                            sim__gyro_offset_deg_s=[-1.5, 2.0, -2.0],
-                            sim__mounting_rpy_deg=[-20.0, 15.0, -60.0], sim__seed=2)}
     raw, devices = {}, {}
     log = harness.ListLog()
     try:
@@ -174,7 +174,7 @@ def test_two_emulated_hinge_chips_started_apart_read_one_hinge_at_their_stamps()
                                   Outputs(lambda data: None, lambda data: None,
                                           raw=raw[name].append), log, time.time_ns)
             devices[name] = source(flow, log, **changes)
-            time.sleep(0.3)
+            time.sleep(apart_s)
         deadline = time.monotonic() + 30.0
         while min(map(len, raw.values())) < 600 and time.monotonic() < deadline:
             for device in devices.values():
@@ -183,20 +183,55 @@ def test_two_emulated_hinge_chips_started_apart_read_one_hinge_at_their_stamps()
     finally:
         for device in devices.values():
             device.close()
-    hinge = sources.emulated_hinge(config_values(**chips['proximal']),
-                                   config_values(**chips['distal']))
+    chip_values = {name: config_values(**changes) for name, changes in chips.items()}
+    hinge = sources.emulated_hinge(chip_values.get('proximal', chip_values.get('distal')),
+                                   chip_values.get('distal', chip_values.get('proximal')))
+    motions = {'proximal': hinge.proximal_sensor(), 'distal': hinge.distal_sensor()}
     codec = cdr.StampedFloat64Codec(cdr.IMU_FLOAT64_COUNT, 'imu_link')
-    for name, motion in (('proximal', hinge.proximal_sensor()),
-                         ('distal', hinge.distal_sensor())):
-        decoded = [codec.decode(data) for data in raw[name]]
-        assert len(decoded) >= 600, name
+    errors = {}
+    for name in chips:
+        decoded = [codec.decode(data) for data in raw[name][:600]]
+        assert len(decoded) == 600, name
         stamps_s = np.array([sec + nanosec * 1e-9 for sec, nanosec, _, _ in decoded])
         gyro = np.array([values[cdr.IMU_ANGULAR_VELOCITY] for *_, values in decoded])
-        # The truth at the stamps: the hinge on the wall clock, the same for both chips.
-        truth = simulator.ideal_imu(motion, stamps_s - sources.SIM_EPOCH_S, 0.005)[1]
+        truth = simulator.ideal_imu(motions[name], stamps_s - sources.SIM_EPOCH_S, 0.005)[1]
         residual_deg_s = np.degrees(gyro - truth) - chips[name]['sim__gyro_offset_deg_s']
-        # The joint's rate changes by up to 6.6 rad/s^2: a stamp 1 ms off leaves 0.4 deg/s, a
-        # time line 0.1 s off 40 deg/s.  The clock servo takes its 10 s to learn a chip's rate
-        # (docs/driver.md), so early stamps are a few ms off; the gyro's noise is 0.03 deg/s.
-        median_deg_s = np.median(np.abs(residual_deg_s))
-        assert median_deg_s < 1.5, (name, median_deg_s)
+        errors[name] = np.median(np.abs(residual_deg_s))
+    return errors
+
+
+# The joint's rate changes by up to 6.6 rad/s^2: a stamp 1 ms off leaves 0.4 deg/s, a time
+# line 0.1 s off 40 deg/s.  The clock servo takes its 10 s to learn a chip's rate
+# (docs/driver.md), so early stamps are a few ms off; the gyro's noise is 0.03 deg/s.
+HINGE_GYRO_TOLERANCE_DEG_S = 1.5
+
+
+def test_two_emulated_hinge_chips_started_apart_read_one_hinge_at_their_stamps():
+    # Two chips of one hinge, started 0.3 s apart, each with its own clock, offset and mounting.
+    chips = {'proximal': dict(sim__motion='hinge_proximal', sim__sample_clock_error=0.004,
+                              sim__gyro_offset_deg_s=[2.0, -2.0, 1.5],
+                              sim__mounting_rpy_deg=[10.0, -5.0, 30.0], sim__seed=1),
+             'distal': dict(sim__motion='hinge_distal', sim__sample_clock_error=-0.006,
+                            sim__gyro_offset_deg_s=[-1.5, 2.0, -2.0],
+                            sim__mounting_rpy_deg=[-20.0, 15.0, -60.0], sim__seed=2)}
+    errors = median_hinge_gyro_error_deg_s(chips, apart_s=0.3)
+    assert max(errors.values()) < HINGE_GYRO_TOLERANCE_DEG_S, errors
+
+
+def test_an_emulated_hinge_chip_slow_to_make_reads_the_hinge_at_its_stamps(monkeypatch):
+    from imu_dcm_fusion.device import emulator
+    # The first emulator of a process can be slow to make (NumPy imports numpy.random on its
+    # first use, in the constructor: tens of ms on a loaded host).  The hinge's time line must
+    # be the emulator clock's, whenever that clock starts.
+    realtime = emulator.Mpu6050Emulator.realtime.__func__
+
+    def slow_realtime(cls, *args, **kwargs):
+        time.sleep(0.3)
+        return realtime(cls, *args, **kwargs)
+
+    monkeypatch.setattr(emulator.Mpu6050Emulator, 'realtime', classmethod(slow_realtime))
+    # The distal chip: it turns with the hinge, whose rate changes fastest.  A time line 0.3 s
+    # behind the stamps leaves a median of about 10 deg/s.
+    errors = median_hinge_gyro_error_deg_s(
+        {'distal': dict(sim__motion='hinge_distal', sim__gyro_offset_deg_s=[-1.5, 2.0, -2.0])})
+    assert errors['distal'] < HINGE_GYRO_TOLERANCE_DEG_S, errors

@@ -175,6 +175,10 @@ class Mpu6050Emulator:
 
     Attributes
     ----------
+    motion : object
+        What the chip senses; replaceable before the chip starts sampling
+        (a motion on the wall clock from this emulator's time 0, which is
+        known only once it is made).
     error_probability : float
         Chance that any bus call fails with one of ``error_errnos``.
     calls : int

@@ -366,6 +366,7 @@ def _emulate(settings, values, origin):
                            f'{origin("sim.mounting_rpy_deg")}: need 3 finite values (roll, '
                            f'pitch, yaw in deg), got {mounted_rpy_deg}', EXIT_BAD_PARAMETERS)
     name = values['sim.motion']
+    sensor = None
     if name in HINGE_MOTIONS:
         try:
             hinge = emulated_hinge(values, values)
@@ -373,7 +374,7 @@ def _emulate(settings, values, origin):
             raise StartupError(f'bad parameter sim.hinge_axis{origin("sim.hinge_axis")}: '
                                f'{error}', EXIT_BAD_PARAMETERS) from None
         sensor = hinge.proximal_sensor() if name == HINGE_MOTIONS[0] else hinge.distal_sensor()
-        motion = WallClockMotion(sensor, time.time() - SIM_EPOCH_S)
+        motion = None  # on the wall clock from the emulator's time 0, known once it is made
     else:
         motion = emulated_motion(name)
         if any(mounted_rpy_deg):
@@ -390,7 +391,14 @@ def _emulate(settings, values, origin):
         chip=None if values['sim.chip'] == 'auto' else values['sim.chip'],
         gyro_bias_rad_s=[math.radians(v) for v in offset_deg_s],
         sample_clock_error=values['sim.sample_clock_error'], **accel_errors)
-    _attach_magnetometer(emulated, motion, values, origin)
+    if sensor is not None:
+        # The wall-clock time of emulated time 0, read from the running emulator's clock: the
+        # wall clock read before making it put the hinge behind its stamps by however long
+        # that took (tens of ms on a loaded host, where NumPy imports numpy.random on its
+        # first use, in the constructor), a hinge angle off by that times the joint's rate.
+        start_ns = stamps.DeviceTimeShift(emulated.time_s, time.time_ns).stamp_ns(0.0)
+        emulated.motion = WallClockMotion(sensor, start_ns * 1e-9 - SIM_EPOCH_S)
+    _attach_magnetometer(emulated, emulated.motion, values, origin)
     return emulated
 
 
