@@ -171,15 +171,20 @@ def test_rclpys_own_parameters_are_all_it_declares(context):
         node.destroy_node()
 
 
-def test_a_quiet_node_raises_before_the_shutdown_and_not_after(context):
-    """A publish that fails while the context is up is a fault; after its shutdown it is not."""
+def quiet_node(name, context):
+    """Return a bare node with the adapter's quiet callbacks."""
     from rclpy.node import Node
-    from std_msgs.msg import Empty
     from imu_dcm_fusion.ros import rclpy_adapter
 
     class QuietNode(rclpy_adapter.QuietAtShutdown, Node):
         pass
-    node = QuietNode('quiet', context=context)
+    return QuietNode(name, context=context)
+
+
+def test_a_quiet_node_raises_before_the_shutdown_and_not_after(context):
+    """A publish that fails while the context is up is a fault; after its shutdown it is not."""
+    from std_msgs.msg import Empty
+    node = quiet_node('quiet', context)
     publisher = node.create_publisher(Empty, 'ticks', 1)
     ticks = []
 
@@ -203,3 +208,28 @@ def test_a_quiet_node_raises_before_the_shutdown_and_not_after(context):
         assert len(ticks) == 3  # neither ran
     finally:
         node.destroy_node()
+
+
+@pytest.mark.parametrize('executor_name', list(executors()))
+def test_ctrl_c_inside_a_callback_stops_the_spin_without_a_fatal_log(
+        context, executor_name, capfd):
+    """A KeyboardInterrupt in a timer shuts the context down; no executor logs it as FATAL."""
+    from imu_dcm_fusion.ros import node as node_module
+    node = quiet_node('interrupted', context)
+    calls = []
+
+    def tick():
+        calls.append(None)
+        if len(calls) == 3:
+            raise KeyboardInterrupt  # as Python raises it at Ctrl-C
+        if len(calls) == 100:
+            context.try_shutdown()  # the interrupt did not stop the spin: end the test
+    node.create_timer(0.01, tick)
+    try:
+        node_module.spin(node, executors()[executor_name](context))
+    except KeyboardInterrupt:  # let through, it would stop the whole test run
+        pytest.fail('the KeyboardInterrupt reached spin_once')
+    finally:
+        node.destroy_node()
+    assert len(calls) == 3 and not context.ok()
+    assert 'FATAL' not in capfd.readouterr().err

@@ -33,7 +33,10 @@ rclpy, so the first release that changes them fails there, not in the field:
   then fails (``publisher's context is invalid``), and the
   ``EventsExecutor`` logs that as FATAL with a traceback instead of
   raising it from ``spin_once``, where :func:`~imu_dcm_fusion.ros.node.spin`
-  would take it for the clean stop it is.
+  would take it for the clean stop it is.  A Ctrl-C whose
+  ``KeyboardInterrupt`` lands inside a callback is logged as FATAL by that
+  executor too (with an empty message); the callback shuts the context
+  down instead, the stop Ctrl-C asks for.
 """
 
 import functools
@@ -67,6 +70,11 @@ def fastest_executor(context):
 def quiet_after_shutdown(context, callback):
     """Wrap an executor callback: a no-op once ``context`` is shut down, a failure then quiet.
 
+    A ``KeyboardInterrupt`` raised while the callback runs (Ctrl-C) shuts
+    ``context`` down and returns: every spin loop on it then ends, as with
+    rclpy's own SIGINT handler (which shuts the context down as well), and
+    with it turned off alike.
+
     Parameters
     ----------
     context : rclpy.context.Context
@@ -84,6 +92,10 @@ def quiet_after_shutdown(context, callback):
             return None
         try:
             return callback(*args)
+        except KeyboardInterrupt:
+            # Raised on, it would reach spin_once, but the EventsExecutor logs it first.
+            context.try_shutdown()
+            return None
         except Exception:  # rcl's RCLError is not public
             if context.ok():
                 raise
