@@ -63,6 +63,21 @@ def test_servo_locks_to_an_off_rate_clock(rate_error):
     assert abs(clock.offset_s) < 0.2e-3
 
 
+@pytest.mark.parametrize('rate_error', [0.01, -0.01])
+def test_the_period_is_measured_from_the_second_window_on(rate_error):
+    nominal = 0.005
+    clock = StampClock(nominal)
+    true_period = nominal / (1 + rate_error)
+    stamps, truth = run(clock, true_period, 2.2)
+    # Two windows: the period to about 0.1 % (the envelope points' delays
+    # over the second between them), where the loop's integrator alone has
+    # learnt 3 % of the chip's 1 %.
+    assert clock.period_est_s == pytest.approx(true_period, rel=1.5e-3)
+    stamps, truth = run(clock, true_period, 30.0, t0_s=truth[-1] + true_period,
+                        first_index=len(stamps))
+    assert np.all(np.abs(stamps - truth)[truth > 15.0] < 1e-3)
+
+
 def test_anchor_stamps_the_next_sample_half_a_step_after_and_keeps_the_period():
     clock = StampClock(0.01)
     run(clock, 0.01 / 1.02, 120.0)
@@ -106,10 +121,11 @@ def test_nominal_period_must_be_positive():
 
 
 def test_an_anchor_behind_the_stamps_given_out_continues_them_and_slews_the_lead_out():
-    # A chip 2 % fast: while the loop pulls in, the stamps run ahead of the host.
+    # A chip 2 % fast: until its period is measured (the second window), the
+    # stamps run ahead of the host.
     nominal, true_period = 0.005, 0.005 / 1.02
     clock = StampClock(nominal)
-    stamps, truth = run(clock, true_period, 10.0)
+    stamps, truth = run(clock, true_period, 1.5)
     lead_s = stamps[-1] - truth[-1]
     assert lead_s > 2 * nominal  # the precondition: the anchor would step back
     last_index = len(stamps) - 1

@@ -23,6 +23,7 @@ from hypothesis import given, settings as hypothesis_settings, strategies as st
 
 from imu_dcm_fusion.core.constants import MPU6050_GYRO_NOISE_DENSITY_RAD_S, STANDARD_GRAVITY_M_S2
 from imu_dcm_fusion.core.motions import StaticMotion, SwingMotion
+from imu_dcm_fusion.device import clock as stamp_clock
 from imu_dcm_fusion.device.emulator import Mpu6050Emulator
 from imu_dcm_fusion.device.i2c_faults import (
     Backoff, ChipSettingsError, DeviceIdError, Mpu6050Error)
@@ -403,17 +404,21 @@ def test_stamps_follow_the_host_clock_of_an_off_rate_chip(clock_error):
     np.testing.assert_array_equal(index, np.arange(len(index)))
     period = settings.sample_period_s
     error = np.abs(t_s - produced)
-    # Start-up transient (module docstring: about 40 ms), then locked within
-    # a period from 90 s on, and within a tenth of one over the last minute.
-    assert np.max(error) < 0.05
-    assert np.max(error[produced > 90.0]) < period
+    # Start-up transient until the period is measured (docs/driver.md: about
+    # 20 ms; 40 ms with the loop's integrator alone), then locked within a
+    # period from 30 s on (90 s), and within a tenth of one over the last minute.
+    assert np.max(error) < 0.025
+    assert np.max(error[produced > 30.0]) < period
     assert np.max(error[produced > 540.0]) < 0.1 * period
     step = np.diff(t_s)
     assert np.all(step > 0)
-    # The step changes slowly: never by more than 0.5 % of a period from
-    # one sample to the next, and by 0.01 % once locked.
+    # The step changes by more than 0.5 % of a period from one sample to
+    # the next only once, where the measured period takes over (by the
+    # chip's 1 % and a change of slew), then slowly: by 0.01 % once locked.
     change = np.abs(np.diff(step))
-    assert np.max(change) < 5e-3 * period
+    jumps = np.flatnonzero(change > 5e-3 * period)
+    assert len(jumps) == 1 and produced[jumps[0] + 2] < 3.0
+    assert change[jumps[0]] < (abs(clock_error) + stamp_clock.MAX_SLEW) * period
     assert np.max(change[produced[2:] > 120.0]) < 1e-4 * period
     d = imu.diagnostics()
     assert d['sample_rate_est_hz'] == pytest.approx(1000.0 * (1 + clock_error), rel=1e-5)

@@ -83,13 +83,14 @@ def starved(monkeypatch):
     log = harness.ListLog()
     flow = SamplePipeline(DcmFilter(FilterSettings(calibration_time=0.5)), outputs, log,
                           host.node_ns, frame_id='imu_link', body_frame_id='base_link')
-    # A chip 2 % fast: while the stamp servo pulls in, its stamps lead the host.
+    # A chip 2 % fast: until the stamp clock has measured its period (two
+    # windows of 1 s), its stamps lead the host; a restart then is a slew.
     device = sources.DeviceSource(
         'sim', config_values(sim__motion='swing', sim__sample_clock_error=0.02), flow, log,
         host.node_ns, lambda name: '')
     rng = np.random.default_rng(21)
     end_s = host.t_s + 40.0
-    next_overflow_s, next_broken_read_s = host.t_s + 3.0, host.t_s + 7.0
+    next_overflow_s, next_broken_read_s = host.t_s + 3.0, host.t_s + 1.8
     stepped_back = False
     while host.t_s < end_s:
         host.t_s += rng.uniform(0.002, 0.008)

@@ -20,8 +20,11 @@ each one a stamp on the host clock.  Sample ``i`` is stamped one *step*
 after sample ``i - 1``, and once per window a proportional-integral loop
 steers the step so that the stamps follow the host clock.  No ROS, no
 bus: the driver feeds it the time of each FIFO count and the index of
-the newest sample counted.  docs/driver.md derives the loop and gives
-its measured convergence.
+the newest sample counted.  Until the loop's first time constant has
+passed, the period is not learnt by the loop's integrator but measured
+outright (frequency acquisition, as NTP servers do at start): a chip 1 %
+off is then locked in seconds instead of a minute.  docs/driver.md
+derives the loop and gives its measured convergence.
 """
 
 import dataclasses
@@ -107,6 +110,12 @@ class StampClock:
         self.nominal_period_s = nominal_period_s
         self.period_est_s = nominal_period_s
         self.offset_s = 0.0
+        # Whether the period is still measured (see _acquired_period_s), and
+        # the (host time, index) of the first envelope point it is measured
+        # from and of the current window's envelope point.
+        self._acquiring = True
+        self._acquisition_origin = None
+        self._envelope_point = None
         self.anchor(0.0, 0)
 
     def anchor(self, t_anchor_s, next_index, after=None):
@@ -145,6 +154,9 @@ class StampClock:
         self._window_start_s = t_anchor_s
         self._window_index = next_index
         self._envelope_s = math.inf
+        # Indices across a FIFO restart are estimated from the time lost:
+        # the period is measured again from a point after it.
+        self._acquisition_origin = None
         if after is None:
             return False
         last_index, last_stamp_s = after
@@ -179,7 +191,10 @@ class StampClock:
 
         """
         s = self.settings
-        self._envelope_s = min(self._envelope_s, t_count_s - self.stamp_s(newest_index))
+        offset_s = t_count_s - self.stamp_s(newest_index)
+        if offset_s < self._envelope_s:
+            self._envelope_s = offset_s
+            self._envelope_point = (t_count_s, newest_index)
         samples = newest_index + 1 - self._window_index
         elapsed_s = t_count_s - self._window_start_s
         if elapsed_s < s.window_s or samples < 2:
@@ -192,7 +207,12 @@ class StampClock:
         g = min(0.5, elapsed_s / s.time_constant_s)
         nominal = self.nominal_period_s
         lo, hi = nominal * (1 - s.max_rate_error), nominal * (1 + s.max_rate_error)
-        self.period_est_s = min(hi, max(lo, self.period_est_s + g * g * phase_s / samples))
+        measured_s = self._acquired_period_s()
+        if measured_s is None:
+            period_s = self.period_est_s + g * g * phase_s / samples
+        else:
+            period_s = measured_s
+        self.period_est_s = min(hi, max(lo, period_s))
         limit = s.max_slew * nominal
         slew = min(limit, max(-limit, 2 * g * phase_s / samples))
         self._ref_stamp_s = self.stamp_s(newest_index)
@@ -202,3 +222,31 @@ class StampClock:
         self._window_start_s = t_count_s
         self._window_index = newest_index + 1
         self._envelope_s = math.inf
+
+    def _acquired_period_s(self):
+        """Return the period the frequency acquisition measures, or None.
+
+        None at its first window (the origin it measures from) and once it
+        is over.  The envelope points of two windows are samples seen with
+        about the least delay of their windows, so the host time between
+        them over the samples between them is the true period, to within
+        the spread of those delays over the time between them.  The integrator would
+        take a time constant or two to learn the period (a chip 1 % off: a
+        stamp error of 40 ms, 1 ms still after a minute); the measurement
+        has it after the second window.  Once its baseline spans a time
+        constant it is as good as the loop's own estimate, which takes
+        over from it.
+        """
+        if not self._acquiring:
+            return None
+        point = self._envelope_point
+        origin = self._acquisition_origin
+        if origin is None:
+            self._acquisition_origin = point
+            return None
+        elapsed_s = point[0] - origin[0]
+        if elapsed_s >= self.settings.time_constant_s:
+            self._acquiring = False
+            return None
+        samples = point[1] - origin[1]
+        return elapsed_s / samples if samples > 0 and elapsed_s > 0 else None
