@@ -71,6 +71,17 @@ def compiled(name):
     return _COMPILED[name]
 
 
+def batch_outputs(n):
+    """Return empty output arrays for ``n`` samples of :func:`kernel.run` or ``run_mag``.
+
+    In the order and of the types the loops write (and are compiled for):
+    orientation (n, 4), outcome code int64 (n,), gyro offset and its
+    standard deviation (n, 3), rest flag bool (n,).
+    """
+    return (np.empty((n, 4)), np.empty(n, dtype=np.int64), np.empty((n, 3)), np.empty((n, 3)),
+            np.empty(n, dtype=np.bool_))
+
+
 def _first_call_arguments(name):
     """Return arguments of the types the filter passes ``name``: a still sensor, one sample."""
     state = np.array(kernel.initial_state())
@@ -83,9 +94,7 @@ def _first_call_arguments(name):
     arrays = [np.array([gyro]), np.array([accel])]
     if name == 'run_mag':
         arrays.append(np.array([field]))
-    outputs = (np.empty((1, 4)), np.empty(1, dtype=np.int64), np.empty((1, 3)),
-               np.empty((1, 3)), np.empty(1, dtype=np.bool_))
-    return (state, params, *arrays, np.array([dt_s]), *outputs)
+    return (state, params, *arrays, np.array([dt_s]), *batch_outputs(1))
 
 
 @contextlib.contextmanager

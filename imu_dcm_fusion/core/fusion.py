@@ -55,7 +55,7 @@ from typing import NamedTuple
 import numpy as np
 
 from imu_dcm_fusion.core import kernel
-from imu_dcm_fusion.core.compiled_kernel import compiled as _compiled
+from imu_dcm_fusion.core.compiled_kernel import batch_outputs, compiled as _compiled
 from imu_dcm_fusion.core.filter_settings import FilterSettings
 
 
@@ -486,11 +486,7 @@ class DcmFilter:
             mag = np.ascontiguousarray(mag, dtype=float)
             if mag.shape != (n, 3):
                 raise ValueError(f'mag must have shape ({n}, 3), got {mag.shape}')
-        result = BatchResult(quaternion_wxyz=np.empty((n, 4)),
-                             outcome=np.empty(n, dtype=np.int64),
-                             gyro_offset_rad_s=np.empty((n, 3)),
-                             gyro_offset_sigma_rad_s=np.empty((n, 3)),
-                             at_rest=np.empty(n, dtype=np.bool_))
+        result = BatchResult(*batch_outputs(n))
         name = 'run' if mag is None else 'run_mag'
         run = _compiled(name) if compiled is None or compiled else None
         if compiled and run is None:

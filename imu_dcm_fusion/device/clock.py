@@ -110,7 +110,7 @@ class StampClock:
         self.nominal_period_s = nominal_period_s
         self.period_est_s = nominal_period_s
         self.offset_s = 0.0
-        # Whether the period is still measured (see _acquired_period_s), and
+        # Whether the period is still measured (see _measure_period_s), and
         # the (host time, index) of the first envelope point it is measured
         # from and of the current window's envelope point.
         self._acquiring = True
@@ -207,7 +207,7 @@ class StampClock:
         g = min(0.5, elapsed_s / s.time_constant_s)
         nominal = self.nominal_period_s
         lo, hi = nominal * (1 - s.max_rate_error), nominal * (1 + s.max_rate_error)
-        measured_s = self._acquired_period_s()
+        measured_s = self._measure_period_s()
         if measured_s is None:
             period_s = self.period_est_s + g * g * phase_s / samples
         else:
@@ -223,11 +223,12 @@ class StampClock:
         self._window_index = newest_index + 1
         self._envelope_s = math.inf
 
-    def _acquired_period_s(self):
-        """Return the period the frequency acquisition measures, or None.
+    def _measure_period_s(self):
+        """Take the window's envelope point into the frequency acquisition; return its period.
 
-        None at its first window (the origin it measures from) and once it
-        is over.  The envelope points of two windows are samples seen with
+        None at its first window (the point becomes the origin the period is
+        measured from) and once it is over (the call that finds the baseline
+        a time constant long ends it).  The envelope points of two windows are samples seen with
         about the least delay of their windows, so the host time between
         them over the samples between them is the true period, to within
         the spread of those delays over the time between them.  The integrator would
